@@ -1,0 +1,1 @@
+"""cosim: the co-simulation master, scenarios runner and the ``zpm`` command line."""

@@ -1,0 +1,49 @@
+"""The ``zpm`` command line: one entry point, one module per subcommand.
+
+Each module in ``cosim.commands`` defines ``NAME``, ``HELP``, ``add_arguments(parser)`` and
+``run(args) -> int``; the exit code is the number of problems (0 = success).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# Subcommand modules under cosim.commands, in the order the help lists them.
+COMMANDS = [
+    "mission",
+]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="zpm",
+        description="Robust tracking guidance for the Zero Propellant Maneuver, "
+        "as FMI co-simulation components.",
+        epilog="Examples:\n  zpm mission            # print and check the Section 4 mission\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in COMMANDS:
+        mod = importlib.import_module(f"cosim.commands.{name}")
+        p = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP)
+        mod.add_arguments(p)
+        p.set_defaults(_run=mod.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args._run(args))
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except ValueError as exc:  # validation errors name the field and range
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Subcommands of ``zpm`` (see :mod:`cosim.cli`)."""

@@ -1,0 +1,159 @@
+"""Modified Rodrigues Parameters, the one attitude convention of the project.
+
+Convention (Schaub and Junkins 2003, used everywhere in zpm-cosim):
+
+* ``sigma_BO = e tan(theta/4)`` (Eq. 1): the principal rotation (axis e, angle theta) that
+  takes frame o into frame b.
+* ``dcm(sigma_BO) = [BO] = R_o^b`` maps orbit-frame components to body-frame components:
+  ``v_B = R_o^b v_O``. It equals ``I + (8 [s x]^2 - 4 (1 - s^2) [s x]) / (1 + s^2)^2``.
+* Kinematics (Eq. 2): ``sigma_dot = T(sigma) omega_BO_B`` with
+  ``T = 1/4 [(1 - s^2) I + 2 [s x] + 2 s s^T]`` and
+  ``T^-1 = 16 / (1 + s^2)^2 T^T`` (the identity noted under Eq. 30).
+* Quaternions are scalar first, ``q = [q0, q1, q2, q3]`` with ``sigma = q_vec / (1 + q0)``.
+* The short set has ``|sigma| <= 1``; the shadow set ``-sigma / |sigma|^2`` is the same
+  attitude.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "T_dot",
+    "T_inverse",
+    "T_matrix",
+    "dcm",
+    "mrp_from_dcm",
+    "mrp_from_quat",
+    "mrp_relative",
+    "principal_angle",
+    "principal_angle_between",
+    "quat_from_mrp",
+    "shadow",
+    "short_set",
+    "skew",
+]
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """Cross-product matrix ``[v x]`` such that ``skew(v) @ w == cross(v, w)``."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def dcm(sigma: np.ndarray) -> np.ndarray:
+    """Direction cosine matrix ``[BO] = R_o^b`` of the MRP ``sigma = sigma_BO``."""
+    s = np.asarray(sigma, dtype=float)
+    s2 = s @ s
+    S = skew(s)
+    return np.eye(3) + (8.0 * S @ S - 4.0 * (1.0 - s2) * S) / (1.0 + s2) ** 2
+
+
+def mrp_from_dcm(C: np.ndarray) -> np.ndarray:
+    """Short-set MRP of a proper orthogonal DCM (via the quaternion, Shepperd's method)."""
+    C = np.asarray(C, dtype=float)
+    tr = np.trace(C)
+    b2 = np.array([(1 + tr), (1 + 2 * C[0, 0] - tr), (1 + 2 * C[1, 1] - tr),
+                   (1 + 2 * C[2, 2] - tr)]) / 4.0
+    i = int(np.argmax(b2))
+    q = np.empty(4)
+    q[i] = np.sqrt(b2[i])
+    if i == 0:
+        q[1] = (C[1, 2] - C[2, 1]) / (4 * q[0])
+        q[2] = (C[2, 0] - C[0, 2]) / (4 * q[0])
+        q[3] = (C[0, 1] - C[1, 0]) / (4 * q[0])
+    elif i == 1:
+        q[0] = (C[1, 2] - C[2, 1]) / (4 * q[1])
+        q[2] = (C[0, 1] + C[1, 0]) / (4 * q[1])
+        q[3] = (C[2, 0] + C[0, 2]) / (4 * q[1])
+    elif i == 2:
+        q[0] = (C[2, 0] - C[0, 2]) / (4 * q[2])
+        q[1] = (C[0, 1] + C[1, 0]) / (4 * q[2])
+        q[3] = (C[1, 2] + C[2, 1]) / (4 * q[2])
+    else:
+        q[0] = (C[0, 1] - C[1, 0]) / (4 * q[3])
+        q[1] = (C[2, 0] + C[0, 2]) / (4 * q[3])
+        q[2] = (C[1, 2] + C[2, 1]) / (4 * q[3])
+    return mrp_from_quat(q)
+
+
+def quat_from_mrp(sigma: np.ndarray) -> np.ndarray:
+    """Scalar-first unit quaternion of an MRP: ``q0 = (1 - s^2)/(1 + s^2)``."""
+    s = np.asarray(sigma, dtype=float)
+    s2 = s @ s
+    return np.concatenate(([(1.0 - s2) / (1.0 + s2)], 2.0 * s / (1.0 + s2)))
+
+
+def mrp_from_quat(q: np.ndarray) -> np.ndarray:
+    """Short-set MRP of a (not necessarily normalised) scalar-first quaternion."""
+    q = np.asarray(q, dtype=float)
+    q = q / np.linalg.norm(q)
+    if q[0] < 0.0:  # -q is the same attitude; this choice gives |sigma| <= 1
+        q = -q
+    return q[1:] / (1.0 + q[0])
+
+
+def shadow(sigma: np.ndarray) -> np.ndarray:
+    """Shadow MRP ``-sigma / |sigma|^2``: the same attitude, the other rotation sense."""
+    s = np.asarray(sigma, dtype=float)
+    s2 = s @ s
+    if s2 == 0.0:
+        raise ValueError("sigma: the zero MRP has no shadow set (it is at infinity)")
+    return -s / s2
+
+
+def short_set(sigma: np.ndarray) -> np.ndarray:
+    """Return ``sigma`` if ``|sigma| <= 1``, else its shadow set."""
+    s = np.asarray(sigma, dtype=float)
+    return shadow(s) if s @ s > 1.0 else s
+
+
+def T_matrix(sigma: np.ndarray) -> np.ndarray:
+    """Kinematic matrix of Eq. 2: ``sigma_dot = T(sigma) (omega - omega_o)``."""
+    s = np.asarray(sigma, dtype=float)
+    s2 = s @ s
+    return 0.25 * ((1.0 - s2) * np.eye(3) + 2.0 * skew(s) + 2.0 * np.outer(s, s))
+
+
+def T_inverse(sigma: np.ndarray) -> np.ndarray:
+    """``T(sigma)^-1 = 16 / (1 + s^2)^2 T(sigma)^T`` (Schaub and Junkins; under Eq. 30)."""
+    s = np.asarray(sigma, dtype=float)
+    return 16.0 / (1.0 + s @ s) ** 2 * T_matrix(s).T
+
+
+def T_dot(sigma: np.ndarray, sigma_dot: np.ndarray) -> np.ndarray:
+    """Time derivative of ``T(sigma)`` along ``sigma_dot`` (needed by Eq. 25 and 30)."""
+    s = np.asarray(sigma, dtype=float)
+    sd = np.asarray(sigma_dot, dtype=float)
+    return 0.25 * (-2.0 * (s @ sd) * np.eye(3) + 2.0 * skew(sd)
+                   + 2.0 * (np.outer(sd, s) + np.outer(s, sd)))
+
+
+def mrp_relative(sigma_BO: np.ndarray, sigma_RO: np.ndarray) -> np.ndarray:
+    """Short-set MRP ``sigma_BR`` of frame b relative to frame r, both given relative to o.
+
+    ``[BR] = [BO] [RO]^T``; computed through quaternions for accuracy at small angles.
+    """
+    qb = quat_from_mrp(sigma_BO)
+    qr = quat_from_mrp(sigma_RO)
+    # q_BR = q_BO (x) q_RO^-1 in the Schaub convention ([BR] = [BO][OR]).
+    qr_inv = np.array([qr[0], -qr[1], -qr[2], -qr[3]])
+    q = _quat_mult(qb, qr_inv)
+    return mrp_from_quat(q)
+
+
+def _quat_mult(q2: np.ndarray, q1: np.ndarray) -> np.ndarray:
+    """Quaternion of the successive rotation ``[C2][C1]`` (Schaub's composition)."""
+    a0, av = q2[0], q2[1:]
+    b0, bv = q1[0], q1[1:]
+    return np.concatenate(([a0 * b0 - av @ bv], a0 * bv + b0 * av - np.cross(av, bv)))
+
+
+def principal_angle(sigma: np.ndarray) -> float:
+    """Principal rotation angle [rad] in [0, pi] of an MRP (either set)."""
+    s = short_set(sigma)
+    return float(4.0 * np.arctan(np.linalg.norm(s)))
+
+
+def principal_angle_between(sigma_a: np.ndarray, sigma_b: np.ndarray) -> float:
+    """Principal angle [rad] of the attitude error between two attitudes (Tables 2-5)."""
+    return principal_angle(mrp_relative(sigma_a, sigma_b))
