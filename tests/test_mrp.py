@@ -123,3 +123,17 @@ def test_principal_angle_between_small_rotation_is_accurate():
 def test_shadow_of_zero_is_an_error():
     with pytest.raises(ValueError, match="sigma"):
         shadow(np.zeros(3))
+
+
+@given(vec, vec)
+def test_compose_is_dcm_product(a, b):
+    from zpm_models.mrp import mrp_compose
+    np.testing.assert_allclose(dcm(mrp_compose(a, b)), dcm(a) @ dcm(b), atol=1e-10)
+
+
+def test_axis_angle():
+    from zpm_models.mrp import mrp_from_axis_angle
+    s = mrp_from_axis_angle([0, 0, 2.0], np.radians(5.0))
+    assert principal_angle(s) == pytest.approx(np.radians(5.0), rel=1e-13)
+    with pytest.raises(ValueError, match="axis"):
+        mrp_from_axis_angle([0, 0, 0], 1.0)

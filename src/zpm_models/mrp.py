@@ -23,6 +23,8 @@ __all__ = [
     "T_inverse",
     "T_matrix",
     "dcm",
+    "mrp_compose",
+    "mrp_from_axis_angle",
     "mrp_from_dcm",
     "mrp_from_quat",
     "mrp_relative",
@@ -139,6 +141,23 @@ def mrp_relative(sigma_BO: np.ndarray, sigma_RO: np.ndarray) -> np.ndarray:
     qr_inv = np.array([qr[0], -qr[1], -qr[2], -qr[3]])
     q = _quat_mult(qb, qr_inv)
     return mrp_from_quat(q)
+
+
+def mrp_compose(sigma_outer: np.ndarray, sigma_inner: np.ndarray) -> np.ndarray:
+    """Short-set MRP of the successive rotation ``dcm(outer) @ dcm(inner)``.
+
+    E.g. ``mrp_compose(sigma_BR, sigma_RO)`` is ``sigma_BO``.
+    """
+    return mrp_from_quat(_quat_mult(quat_from_mrp(sigma_outer), quat_from_mrp(sigma_inner)))
+
+
+def mrp_from_axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
+    """MRP ``e tan(theta/4)`` (Eq. 1) of a rotation by ``angle`` [rad] about ``axis``."""
+    e = np.asarray(axis, dtype=float)
+    norm = float(np.linalg.norm(e))
+    if not norm > 0.0:
+        raise ValueError(f"axis: must be a non-zero vector, got {e.tolist()}")
+    return short_set(e / norm * np.tan(angle / 4.0))
 
 
 def _quat_mult(q2: np.ndarray, q1: np.ndarray) -> np.ndarray:

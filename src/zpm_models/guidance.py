@@ -1,0 +1,234 @@
+"""Robust tracking guidance of Section 3: trajectory adjusting and tracking controllers.
+
+* Trajectory adjusting controller (Sec. 3.1): traditional tracking (``delta_sigma = 0``),
+  LTAC (Eq. 17) and RTAC (Eq. 18), with the derivatives of Eq. 19-20 and the adjusted
+  trajectory of Eq. 21-23.
+* Trajectory tracking controller (Sec. 3.2): feedback linearisation, Eq. 24-30, gains Eq. 32.
+
+The controller has its own model: its inertia estimate ``J_ctrl`` and its own environment
+model (gravity gradient + aerodynamic, no Eq. 33 disturbance), so that modelling errors act
+as in the paper. ``C``, ``dC/dt`` and ``d2C/dt2`` come from the nominal trajectory.
+
+Misprints corrected here (see ``docs/conventions.md``): ``B4`` uses ``C^T R dC/dt``, not its
+transpose; the feedforward of Eq. 29 is the adjusted ``sigma_hat_ddot`` (Eq. 23).
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+from typing import Any, NamedTuple, Protocol
+
+import numpy as np
+
+from .environment import EnvironmentModel
+from .frames import omega_OI_O
+from .mission import GuidanceGains, MissionData, MissionDataError
+from .mrp import T_dot, T_inverse, T_matrix, dcm, skew
+
+__all__ = [
+    "AdjustedTrajectory",
+    "GuidanceController",
+    "GuidanceOutput",
+    "NominalLike",
+    "Strategy",
+    "adjustment_matrices",
+    "coupling_matrix",
+    "tracking_command",
+    "trajectory_adjustment",
+]
+
+
+class Strategy(enum.Enum):
+    """Trajectory adjusting strategy."""
+
+    TRADITIONAL = "traditional"
+    LTAC = "ltac"
+    RTAC = "rtac"
+
+    @classmethod
+    def parse(cls, value: str | Strategy) -> Strategy:
+        """Strategy from its name (case-insensitive); the error lists the allowed names."""
+        if isinstance(value, Strategy):
+            return value
+        try:
+            return cls(str(value).lower())
+        except ValueError:
+            allowed = [s.value for s in cls]
+            raise MissionDataError(
+                f"strategy: must be one of {allowed}, got {value!r}") from None
+
+    @property
+    def code(self) -> int:
+        """Integer code used by the FMU parameter: 0 traditional, 1 LTAC, 2 RTAC."""
+        return list(Strategy).index(self)
+
+
+class NominalSample(Protocol):
+    """What the guidance reads from the nominal trajectory at one time (see nominal.py)."""
+
+    sigma_BO: np.ndarray
+    sigma_dot: np.ndarray
+    sigma_ddot: np.ndarray
+    omega_BI_B: np.ndarray
+    h_cmg_B: np.ndarray
+    H_O: np.ndarray
+    C: np.ndarray
+    C_dot: np.ndarray
+    C_ddot: np.ndarray
+
+
+class NominalLike(Protocol):
+    """A nominal trajectory: ``sample(t)`` gives a :class:`NominalSample`."""
+
+    t0: float
+    tf: float
+
+    def sample(self, t: float) -> Any: ...
+
+
+def coupling_matrix(strategy: Strategy, k_r1: float, k_r2: float) -> np.ndarray:
+    """``R`` of Eq. 18; the identity for LTAC (Eq. 17 is Eq. 18 with k_r1 = k_r2 = 0)."""
+    if strategy is Strategy.RTAC:
+        return np.array([[1.0, 0.0, -k_r1], [0.0, 1.0, 0.0], [k_r2, 0.0, 1.0]])
+    return np.eye(3)
+
+
+def adjustment_matrices(C: np.ndarray, C_dot: np.ndarray, C_ddot: np.ndarray, R: np.ndarray,
+                        n: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``B1..B4`` of Eq. 19-20, derived by differentiating Eq. 18 along Eq. 15.
+
+    With ``W = [omega_o^o x]``::
+
+        B1 = Cd^T R - C^T R W
+        B2 = C^T R C
+        B3 = Cdd^T R - 2 Cd^T R W + C^T R W^2
+        B4 = 2 Cd^T R C - C^T R W C + C^T R Cd      (printed: C^T R Cd^T, a misprint)
+    """
+    W = skew(omega_OI_O(n))
+    CtR = C.T @ R
+    CdtR = C_dot.T @ R
+    B1 = CdtR - CtR @ W
+    B2 = CtR @ C
+    B3 = C_ddot.T @ R - 2.0 * CdtR @ W + CtR @ W @ W
+    B4 = 2.0 * CdtR @ C - CtR @ W @ C + CtR @ C_dot
+    return B1, B2, B3, B4
+
+
+class AdjustedTrajectory(NamedTuple):
+    """Adjustment (Eq. 18-20) and the adjusted trajectory (Eq. 21-23)."""
+
+    delta_sigma: np.ndarray
+    delta_sigma_dot: np.ndarray
+    delta_sigma_ddot: np.ndarray
+    sigma_hat: np.ndarray
+    sigma_hat_dot: np.ndarray
+    sigma_hat_ddot: np.ndarray
+
+
+def trajectory_adjustment(nom: NominalSample, delta_H_O: np.ndarray, R: np.ndarray, k_a: float,
+                          n: float, active: bool = True) -> AdjustedTrajectory:
+    """Eq. 18-23: adjust the nominal attitude from the total-momentum error ``delta_H_O``.
+
+    ``delta_sigma = -k_a C^T R dH``, ``delta_sigma_dot = -k_a (B1 dH + B2 ds)``,
+    ``delta_sigma_ddot = -k_a (B3 dH + B4 ds + B2 ds_dot)``. ``active=False`` is traditional
+    tracking (all adjustments zero).
+    """
+    if not active:
+        z = np.zeros(3)
+        return AdjustedTrajectory(z, z, z, nom.sigma_BO, nom.sigma_dot, nom.sigma_ddot)
+    B1, B2, B3, B4 = adjustment_matrices(nom.C, nom.C_dot, nom.C_ddot, R, n)
+    ds = -k_a * (nom.C.T @ (R @ delta_H_O))
+    ds_dot = -k_a * (B1 @ delta_H_O + B2 @ ds)
+    ds_ddot = -k_a * (B3 @ delta_H_O + B4 @ ds + B2 @ ds_dot)
+    return AdjustedTrajectory(ds, ds_dot, ds_ddot, nom.sigma_BO + ds, nom.sigma_dot + ds_dot,
+                              nom.sigma_ddot + ds_ddot)
+
+
+def tracking_command(sigma_BO: np.ndarray, omega_BI_B: np.ndarray, J: np.ndarray,
+                     tau_env_B: np.ndarray, n: float, sigma_hat: np.ndarray,
+                     sigma_hat_dot: np.ndarray, sigma_hat_ddot: np.ndarray, k_p: float,
+                     k_d: float) -> np.ndarray:
+    """Feedback-linearising tracking law, Eq. 25-30; returns ``u_cmd`` [Nm], body frame.
+
+    ``v = sigma_hat_ddot + k_p (sigma - sigma_hat) + k_d (sigma_dot - sigma_hat_dot)``
+    (Eq. 27-29), then the inverse transformation of Eq. 30 with
+    ``dR_o^b/dt omega_o^o = -(omega - omega_o) x omega_o``.
+    """
+    C = dcm(sigma_BO)
+    w_o = C @ omega_OI_O(n)
+    w_rel = omega_BI_B - w_o
+    T = T_matrix(sigma_BO)
+    s_dot = T @ w_rel
+    v = sigma_hat_ddot + k_p * (sigma_BO - sigma_hat) + k_d * (s_dot - sigma_hat_dot)
+    Rdot_wo = -np.cross(w_rel, w_o)
+    inner = -T_dot(sigma_BO, s_dot) @ w_rel + T @ Rdot_wo + v
+    return tau_env_B - np.cross(omega_BI_B, J @ omega_BI_B) - J @ (T_inverse(sigma_BO) @ inner)
+
+
+class GuidanceOutput(NamedTuple):
+    """Everything the guidance computes at one instant."""
+
+    u_cmd_B: np.ndarray  # [Nm] commanded CMG torque (u of Eq. 3-4)
+    delta_H_O: np.ndarray  # [Nms] total-momentum error H^o - H~^o
+    adjusted: AdjustedTrajectory  # delta_sigma, sigma_hat and derivatives
+
+
+@dataclass(frozen=True)
+class GuidanceController:
+    """The guidance of Fig. 1: adjusting controller + tracking controller.
+
+    Parameters
+    ----------
+    nominal:
+        The nominal trajectory (σ̃, H̃^o, C, ... at any t).
+    strategy:
+        Traditional tracking, LTAC or RTAC.
+    gains:
+        k_a, k_r1, k_r2 (Eq. 17-18) and omega_n, zeta (Eq. 32).
+    J_ctrl:
+        The controller's inertia estimate [kg m^2], used in Eq. 30, in its gravity-gradient
+        model and in ``H = J omega + h_c``.
+    env_model:
+        The controller's environment model (its ``modelled_B``: gravity gradient + aero).
+    """
+
+    nominal: NominalLike
+    strategy: Strategy
+    gains: GuidanceGains
+    J_ctrl: np.ndarray
+    env_model: EnvironmentModel
+
+    @classmethod
+    def from_mission(cls, mission: MissionData, nominal: NominalLike,
+                     strategy: Strategy | str = Strategy.RTAC,
+                     J_ctrl: np.ndarray | None = None,
+                     gains: GuidanceGains | None = None) -> GuidanceController:
+        """Controller for ``mission``; ``J_ctrl`` defaults to the mission's inertia."""
+        J = np.array(mission.inertia_B if J_ctrl is None else J_ctrl, dtype=float)
+        env = EnvironmentModel.from_mission(mission, inertia_B=J)
+        return cls(nominal, Strategy.parse(strategy), gains or mission.gains, J, env)
+
+    @property
+    def R(self) -> np.ndarray:
+        """Coupling matrix of Eq. 18 for this strategy."""
+        return coupling_matrix(self.strategy, self.gains.k_r1, self.gains.k_r2)
+
+    def command(self, t: float, sigma_BO: np.ndarray, omega_BI_B: np.ndarray,
+                h_cmg_B: np.ndarray) -> GuidanceOutput:
+        """Commanded torque from the measured state at time ``t`` [s]."""
+        n = self.env_model.n
+        nom = self.nominal.sample(t)
+        H_O = dcm(sigma_BO).T @ (self.J_ctrl @ omega_BI_B + h_cmg_B)
+        dH = H_O - nom.H_O
+        adj = trajectory_adjustment(nom, dH, self.R, self.gains.k_a, n,
+                                    active=self.strategy is not Strategy.TRADITIONAL)
+        tau = self.env_model.modelled_B(sigma_BO, t)
+        u = tracking_command(sigma_BO, omega_BI_B, self.J_ctrl, tau, n, adj.sigma_hat,
+                             adj.sigma_hat_dot, adj.sigma_hat_ddot, self.gains.k_p,
+                             self.gains.k_d)
+        if not np.all(np.isfinite(u)):
+            raise FloatingPointError(
+                f"guidance: non-finite command at t = {t:g} s (sigma_BO = {sigma_BO.tolist()})")
+        return GuidanceOutput(u, dH, adj)
+
