@@ -1,0 +1,57 @@
+"""``zpm truth SCENARIO``: run a scenario with the monolithic truth model (one ODE)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+NAME = "truth"
+HELP = "run a Section 4 scenario with the monolithic truth model and print its table"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", help="scenario name (4.1, 4.2, 4.3) or path to a .toml file")
+    p.add_argument("--strategy", action="append", choices=["traditional", "ltac", "rtac"],
+                   help="run only this strategy (repeatable); default: the scenario's")
+    p.add_argument("--rtol", type=float, default=1e-9, help="relative tolerance (1e-9)")
+    p.add_argument("--method", default="DOP853", help="solve_ivp method (DOP853)")
+    p.add_argument("--out", type=Path, help="write metrics JSON here")
+
+
+def run(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from cosim.scenario import load_scenario
+    from cosim.tables import format_single_table
+    from zpm_models.guidance import Strategy
+    from zpm_models.nominal import load_default_nominal
+    from zpm_models.truth import SolverSettings, simulate_truth
+
+    console = Console(stderr=True)
+    sc = load_scenario(args.scenario)
+    strategies = [Strategy.parse(s) for s in args.strategy] if args.strategy else sc.strategies
+    nominal = load_default_nominal()
+    settings = SolverSettings(method=args.method, rtol=args.rtol)
+    ours, paper, problems = {}, {}, 0
+    for s in strategies:
+        t0 = time.perf_counter()
+        with console.status(f"truth model: {sc.name} {s.value} ..."):
+            try:
+                res = simulate_truth(sc.case(s), nominal, settings)
+            except (RuntimeError, FloatingPointError) as exc:
+                console.print(f"[red]{s.value} failed: {exc}")
+                problems += 1
+                continue
+        console.print(f"{s.value}: {time.perf_counter() - t0:.1f} s, {res.n_rhs} evaluations, "
+                      f"{res.n_switches} limiter switches")
+        ours[s] = res.metrics.as_dict()
+        paper[s] = {m: sc.paper_value(s, m) for m in ours[s]}
+    print(format_single_table(sc.title + " (truth model)", ours, paper,
+                              [s for s in strategies if s in ours]))
+    if args.out:
+        tmp = args.out.with_name(args.out.name + ".tmp")
+        tmp.write_text(json.dumps({s.value: v for s, v in ours.items()}, indent=2))
+        tmp.replace(args.out)
+    return problems

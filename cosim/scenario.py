@@ -1,0 +1,249 @@
+"""Scenario files: the cases of Section 4 as validated data (``scenarios/*.toml``).
+
+A scenario names the strategies to run, the initial errors, what differs in the plant
+(inertia, the Eq. 33 disturbance), what the controller knows, optional Monte-Carlo
+dispersions and the paper's values to print beside ours. Unknown keys are errors.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from zpm_models.guidance import Strategy
+from zpm_models.metrics import TERMINAL_METRIC_NAMES
+from zpm_models.mission import MissionData, MissionDataError
+from zpm_models.mrp import mrp_from_axis_angle
+from zpm_models.truth import Case
+
+__all__ = ["SCENARIO_DIR", "Dispersion", "Scenario", "ScenarioError", "list_scenarios",
+           "load_scenario"]
+
+SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
+
+
+class ScenarioError(MissionDataError):
+    """Invalid scenario file; the message names the file, the key and what is allowed."""
+
+
+def _check_keys(where: str, data: Mapping[str, Any], allowed: set[str]) -> None:
+    if not isinstance(data, Mapping):
+        raise ScenarioError(f"{where}: expected a table, got {type(data).__name__}")
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise ScenarioError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(allowed)}")
+
+
+def _vec3(where: str, value: Any) -> np.ndarray:
+    try:
+        v = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ScenarioError(f"{where}: expected 3 numbers, got {value!r}") from None
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise ScenarioError(f"{where}: expected 3 finite numbers, got {value!r}")
+    return v
+
+
+def _num(where: str, value: Any, lo: float, hi: float = math.inf) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ScenarioError(f"{where}: expected a number in [{lo:g}, {hi:g}], got {value!r}")
+    if not (lo <= float(value) <= hi):
+        raise ScenarioError(f"{where}: must be in [{lo:g}, {hi:g}], got {value!r}")
+    return float(value)
+
+
+def _random_unit(rng: np.random.Generator) -> np.ndarray:
+    v = rng.normal(size=3)
+    return v / np.linalg.norm(v)
+
+
+@dataclass(frozen=True)
+class Dispersion:
+    """Monte-Carlo dispersions of Tables 3-5 (random directions, fixed magnitudes)."""
+
+    samples: int
+    seed: int
+    attitude_error_deg: float = 0.0
+    omega_error_n: float = 0.0
+    h_cmg_error: float = 0.0
+    principal_moment_scale: tuple[float, float] | None = None
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One scenario of Section 4."""
+
+    name: str
+    title: str
+    strategies: tuple[Strategy, ...]
+    mission: MissionData
+    h_cmg_error_B: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    omega_error_B: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    attitude_error_BO: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    inertia_scale: float = 1.0
+    v_d_B: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    controller_knows_inertia: bool = True
+    dispersion: Dispersion | None = None
+    paper: dict[str, Any] = field(default_factory=dict)
+    source: str = ""
+
+    # ------------------------------------------------------------------ cases
+    def case(self, strategy: Strategy | str) -> Case:
+        """The single-run case for one strategy."""
+        J_true = self.inertia_scale * self.mission.inertia_B
+        return self._case(strategy, self.attitude_error_BO, self.omega_error_B,
+                          self.h_cmg_error_B, J_true)
+
+    def sample_case(self, strategy: Strategy | str, index: int) -> tuple[Case, dict[str, Any]]:
+        """Monte-Carlo sample ``index`` (same draw for every strategy) and its parameters."""
+        d = self.dispersion
+        if d is None:
+            raise ScenarioError(f"{self.name}: no [dispersion] table, not a Monte-Carlo scenario")
+        if not 0 <= index < d.samples:
+            raise ScenarioError(f"sample index: must be in [0, {d.samples - 1}], got {index}")
+        rng = np.random.default_rng([d.seed, index])
+        att = mrp_from_axis_angle(_random_unit(rng), math.radians(d.attitude_error_deg))
+        dw = _random_unit(rng) * d.omega_error_n * self.mission.orbit_rate
+        dh = _random_unit(rng) * d.h_cmg_error
+        scale = np.ones(3)
+        if d.principal_moment_scale is not None:
+            scale = rng.uniform(*d.principal_moment_scale, size=3)
+        J_true = self.mission.with_inertia_scale(scale).inertia_B * self.inertia_scale
+        params = {"index": index, "attitude_error_BO": att.tolist(), "omega_error_B": dw.tolist(),
+                  "h_cmg_error_B": dh.tolist(), "principal_moment_scale": scale.tolist()}
+        return self._case(strategy, att, dw, dh, J_true), params
+
+    def _case(self, strategy: Strategy | str, att: np.ndarray, dw: np.ndarray, dh: np.ndarray,
+              J_true: np.ndarray) -> Case:
+        J_ctrl = J_true if self.controller_knows_inertia else self.mission.inertia_B
+        return Case(mission=self.mission, strategy=Strategy.parse(strategy),
+                    attitude_error_BO=att, omega_error_B=dw, h_cmg_error_B=dh,
+                    inertia_true_B=J_true, inertia_ctrl_B=J_ctrl, v_d_B=self.v_d_B)
+
+    def paper_value(self, strategy: Strategy, metric: str, stat: str | None = None
+                    ) -> float | None:
+        """The paper's number for a strategy and metric (``stat`` average/maximum for MC)."""
+        entry = self.paper.get(strategy.value, {})
+        if stat is not None:
+            entry = entry.get(stat, {})
+        return entry.get(metric)
+
+    # ------------------------------------------------------------------ loading
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], source: str = "<dict>") -> Scenario:
+        top = {"name", "title", "strategies", "initial_error", "plant", "controller",
+               "dispersion", "paper", "mission"}
+        _check_keys(source, data, top)
+        for key in ("name", "title"):
+            if not isinstance(data.get(key), str):
+                raise ScenarioError(f"{source}: '{key}' must be a string")
+        strategies = data.get("strategies", [s.value for s in Strategy])
+        if not isinstance(strategies, list) or not strategies:
+            raise ScenarioError(f"{source}: 'strategies' must be a non-empty list")
+        try:
+            strat = tuple(Strategy.parse(s) for s in strategies)
+        except MissionDataError as exc:
+            raise ScenarioError(f"{source}: {exc}") from None
+        try:
+            mission = MissionData.from_dict(data.get("mission", {}))
+        except MissionDataError as exc:
+            raise ScenarioError(f"{source}: mission.{exc}") from None
+
+        ie = data.get("initial_error", {})
+        _check_keys(f"{source}: initial_error", ie,
+                    {"h_cmg_B", "omega_B", "attitude_axis_B", "attitude_angle_deg"})
+        att = np.zeros(3)
+        if "attitude_angle_deg" in ie:
+            angle = _num(f"{source}: initial_error.attitude_angle_deg",
+                         ie["attitude_angle_deg"], 0.0, 180.0)
+            axis = _vec3(f"{source}: initial_error.attitude_axis_B",
+                         ie.get("attitude_axis_B", [1.0, 0.0, 0.0]))
+            att = mrp_from_axis_angle(axis, math.radians(angle))
+        plant = data.get("plant", {})
+        _check_keys(f"{source}: plant", plant, {"inertia_scale", "disturbance_v_d_B"})
+        ctrl = data.get("controller", {})
+        _check_keys(f"{source}: controller", ctrl, {"knows_actual_inertia"})
+        knows = ctrl.get("knows_actual_inertia", True)
+        if not isinstance(knows, bool):
+            raise ScenarioError(f"{source}: controller.knows_actual_inertia must be true/false")
+
+        disp = None
+        if "dispersion" in data:
+            dd = data["dispersion"]
+            _check_keys(f"{source}: dispersion", dd,
+                        {"samples", "seed", "attitude_error_deg", "omega_error_n",
+                         "h_cmg_error", "principal_moment_scale"})
+            pms = dd.get("principal_moment_scale")
+            if pms is not None:
+                if (not isinstance(pms, list) or len(pms) != 2
+                        or not 0 < pms[0] <= pms[1] < 10):
+                    raise ScenarioError(f"{source}: dispersion.principal_moment_scale must be "
+                                        f"[lo, hi] with 0 < lo <= hi < 10, got {pms!r}")
+                pms = (float(pms[0]), float(pms[1]))
+            samples = dd.get("samples", 100)
+            seed = dd.get("seed", 0)
+            if not isinstance(samples, int) or samples < 1:
+                raise ScenarioError(f"{source}: dispersion.samples must be an integer >= 1")
+            if not isinstance(seed, int) or seed < 0:
+                raise ScenarioError(f"{source}: dispersion.seed must be an integer >= 0")
+            disp = Dispersion(
+                samples=samples, seed=seed,
+                attitude_error_deg=_num(f"{source}: dispersion.attitude_error_deg",
+                                        dd.get("attitude_error_deg", 0.0), 0.0, 180.0),
+                omega_error_n=_num(f"{source}: dispersion.omega_error_n",
+                                   dd.get("omega_error_n", 0.0), 0.0, 10.0),
+                h_cmg_error=_num(f"{source}: dispersion.h_cmg_error",
+                                 dd.get("h_cmg_error", 0.0), 0.0, mission.cmg.h_max),
+                principal_moment_scale=pms)
+
+        paper = data.get("paper", {})
+        _check_keys(f"{source}: paper", paper, {s.value for s in Strategy})
+        for strategy, entry in paper.items():
+            tables = [entry[k] for k in entry] if disp is not None else [entry]
+            if disp is not None:
+                _check_keys(f"{source}: paper.{strategy}", entry, {"average", "maximum"})
+            for table in tables:
+                _check_keys(f"{source}: paper.{strategy}", table, set(TERMINAL_METRIC_NAMES))
+
+        return cls(
+            name=data["name"], title=data["title"], strategies=strat, mission=mission,
+            h_cmg_error_B=_vec3(f"{source}: initial_error.h_cmg_B", ie.get("h_cmg_B", [0, 0, 0])),
+            omega_error_B=_vec3(f"{source}: initial_error.omega_B", ie.get("omega_B", [0, 0, 0])),
+            attitude_error_BO=att,
+            inertia_scale=_num(f"{source}: plant.inertia_scale", plant.get("inertia_scale", 1.0),
+                               0.5, 2.0),
+            v_d_B=_vec3(f"{source}: plant.disturbance_v_d_B",
+                        plant.get("disturbance_v_d_B", [0, 0, 0])),
+            controller_knows_inertia=knows, dispersion=disp, paper=dict(paper), source=source)
+
+    @classmethod
+    def load(cls, path: str | Path) -> Scenario:
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as exc:
+            raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+        return cls.from_dict(data, source=str(path))
+
+
+def list_scenarios() -> list[str]:
+    """Names of the shipped scenarios."""
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """A shipped scenario by name (``4.1``, ``table3``) or any scenario file by path."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml" and p.exists():
+        return Scenario.load(p)
+    candidate = SCENARIO_DIR / f"{name_or_path}.toml"
+    if candidate.exists():
+        return Scenario.load(candidate)
+    raise ScenarioError(f"scenario: no file {name_or_path!r}; shipped scenarios: "
+                        f"{list_scenarios()}")
