@@ -1,0 +1,356 @@
+"""Build the FMUs of ``fmus/`` with PythonFMU: one folder per FMU, described by ``fmu.toml``.
+
+A folder ``fmus/<name>/`` with an ``fmu.toml`` is an FMU::
+
+    [fmu]
+    script = "zpm_plant.py"        # slave script (one Fmi2Slave subclass); stem = "zpm_plant"
+    models = ["mission"]           # zpm_models modules to bundle
+    data = []                      # glob patterns of files in src/zpm_models/data/ to bundle
+    extra = []                     # further files of the folder (.py names must start with stem_)
+    documentation = ["readme.md"]  # copied to documentation/ in the .fmu
+
+    [options]                      # optional: PythonFMU model options (CoSimulation attributes)
+    canGetAndSetFMUstate = true
+
+Bundling. PythonFMU imports the slave module by name once per process, and so does Python
+with everything the slave imports: two FMUs whose modules share a name silently run the
+first one's code. So every module inside an FMU carries the FMU's stem:
+
+* ``fmus/_common/fmu_common.py`` becomes ``<stem>_common.py``;
+* the listed ``zpm_models`` modules become the package ``<stem>_models`` (with an empty
+  ``__init__``; relative imports between them keep working; the listed data files go to
+  ``<stem>_models/data/``);
+* in all bundled sources the whole words ``zpm_models`` and ``fmu_common`` are rewritten to
+  those names.
+
+The build then checks that every import in the bundle is the standard library, numpy, scipy,
+pythonfmu or a bundled module (the FMU needs no installed project), runs PythonFMU's builder in
+a fresh subprocess (its builder imports the script, which must not leak into this process),
+and checks the result: ``fmpy.validation.validate_fmu`` must report no problem and the
+resources must hold only modules named after the FMU. ``check_unique`` refuses two FMUs
+whose module names collide.
+"""
+
+from __future__ import annotations
+
+import ast
+import fnmatch
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import tomllib
+import zipfile
+from collections.abc import Iterable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+__all__ = [
+    "BuildError",
+    "FmuSpec",
+    "build_all",
+    "build_fmu",
+    "check_fmu",
+    "check_unique",
+    "discover",
+    "load_spec",
+]
+
+ROOT = Path(__file__).resolve().parents[1]
+FMUS_DIR = ROOT / "fmus"
+MODELS_DIR = ROOT / "src" / "zpm_models"
+COMMON = FMUS_DIR / "_common" / "fmu_common.py"
+DEFAULT_DEST = ROOT / "build" / "fmus"
+
+# PythonFMU model options every zpm FMU gets unless its fmu.toml overrides them.
+DEFAULT_OPTIONS: dict[str, Any] = {
+    "canGetAndSetFMUstate": True,
+    "canSerializeFMUstate": True,
+    "canHandleVariableCommunicationStepSize": True,
+    "needsExecutionTool": True,  # a Python 3 interpreter with numpy (and scipy) is needed
+}
+THIRD_PARTY_ALLOWED = frozenset({"numpy", "scipy", "pythonfmu"})
+_FMU_KEYS = frozenset({"script", "models", "data", "extra", "documentation"})
+
+
+class BuildError(RuntimeError):
+    """An FMU could not be built; the message names the FMU and the problem."""
+
+
+@dataclass(frozen=True)
+class FmuSpec:
+    """One FMU folder, as described by its ``fmu.toml``."""
+
+    folder: Path
+    script: str
+    models: tuple[str, ...] = ()
+    data: tuple[str, ...] = ()
+    extra: tuple[str, ...] = ()
+    documentation: tuple[str, ...] = ()
+    options: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def stem(self) -> str:
+        return Path(self.script).stem
+
+    @property
+    def common_module(self) -> str:
+        return f"{self.stem}_common"
+
+    @property
+    def models_package(self) -> str:
+        return f"{self.stem}_models"
+
+    def module_names(self) -> set[str]:
+        """Top-level module names this FMU puts on ``sys.path``."""
+        names = {self.stem, self.common_module}
+        if self.models:
+            names.add(self.models_package)
+        names |= {Path(e).stem for e in self.extra if e.endswith(".py")}
+        return names
+
+
+def load_spec(folder: Path) -> FmuSpec:
+    """Read and check ``folder/fmu.toml``."""
+    folder = Path(folder)
+    path = folder / "fmu.toml"
+    try:
+        data = tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise BuildError(f"{path}: cannot read ({exc})") from exc
+    unknown = set(data) - {"fmu", "options"}
+    if unknown:
+        raise BuildError(f"{path}: unknown table(s) {sorted(unknown)}; allowed: fmu, options")
+    fmu = data.get("fmu", {})
+    bad = set(fmu) - _FMU_KEYS
+    if bad:
+        raise BuildError(f"{path}: unknown key(s) {sorted(bad)} in [fmu]; "
+                         f"allowed: {sorted(_FMU_KEYS)}")
+    if "script" not in fmu:
+        raise BuildError(f"{path}: [fmu] script is required")
+    spec = FmuSpec(folder=folder, script=str(fmu["script"]),
+                   models=tuple(fmu.get("models", ())), data=tuple(fmu.get("data", ())),
+                   extra=tuple(fmu.get("extra", ())),
+                   documentation=tuple(fmu.get("documentation", ())),
+                   options={**DEFAULT_OPTIONS, **data.get("options", {})})
+    if not re.fullmatch(r"[a-z][a-z0-9_]*\.py", spec.script):
+        raise BuildError(f"{path}: script must be a lower-case Python file name, "
+                         f"got {spec.script!r}")
+    if not (folder / spec.script).is_file():
+        raise BuildError(f"{path}: script {spec.script} not found in {folder}")
+    for m in spec.models:
+        if not (MODELS_DIR / f"{m}.py").is_file():
+            raise BuildError(f"{path}: zpm_models module {m!r} not found in {MODELS_DIR}")
+    for e in spec.extra:
+        if not (folder / e).is_file():
+            raise BuildError(f"{path}: extra file {e!r} not found in {folder}")
+        if e.endswith(".py") and not Path(e).stem.startswith(spec.stem + "_"):
+            raise BuildError(f"{path}: extra module {e!r} must be named {spec.stem}_*.py "
+                             "(module names must be unique per FMU)")
+    for d in spec.documentation:
+        if not (folder / d).is_file():
+            raise BuildError(f"{path}: documentation file {d!r} not found in {folder}")
+    return spec
+
+
+def discover(fmus_dir: Path = FMUS_DIR) -> list[FmuSpec]:
+    """All FMU folders (those with an ``fmu.toml``) under ``fmus_dir``, sorted by name."""
+    return [load_spec(p.parent) for p in sorted(Path(fmus_dir).glob("*/fmu.toml"))
+            if not p.parent.name.startswith("_")]
+
+
+def check_unique(specs: Sequence[FmuSpec]) -> None:
+    """Refuse FMUs whose bundled module names collide (PythonFMU's one-import-per-process)."""
+    seen: dict[str, Path] = {}
+    for s in specs:
+        for name in sorted(s.module_names()):
+            if name in seen:
+                raise BuildError(f"module name {name!r} of {s.folder} is also used by "
+                                 f"{seen[name]}: PythonFMU would run one FMU's code for both")
+            seen[name] = s.folder
+
+
+# ---------------------------------------------------------------------- staging
+def _rewrite(text: str, spec: FmuSpec) -> str:
+    text = re.sub(r"\bzpm_models\b", spec.models_package, text)
+    return re.sub(r"\bfmu_common\b", spec.common_module, text)
+
+
+def _import_time_nodes(tree: ast.AST) -> Iterable[ast.AST]:
+    """Nodes executed at import (function bodies are skipped: lazy optional imports there,
+    such as mission.save's tomli_w, do not make the FMU depend on them)."""
+    todo = [tree]
+    while todo:
+        node = todo.pop()
+        yield node
+        for child in ast.iter_child_nodes(node):
+            if not isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda):
+                todo.append(child)
+
+
+def _check_imports(path: Path, allowed: set[str], package_modules: set[str] | None) -> list[str]:
+    """Imports of a bundled file that the FMU could not satisfy on a bare host."""
+    problems = []
+    tree = ast.parse(path.read_text(), filename=str(path))
+    std = set(sys.stdlib_module_names)
+    for node in _import_time_nodes(tree):
+        names: list[str] = []
+        if isinstance(node, ast.Import):
+            names = [a.name.split(".")[0] for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                if package_modules is None:
+                    problems.append(f"{path.name}:{node.lineno}: relative import outside the "
+                                    "bundled package")
+                    continue
+                targets = [node.module.split(".")[0]] if node.module else [
+                    a.name for a in node.names]
+                problems += [f"{path.name}:{node.lineno}: imports .{t}, which is not bundled "
+                             "(add it to models in fmu.toml)"
+                             for t in targets if t not in package_modules]
+                continue
+            names = [node.module.split(".")[0]] if node.module else []
+        for n in names:
+            if n not in std and n not in THIRD_PARTY_ALLOWED and n not in allowed:
+                problems.append(f"{path.name}:{node.lineno}: imports {n!r}, which is neither "
+                                "bundled nor the standard library, numpy, scipy or pythonfmu")
+    return problems
+
+
+def stage(spec: FmuSpec, stage_dir: Path) -> tuple[Path, list[Path]]:
+    """Copy and rewrite the FMU's sources into ``stage_dir``; return (script, project files)."""
+    stage_dir.mkdir(parents=True, exist_ok=True)
+    script = stage_dir / spec.script
+    script.write_text(_rewrite((spec.folder / spec.script).read_text(), spec))
+    common = stage_dir / f"{spec.common_module}.py"
+    common.write_text(_rewrite(COMMON.read_text(), spec))
+    project: list[Path] = [common]
+    pkg_modules: set[str] = set()
+    if spec.models:
+        pkg = stage_dir / spec.models_package
+        pkg.mkdir()
+        (pkg / "__init__.py").write_text(
+            f'"""zpm_models modules bundled for the {spec.stem} FMU (private copy)."""\n')
+        for m in spec.models:
+            (pkg / f"{m}.py").write_text(_rewrite((MODELS_DIR / f"{m}.py").read_text(), spec))
+            pkg_modules.add(m)
+        files = sorted(p for p in (MODELS_DIR / "data").glob("*") if p.is_file()) \
+            if (MODELS_DIR / "data").is_dir() else []
+        for pattern in spec.data:
+            hits = [p for p in files if fnmatch.fnmatch(p.name, pattern)]
+            if not hits:
+                raise BuildError(f"{spec.folder}: data pattern {pattern!r} matches no file in "
+                                 f"{MODELS_DIR / 'data'}")
+            (pkg / "data").mkdir(exist_ok=True)
+            for p in hits:
+                shutil.copy2(p, pkg / "data" / p.name)
+        project.append(pkg)
+    for e in spec.extra:
+        dst = stage_dir / Path(e).name
+        src = spec.folder / e
+        if e.endswith(".py"):
+            dst.write_text(_rewrite(src.read_text(), spec))
+        else:
+            shutil.copy2(src, dst)
+        project.append(dst)
+    allowed = spec.module_names()
+    problems = _check_imports(script, allowed, None) + _check_imports(common, allowed, None)
+    for p in project:
+        if p.is_dir():
+            for f in sorted(p.glob("*.py")):
+                problems += _check_imports(f, allowed, pkg_modules | {"data"})
+        elif p.suffix == ".py" and p != common:
+            problems += _check_imports(p, allowed, None)
+    if problems:
+        raise BuildError(f"{spec.folder.name}: " + "; ".join(problems))
+    return script, project
+
+
+_BUILD_CODE = """
+import json, sys
+from pythonfmu.builder import FmuBuilder
+a = json.loads(sys.argv[1])
+p = FmuBuilder.build_FMU(a["script"], dest=a["dest"], project_files=a["project"],
+                         documentation_folder=a["doc"], **a["options"])
+print(p)
+"""
+
+
+def build_fmu(spec: FmuSpec, dest: Path = DEFAULT_DEST, validate: bool = True) -> Path:
+    """Build one FMU into ``dest``; returns the path of the ``.fmu``."""
+    dest = Path(dest).resolve()
+    dest.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=f"zpm_build_{spec.stem}_") as tmp:
+        stage_dir = Path(tmp) / "src"
+        script, project = stage(spec, stage_dir)
+        doc = None
+        if spec.documentation:
+            doc = Path(tmp) / "doc"
+            doc.mkdir()
+            for d in spec.documentation:
+                shutil.copy2(spec.folder / d, doc / Path(d).name)
+        out = Path(tmp) / "out"
+        args = {"script": str(script), "dest": str(out), "project": [str(p) for p in project],
+                "doc": None if doc is None else str(doc),
+                "options": {k: str(v).lower() if isinstance(v, bool) else v
+                            for k, v in spec.options.items()}}
+        env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}
+        env.pop("PYTHONPATH", None)
+        proc = subprocess.run([sys.executable, "-c", _BUILD_CODE, json.dumps(args)],
+                              cwd=stage_dir, env=env, capture_output=True, text=True,
+                              check=False)
+        if proc.returncode != 0:
+            raise BuildError(f"{spec.folder.name}: PythonFMU build failed:\n{proc.stderr}")
+        built = Path(proc.stdout.strip().splitlines()[-1])
+        target = dest / built.name
+        tmp_target = target.with_name(target.name + ".tmp")
+        shutil.copy2(built, tmp_target)
+        tmp_target.replace(target)
+    if validate:
+        problems = check_fmu(target, spec)
+        if problems:
+            raise BuildError(f"{target.name}: " + "; ".join(problems))
+    return target
+
+
+def check_fmu(path: Path, spec: FmuSpec | None = None) -> list[str]:
+    """Problems of a built FMU: ``fmpy validate`` and the module-name uniqueness rule."""
+    from fmpy.validation import validate_fmu
+
+    problems = list(validate_fmu(str(path)))
+    if spec is not None:
+        with zipfile.ZipFile(path) as zf:
+            top = {Path(n).relative_to("resources").parts[0] for n in zf.namelist()
+                   if n.startswith("resources/") and n != "resources/"}
+        modules = {Path(t).stem if t.endswith(".py") else t for t in top} - {
+            "slavemodule", "pythonfmu"}
+        modules = {m for m in modules if not m.endswith(".txt")}
+        foreign = sorted(m for m in modules if not (m == spec.stem
+                                                     or m.startswith(spec.stem + "_")))
+        if foreign:
+            problems.append(f"resources hold modules not named after the FMU: {foreign}")
+    return problems
+
+
+def build_all(dest: Path = DEFAULT_DEST, names: Iterable[str] | None = None,
+              validate: bool = True, fmus_dir: Path = FMUS_DIR,
+              jobs: int | None = None) -> dict[str, Path]:
+    """Build every FMU folder (or those in ``names``, by folder name); returns name -> path."""
+    specs = discover(fmus_dir)
+    check_unique(specs)
+    if names is not None:
+        wanted = set(names)
+        unknown = wanted - {s.folder.name for s in specs}
+        if unknown:
+            raise BuildError(f"unknown FMU(s) {sorted(unknown)}; available: "
+                             f"{[s.folder.name for s in specs]}")
+        specs = [s for s in specs if s.folder.name in wanted]
+    with ThreadPoolExecutor(max_workers=jobs or max(1, min(len(specs), os.cpu_count() or 1))
+                            ) as ex:
+        futures = {s.folder.name: ex.submit(build_fmu, s, dest, validate) for s in specs}
+        return {name: f.result() for name, f in futures.items()}
