@@ -13,6 +13,7 @@ import sys
 # Subcommand modules under cosim.commands, in the order the help lists them.
 COMMANDS = [
     "mission",
+    "plan",
     "truth",
     "build",
 ]

@@ -1,0 +1,69 @@
+"""``zpm plan``: plan the momentum-optimal nominal ZPM trajectory (Section 4).
+
+Solves the optimal control problem with CasADi/IPOPT (see ``docs/planner.md``), writes the
+nominal data file (default: the shipped ``src/zpm_models/data/nominal_v1.npz``) and, with
+``--plot``, PNGs of the reference against the limits.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+NAME = "plan"
+HELP = "plan the momentum-optimal nominal trajectory (CasADi/IPOPT) and write its data file"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--mission", metavar="FILE",
+                   help="mission file (.json or .toml); default: the paper's (Section 4)")
+    p.add_argument("--objective", choices=("integral", "min_peak"), default="integral",
+                   help="integral of |h_c|^2 (default) or minimum peak |h_c|")
+    p.add_argument("--intervals", type=int, default=None,
+                   help="collocation intervals between the end windows")
+    p.add_argument("--degree", type=int, default=None, help="Radau collocation degree")
+    p.add_argument("--output", "-o", metavar="PATH",
+                   help="data file to write; default: the shipped nominal_v1.npz")
+    p.add_argument("--no-write", action="store_true", help="plan and report, write nothing")
+    p.add_argument("--plot", nargs="?", const=".", metavar="DIR",
+                   help="write PNGs of sigma, omega, |h_c| and |h_c dot| to DIR (default .)")
+    p.add_argument("--verbose", "-v", action="store_true", help="show IPOPT's iterations")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress display")
+
+
+def run(args: argparse.Namespace) -> int:
+    from zpm_models.mission import MissionData, paper_mission
+    from zpm_models.planner import PlannerError, PlannerSettings, plan, write_nominal_file
+
+    mission = MissionData.load(args.mission) if args.mission else paper_mission()
+    changes: dict = {"objective": args.objective}
+    if args.intervals is not None:
+        changes["n_intervals"] = args.intervals
+    if args.degree is not None:
+        changes["degree"] = args.degree
+    settings = PlannerSettings(**changes)
+    try:
+        result = plan(mission, settings, verbose=args.verbose, progress=not args.quiet)
+    except PlannerError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    s = result.summary()
+    total = sum(result.timings.values())
+    print(f"planned in {total:.1f} s ({result.solution.iterations} IPOPT iterations, "
+          f"{result.solution.status})")
+    print(f"peak |h_c| = {s['peak_h']:.1f} Nms ({100 * s['peak_h_over_h_max']:.1f} % of h_max), "
+          f"max |h_c dot| = {s['max_hdot']:.2f} Nm "
+          f"({100 * s['max_hdot_over_plan_limit']:.2f} % of the planning limit)")
+    print(f"boundary errors: sigma {max(s['sigma0_error'], s['sigmaf_error']):.2e}, "
+          f"omega {max(s['omega0_error'], s['omegaf_error']):.2e} rad/s, "
+          f"h_c {max(s['h0_error'], s['hf_error']):.2e} Nms")
+    if not args.no_write:
+        path = write_nominal_file(result, args.output)
+        print(f"wrote {path}")
+    if args.plot is not None:
+        from zpm_models.planner import plot_result
+
+        for f in plot_result(result, mission, Path(args.plot)):
+            print(f"wrote {f}")
+    return 0

@@ -1,0 +1,309 @@
+"""The nominal ZPM trajectory: load the planner's data file and evaluate the reference.
+
+This module imports only numpy, scipy and the numpy modules of zpm_models: it is bundled
+into the guidance FMU. The data file is written by :mod:`zpm_models.planner`
+(``zpm plan``); the default is the shipped ``data/nominal_v1.npz``.
+
+What the reference is (see ``docs/planner.md``)
+-----------------------------------------------
+* ``sigma~(t)``: the C2 cubic spline through dense samples of the collocation solution, with
+  the end slopes of Table 1 (Eq. 2); its knots and knot slopes are in the file, and on each
+  knot interval it is evaluated as the cubic Hermite polynomial of those (which is the
+  spline exactly). ``sigma~_dot`` and ``sigma~_ddot`` are its derivatives.
+* ``omega~ = T(sigma~)^-1 sigma~_dot + R_o^b(sigma~) [0, -n, 0]`` (inverse kinematics of
+  Eq. 2), at any t.
+* ``H~^o``: Eq. 8 integrated along ``sigma~`` from ``R(sigma0)^T (J omega0 + h0)``; stored on
+  the knots with its exact derivative (Eq. 8) and evaluated by cubic Hermite interpolation.
+* ``h~_c = R_o^b H~^o - J omega~`` (Eq. 7, 13).
+* ``C = d tau_e^o / d sigma`` (Eq. 14) and its total time derivatives ``dC/dt``,
+  ``d^2C/dt^2`` (Eq. 19-20) along ``sigma~``, exact (symbolic) at the knots, each evaluated
+  between knots by the cubic Hermite polynomial of its value and its (exact) next
+  derivative.
+
+The evaluation of :meth:`NominalTrajectory.sample` is a bisection over the knots and a few
+small array operations on precomputed coefficients (no scipy objects per call).
+"""
+
+from __future__ import annotations
+
+import bisect
+import functools
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .environment import EnvironmentModel
+from .mission import MissionData
+
+__all__ = [
+    "FORMAT_VERSION",
+    "NominalDataError",
+    "NominalSample",
+    "NominalTrajectory",
+    "default_nominal_path",
+    "load_default_nominal",
+]
+
+FORMAT_VERSION = 1
+
+# Arrays a version-1 file must hold, with their trailing shapes.
+_REQUIRED = {
+    "t": (), "sigma_BO": (3,), "sigma_dot": (3,), "sigma_ddot": (3,), "omega_BI_B": (3,),
+    "h_cmg_B": (3,), "H_O": (3,), "H_O_dot": (3,), "C": (3, 3), "C_dot": (3, 3),
+    "C_ddot": (3, 3), "C_dddot_start": (3, 3), "C_dddot_end": (3, 3),
+}
+
+
+class NominalDataError(ValueError):
+    """The nominal data file is missing, of another version, or corrupt."""
+
+
+def default_nominal_path() -> Path:
+    """The shipped nominal data file, ``zpm_models/data/nominal_v1.npz``."""
+    return Path(__file__).resolve().parent / "data" / f"nominal_v{FORMAT_VERSION}.npz"
+
+
+def _content_hash(arrays: dict[str, np.ndarray]) -> str:
+    """SHA-256 of the arrays (names, dtypes, shapes, bytes; sorted by name).
+
+    Same definition as ``zpm_models.planner.content_hash`` (kept here so that this module
+    does not import the planner, which needs CasADi).
+    """
+    hsh = hashlib.sha256()
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        hsh.update(name.encode())
+        hsh.update(str(a.dtype).encode())
+        hsh.update(str(a.shape).encode())
+        hsh.update(a.tobytes())
+    return hsh.hexdigest()
+
+
+@dataclass(frozen=True)
+class NominalSample:
+    """The nominal trajectory at one time t (SI units, frames in the names).
+
+    Attributes
+    ----------
+    sigma_BO, sigma_dot, sigma_ddot:
+        ``sigma~`` and its first two time derivatives (3,) [-], [1/s], [1/s^2].
+    omega_BI_B:
+        ``omega~ = T^-1 sigma~_dot + R_o^b [0, -n, 0]`` (3,) [rad/s] (Eq. 2).
+    h_cmg_B:
+        ``h~_c = R_o^b H~^o - J omega~`` (3,) [Nms] (Eq. 7).
+    H_O:
+        ``H~^o`` (3,) [Nms], Eq. 8 integrated along ``sigma~``.
+    C, C_dot, C_ddot:
+        ``C = d tau_e^o / d sigma`` at ``(sigma~(t), t)`` (3, 3) [Nm] (Eq. 14) and its first
+        and second total time derivatives along ``sigma~`` [Nm/s], [Nm/s^2] (Eq. 19-20).
+    """
+
+    sigma_BO: np.ndarray
+    sigma_dot: np.ndarray
+    sigma_ddot: np.ndarray
+    omega_BI_B: np.ndarray
+    h_cmg_B: np.ndarray
+    H_O: np.ndarray
+    C: np.ndarray
+    C_dot: np.ndarray
+    C_ddot: np.ndarray
+
+
+def _hermite_coeffs(t: np.ndarray, y: np.ndarray, m0: np.ndarray, m1: np.ndarray
+                    ) -> np.ndarray:
+    """Cubic Hermite coefficients (M-1, 4, m) in ``s = t - t_k`` (power basis, low first).
+
+    ``y`` (M, m) values at the knots, ``m0`` (M-1, m) the slopes at the start and ``m1``
+    (M-1, m) at the end of each interval.
+    """
+    h = np.diff(t)[:, None]
+    y0, y1 = y[:-1], y[1:]
+    dy = (y1 - y0) / h
+    a2 = (3.0 * dy - 2.0 * m0 - m1) / h
+    a3 = (m0 + m1 - 2.0 * dy) / h**2
+    return np.stack((y0, m0, a2, a3), axis=1)
+
+
+class NominalTrajectory:
+    """The nominal trajectory of a data file written by the planner.
+
+    Use :meth:`load` (or :func:`load_default_nominal`). ``metadata`` holds the planner
+    settings, the mission data and its fingerprint, the content hash and the format
+    version; ``mission`` is the :class:`~zpm_models.mission.MissionData` it was planned for;
+    ``grid`` the dense arrays of the file (``t``, ``sigma_BO``, ``h_cmg_B``, ...).
+    """
+
+    t0: float
+    tf: float
+    metadata: dict
+
+    def __init__(self, arrays: dict[str, np.ndarray], metadata: dict[str, Any],
+                 path: Path | None = None) -> None:
+        for name, shape in _REQUIRED.items():
+            if name not in arrays:
+                raise NominalDataError(f"nominal data: array {name!r} missing")
+            if arrays[name].shape[1:] != shape:
+                raise NominalDataError(
+                    f"nominal data: array {name!r} has shape {arrays[name].shape}, "
+                    f"expected (*, {', '.join(map(str, shape))})")
+        self.path = path
+        self.metadata = metadata
+        self.grid = {k: np.asarray(v) for k, v in arrays.items()}
+        self.mission = MissionData.from_dict(metadata["mission"])
+        self.env = EnvironmentModel.from_mission(self.mission)
+        g = self.grid
+        t = np.asarray(g["t"], float)
+        if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) <= 0):
+            raise NominalDataError("nominal data: 't' must be strictly increasing")
+        self._t = t
+        self._tl = t.tolist()
+        self.t0 = float(t[0])
+        self.tf = float(t[-1])
+        M = t.size
+        self._n = self.mission.orbit_rate
+        self._J = np.array(self.mission.inertia_B, float)
+
+        def flat(name: str) -> np.ndarray:
+            return np.asarray(g[name], float).reshape(g[name].shape[0], -1)
+
+        y = np.hstack((flat("sigma_BO"), flat("H_O"), flat("C"), flat("C_dot"),
+                       flat("C_ddot")))
+        d = np.hstack((flat("sigma_dot"), flat("H_O_dot"), flat("C_dot"), flat("C_ddot")))
+        m0 = np.hstack((d[:-1], flat("C_dddot_start")))
+        m1 = np.hstack((d[1:], flat("C_dddot_end")))
+        if m0.shape[0] != M - 1:
+            raise NominalDataError("nominal data: C_dddot_* must have len(t) - 1 rows")
+        self._coef = _hermite_coeffs(t, y, m0, m1)  # (M-1, 4, 33)
+        # sigma derivatives: coefficient rows for d/dt and d2/dt2 of the first 3 channels
+        c = self._coef[:, :, 0:3]
+        self._sd_coef = np.stack((c[:, 1], 2.0 * c[:, 2], 3.0 * c[:, 3]), axis=1)
+        self._sdd_coef = np.stack((2.0 * c[:, 2], 6.0 * c[:, 3]), axis=1)
+
+    # ------------------------------------------------------------------ loading
+    @classmethod
+    def load(cls, path: str | Path | None = None) -> NominalTrajectory:
+        """Load a nominal data file (``None``: the shipped default) and check it.
+
+        Raises
+        ------
+        NominalDataError
+            File missing, wrong format version, or content hash mismatch.
+        """
+        p = Path(path) if path is not None else default_nominal_path()
+        if not p.is_file():
+            raise NominalDataError(
+                f"nominal data file {p} not found; create it with 'zpm plan'")
+        with np.load(p, allow_pickle=False) as f:
+            arrays = {k: f[k] for k in f.files}
+        if "metadata_json" not in arrays:
+            raise NominalDataError(f"{p}: no metadata (not a zpm nominal data file)")
+        metadata = json.loads(str(arrays.pop("metadata_json")))
+        version = metadata.get("version")
+        if version != FORMAT_VERSION:
+            raise NominalDataError(
+                f"{p}: format version {version!r}, this code reads version {FORMAT_VERSION}")
+        h = _content_hash(arrays)
+        if h != metadata.get("content_hash"):
+            raise NominalDataError(
+                f"{p}: content hash {h[:12]}... does not match the metadata "
+                f"({str(metadata.get('content_hash'))[:12]}...): the file is corrupt or edited")
+        return cls(arrays, metadata, p)
+
+    # ------------------------------------------------------------------ evaluation
+    def _locate(self, t: float) -> tuple[int, float]:
+        t = min(max(float(t), self.t0), self.tf)
+        k = bisect.bisect_right(self._tl, t) - 1
+        if k >= len(self._tl) - 1:
+            k = len(self._tl) - 2
+        return k, t - self._tl[k]
+
+    def sample(self, t: float) -> NominalSample:
+        """The nominal at time ``t`` [s] (clamped to ``[t0, tf]``); fast scalar evaluation."""
+        k, s = self._locate(t)
+        c = self._coef[k]
+        v = c[0] + s * (c[1] + s * (c[2] + s * c[3]))
+        sig = v[0:3]
+        cd = self._sd_coef[k]
+        sd = cd[0] + s * (cd[1] + s * cd[2])
+        cdd = self._sdd_coef[k]
+        sdd = cdd[0] + s * cdd[1]
+        H_O = v[3:6]
+        # R_o^b and T^-1 of sigma (Schaub and Junkins), written out for speed.
+        s1, s2, s3 = float(sig[0]), float(sig[1]), float(sig[2])
+        ss = s1 * s1 + s2 * s2 + s3 * s3
+        S = np.array([[0.0, -s3, s2], [s3, 0.0, -s1], [-s2, s1, 0.0]])
+        S2 = S @ S
+        den = (1.0 + ss) ** 2
+        R = np.eye(3) + (8.0 * S2 - 4.0 * (1.0 - ss) * S) / den
+        # T^-1 = 16 T^T / (1 + s^2)^2, T = 1/4 [(1 - s^2) I + 2 S + 2 s s^T]
+        Tinv = (4.0 / den) * ((1.0 - ss) * np.eye(3) - 2.0 * S + 2.0 * np.outer(sig, sig))
+        omega = Tinv @ sd - self._n * R[:, 1]
+        h = R @ H_O - self._J @ omega
+        return NominalSample(
+            sigma_BO=sig, sigma_dot=sd, sigma_ddot=sdd, omega_BI_B=omega, h_cmg_B=h,
+            H_O=H_O.copy(), C=v[6:15].reshape(3, 3), C_dot=v[15:24].reshape(3, 3),
+            C_ddot=v[24:33].reshape(3, 3))
+
+    def sample_many(self, t: np.ndarray) -> dict[str, np.ndarray]:
+        """Vectorised :meth:`sample` plus ``h_cmg_dot_B`` (Eq. 3-4) and ``tau_env_O``.
+
+        Returns a dict of arrays with a leading axis ``len(t)``: ``t``, ``sigma_BO``,
+        ``sigma_dot``, ``sigma_ddot``, ``omega_BI_B``, ``h_cmg_B``, ``H_O`` (N, 3), ``C``,
+        ``C_dot``, ``C_ddot`` (N, 3, 3), ``h_cmg_dot_B`` (N, 3) the body-frame CMG momentum
+        rate ``tau_e - omega x H - J omega_dot`` and ``tau_env_O`` (N, 3).
+        """
+        t = np.clip(np.atleast_1d(np.asarray(t, float)), self.t0, self.tf)
+        k = np.clip(np.searchsorted(self._t, t, side="right") - 1, 0, self._t.size - 2)
+        s = (t - self._t[k])[:, None]
+        c = self._coef[k]
+        v = c[:, 0] + s * (c[:, 1] + s * (c[:, 2] + s * c[:, 3]))
+        cd = self._sd_coef[k]
+        sd = cd[:, 0] + s * (cd[:, 1] + s * cd[:, 2])
+        cdd = self._sdd_coef[k]
+        sdd = cdd[:, 0] + s * cdd[:, 1]
+        sig = v[:, 0:3]
+        H_O = v[:, 3:6]
+        from .mrp import T_dot, T_inverse, dcm
+
+        n = self._n
+        wo = np.array([0.0, -n, 0.0])
+        N = t.size
+        omega = np.empty((N, 3))
+        h = np.empty((N, 3))
+        hdot = np.empty((N, 3))
+        tau_O = np.empty((N, 3))
+        J = self._J
+        for i in range(N):
+            R = dcm(sig[i])
+            Ti = T_inverse(sig[i])
+            om_o = R @ wo
+            w = Ti @ sd[i] + om_o
+            w_rel = w - om_o
+            H_B = R @ H_O[i]
+            tau_O[i] = self.env.modelled_O(sig[i], t[i])
+            w_dot = Ti @ (sdd[i] - T_dot(sig[i], sd[i]) @ w_rel) - np.cross(w_rel, om_o)
+            omega[i] = w
+            h[i] = H_B - J @ w
+            hdot[i] = R @ tau_O[i] - np.cross(w, H_B) - J @ w_dot
+        return {
+            "t": t, "sigma_BO": sig, "sigma_dot": sd, "sigma_ddot": sdd, "omega_BI_B": omega,
+            "h_cmg_B": h, "H_O": H_O, "C": v[:, 6:15].reshape(N, 3, 3),
+            "C_dot": v[:, 15:24].reshape(N, 3, 3), "C_ddot": v[:, 24:33].reshape(N, 3, 3),
+            "h_cmg_dot_B": hdot, "tau_env_O": tau_O,
+        }
+
+    def __repr__(self) -> str:
+        s = self.metadata.get("planner", {}).get("settings", {})
+        return (f"NominalTrajectory(t0={self.t0:g}, tf={self.tf:g}, knots={self._t.size}, "
+                f"objective={s.get('objective')!r}, hash={self.metadata['content_hash'][:12]})")
+
+
+@functools.lru_cache(maxsize=1)
+def load_default_nominal() -> NominalTrajectory:
+    """The shipped nominal trajectory, loaded once and cached."""
+    return NominalTrajectory.load()
+
