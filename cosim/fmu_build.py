@@ -59,6 +59,9 @@ __all__ = [
     "check_unique",
     "discover",
     "load_spec",
+    "read_reference",
+    "reference_result",
+    "write_reference",
 ]
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -143,9 +146,6 @@ def load_spec(folder: Path) -> FmuSpec:
                          f"got {spec.script!r}")
     if not (folder / spec.script).is_file():
         raise BuildError(f"{path}: script {spec.script} not found in {folder}")
-    for m in spec.models:
-        if not (MODELS_DIR / f"{m}.py").is_file():
-            raise BuildError(f"{path}: zpm_models module {m!r} not found in {MODELS_DIR}")
     for e in spec.extra:
         if not (folder / e).is_file():
             raise BuildError(f"{path}: extra file {e!r} not found in {folder}")
@@ -222,8 +222,10 @@ def _check_imports(path: Path, allowed: set[str], package_modules: set[str] | No
     return problems
 
 
-def stage(spec: FmuSpec, stage_dir: Path) -> tuple[Path, list[Path]]:
+def stage(spec: FmuSpec, stage_dir: Path, models_dir: Path = MODELS_DIR
+          ) -> tuple[Path, list[Path]]:
     """Copy and rewrite the FMU's sources into ``stage_dir``; return (script, project files)."""
+    models_dir = Path(models_dir)
     stage_dir.mkdir(parents=True, exist_ok=True)
     script = stage_dir / spec.script
     script.write_text(_rewrite((spec.folder / spec.script).read_text(), spec))
@@ -237,15 +239,20 @@ def stage(spec: FmuSpec, stage_dir: Path) -> tuple[Path, list[Path]]:
         (pkg / "__init__.py").write_text(
             f'"""zpm_models modules bundled for the {spec.stem} FMU (private copy)."""\n')
         for m in spec.models:
-            (pkg / f"{m}.py").write_text(_rewrite((MODELS_DIR / f"{m}.py").read_text(), spec))
+            src = models_dir / f"{m}.py"
+            if not src.is_file():
+                raise BuildError(f"{spec.folder}: zpm_models module {m!r} not found in "
+                                 f"{models_dir}")
+            (pkg / f"{m}.py").write_text(_rewrite(src.read_text(), spec))
             pkg_modules.add(m)
-        files = sorted(p for p in (MODELS_DIR / "data").glob("*") if p.is_file()) \
-            if (MODELS_DIR / "data").is_dir() else []
+        data_dir = models_dir / "data"
+        files = sorted(p for p in data_dir.glob("*") if p.is_file()) \
+            if data_dir.is_dir() else []
         for pattern in spec.data:
             hits = [p for p in files if fnmatch.fnmatch(p.name, pattern)]
             if not hits:
                 raise BuildError(f"{spec.folder}: data pattern {pattern!r} matches no file in "
-                                 f"{MODELS_DIR / 'data'}")
+                                 f"{data_dir}")
             (pkg / "data").mkdir(exist_ok=True)
             for p in hits:
                 shutil.copy2(p, pkg / "data" / p.name)
@@ -281,13 +288,14 @@ print(p)
 """
 
 
-def build_fmu(spec: FmuSpec, dest: Path = DEFAULT_DEST, validate: bool = True) -> Path:
+def build_fmu(spec: FmuSpec, dest: Path = DEFAULT_DEST, validate: bool = True,
+              models_dir: Path = MODELS_DIR) -> Path:
     """Build one FMU into ``dest``; returns the path of the ``.fmu``."""
     dest = Path(dest).resolve()
     dest.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f"zpm_build_{spec.stem}_") as tmp:
         stage_dir = Path(tmp) / "src"
-        script, project = stage(spec, stage_dir)
+        script, project = stage(spec, stage_dir, models_dir)
         doc = None
         if spec.documentation:
             doc = Path(tmp) / "doc"
@@ -339,7 +347,7 @@ def check_fmu(path: Path, spec: FmuSpec | None = None) -> list[str]:
 
 def build_all(dest: Path = DEFAULT_DEST, names: Iterable[str] | None = None,
               validate: bool = True, fmus_dir: Path = FMUS_DIR,
-              jobs: int | None = None) -> dict[str, Path]:
+              jobs: int | None = None, models_dir: Path = MODELS_DIR) -> dict[str, Path]:
     """Build every FMU folder (or those in ``names``, by folder name); returns name -> path."""
     specs = discover(fmus_dir)
     check_unique(specs)
@@ -352,5 +360,43 @@ def build_all(dest: Path = DEFAULT_DEST, names: Iterable[str] | None = None,
         specs = [s for s in specs if s.folder.name in wanted]
     with ThreadPoolExecutor(max_workers=jobs or max(1, min(len(specs), os.cpu_count() or 1))
                             ) as ex:
-        futures = {s.folder.name: ex.submit(build_fmu, s, dest, validate) for s in specs}
+        futures = {s.folder.name: ex.submit(build_fmu, s, dest, validate, models_dir)
+                   for s in specs}
         return {name: f.result() for name, f in futures.items()}
+
+
+# ---------------------------------------------------------------------- reference output
+REFERENCE_INTERVAL = 60.0  # [s] sampling of the reference files
+
+
+def reference_result(path: Path) -> Any:
+    """``fmpy simulate`` of the FMU alone over its default experiment, communication step =
+    the default experiment's step size, sampled every ``REFERENCE_INTERVAL`` s."""
+    from fmpy import read_model_description, simulate_fmu
+
+    ex = read_model_description(str(path)).defaultExperiment
+    step = float(ex.stepSize)  # fmpy keeps the attributes as strings
+    res = simulate_fmu(str(path), output_interval=step)
+    every = round(REFERENCE_INTERVAL / step)
+    return res[::every]
+
+
+def write_reference(path: Path, csv_path: Path) -> Path:
+    """Write :func:`reference_result` as CSV (header: time and the output names)."""
+    import numpy as np
+
+    res = reference_result(path)
+    names = res.dtype.names
+    rows = np.column_stack([res[n].astype(float) for n in names])
+    csv_path = Path(csv_path)
+    tmp = csv_path.with_name(csv_path.name + ".tmp")
+    np.savetxt(tmp, rows, delimiter=",", fmt="%.17g", header=",".join(names), comments="")
+    tmp.replace(csv_path)
+    return csv_path
+
+
+def read_reference(csv_path: Path) -> Any:
+    """The reference CSV as a structured array (the names of its header)."""
+    import numpy as np
+
+    return np.genfromtxt(csv_path, delimiter=",", names=True, deletechars="")

@@ -17,10 +17,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-validate", action="store_true",
                    help="skip fmpy validate and the module-name check")
     p.add_argument("--list", action="store_true", help="list the FMU folders and exit")
+    p.add_argument("--write-references", action="store_true",
+                   help="after building, simulate each FMU alone over its default experiment "
+                        "and write fmus/<name>/<model>_ref.csv")
 
 
 def run(args: argparse.Namespace) -> int:
-    from cosim.fmu_build import DEFAULT_DEST, BuildError, build_all, discover
+    from cosim.fmu_build import (
+        DEFAULT_DEST,
+        FMUS_DIR,
+        BuildError,
+        build_all,
+        discover,
+        write_reference,
+    )
 
     if args.list:
         for s in discover():
@@ -35,4 +45,7 @@ def run(args: argparse.Namespace) -> int:
         return 1
     for name, path in built.items():
         print(f"{name}: {path}" + ("" if args.no_validate else " (fmpy validate: no problems)"))
+        if args.write_references:
+            ref = write_reference(path, FMUS_DIR / name / f"{path.stem}_ref.csv")
+            print(f"  wrote {ref}")
     return 0

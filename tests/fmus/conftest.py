@@ -21,9 +21,6 @@ from fmpy.fmi2 import (
 
 from cosim.fmu_build import build_all
 
-FMU_FILES = {"zpm_plant": "ZpmPlant.fmu", "zpm_environment": "ZpmEnvironment.fmu",
-             "zpm_cmg": "ZpmCmg.fmu"}
-
 
 @pytest.fixture(scope="session")
 def built_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:

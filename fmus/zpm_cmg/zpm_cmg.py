@@ -1,0 +1,195 @@
+"""ZpmCmg: the CMG array at momentum level (Eq. 4-6, Section 4: no steering law).
+
+State ``h_cmg_B``. Over a step the inputs are extrapolated linearly,
+``u_cmd(t_k + s) = u_cmd_B + s u_cmd_dot_B`` and ``omega(t_k + s) = omega_BI_B +
+s omega_dot_BI_B``, and
+
+    h_dot = limit(u_cmd - omega x h)                                   (Eq. 4)
+
+is integrated with fixed-step RK4 (sub-steps of at most ``max_internal_step``; whether h is
+on the envelope is decided at the start of each sub-step and kept for its four stages, as
+``limit_cmg_torque(..., on_envelope=...)`` allows). ``limit`` is
+zpm_models.cmg.limit_cmg_torque: on the envelope ``|h| >= h_max`` the outward radial part of
+h_dot is removed (Eq. 5), then ``|h_dot|`` is scaled to at most ``hdot_max`` (Eq. 6). After a
+sub-step that ends outside the envelope, h is projected radially back onto it. The delivered
+torque is ``u = h_dot + omega x h``. Scalar Python; checked against the numpy function in
+tests/fmus.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+from fmu_common import ZpmSlave
+from pythonfmu.default_experiment import DefaultExperiment
+
+from zpm_models.mission import paper_mission
+
+_M = paper_mission()
+_ENVELOPE_TOL = 1e-12  # relative: |h| >= h_max (1 - tol) counts as on the envelope
+
+
+class ZpmCmg(ZpmSlave):
+    """CMG array with momentum envelope and rate limit."""
+
+    description = ("ZPM CMG array at momentum level: h_dot = u_cmd - omega x h with the "
+                   "momentum-envelope and rate limits of Eq. 5-6")
+    author = "zpm-cosim"
+    version = "0.1.0"
+    license = "MIT"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=6000.0, step_size=0.25)
+    STATE_ATTRS: ClassVar[tuple[str, ...]] = ("_h", "_hmax", "_hdmax", "_dt_max")
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        r, v3 = self.real, self.vec3
+        self.vr_hmax = r("h_max", "parameter", _M.cmg.h_max, "N.m.s",
+                         "momentum envelope radius (Eq. 5)", lo=0.0, lo_open=True)
+        self.vr_hdmax = r("hdot_max", "parameter", _M.cmg.hdot_max, "N.m",
+                          "bound on |h_dot| (Eq. 6)", lo=0.0, lo_open=True)
+        self.vr_h0 = v3("h0_cmg_B", "parameter", _M.boundary.h0_cmg_B, "N.m.s",
+                        "initial CMG momentum, body frame (Table 1)")
+        self.vr_dtmax = r("max_internal_step", "parameter", 1.0, "s",
+                          "largest internal RK4 step", lo=0.0, hi=1e4, lo_open=True)
+        self.vr_u = v3("u_cmd_B", "input", (0.0, 0.0, 0.0), "N.m",
+                       "commanded torque at the step start, body frame (the u of Eq. 3-4)")
+        self.vr_ud = v3("u_cmd_dot_B", "input", (0.0, 0.0, 0.0), "N.m/s",
+                        "rate of u_cmd_B for its linear extrapolation over the step")
+        self.vr_w = v3("omega_BI_B", "input", _M.boundary.omega0_BI_B, "rad/s",
+                       "inertial angular velocity of the station at the step start, body "
+                       "frame (gyroscopic term of Eq. 4)")
+        self.vr_wd = v3("omega_dot_BI_B", "input", (0.0, 0.0, 0.0), "rad/s2",
+                        "rate of omega_BI_B for its linear extrapolation over the step")
+        none: tuple[str, ...] = ()
+        self.vr_h = v3("h_cmg_B", "output", _M.boundary.h0_cmg_B, "N.m.s",
+                       "CMG momentum, body frame", depends=none)
+        self.vr_hd = v3("h_cmg_dot_B", "output", (0, 0, 0), "N.m",
+                        "limited body-frame rate of h_cmg_B at the communication point "
+                        "(from the extrapolated inputs at the step end)", depends=none)
+        self.vr_hdm = v3("h_cmg_dot_mean_B", "output", (0, 0, 0), "N.m",
+                         "mean rate over the last step, (h(t_k+1) - h(t_k)) / h: ramping "
+                         "h_cmg_B(t_k) with it reproduces h_cmg_B(t_k+1) exactly",
+                         depends=none)
+        self.vr_uB = v3("u_B", "output", (0, 0, 0), "N.m",
+                        "delivered torque h_dot + omega x h at the communication point",
+                        depends=none)
+        self.vr_env = self.boolean("envelope_active", "output", False,
+                                   "the envelope limit removed an outward component at the "
+                                   "communication point", depends=none)
+        self.vr_rate = self.boolean("rate_active", "output", False,
+                                    "the rate limit scaled h_dot at the communication point",
+                                    depends=none)
+        self.vr_hn = r("h_cmg_norm", "output", 0.0, "N.m.s", "|h_cmg_B|", depends=none)
+        self._h: list[float] = [0.0, 0.0, 0.0]
+        self._hmax = _M.cmg.h_max
+        self._hdmax = _M.cmg.hdot_max
+        self._dt_max = 1.0
+
+    def validate_parameters(self) -> list[str]:
+        v = self._v
+        h = math.sqrt(sum(x * x for x in v[self.vr_h0:self.vr_h0 + 3]))
+        if h > v[self.vr_hmax]:
+            return [f"h0_cmg_B = {v[self.vr_h0:self.vr_h0 + 3]!r} rejected: its norm {h!r} "
+                    f"must be <= h_max = {v[self.vr_hmax]!r} N.m.s"]
+        return []
+
+    def initialize(self) -> None:
+        v = self._v
+        self._h = list(v[self.vr_h0:self.vr_h0 + 3])
+        self._hmax = v[self.vr_hmax]
+        self._hdmax = v[self.vr_hdmax]
+        self._dt_max = v[self.vr_dtmax]
+        self._outputs(0.0, self._h)
+
+    def step(self, t: float, h: float) -> None:
+        v = self._v
+        u1, u2, u3 = v[self.vr_u:self.vr_u + 3]
+        ud1, ud2, ud3 = v[self.vr_ud:self.vr_ud + 3]
+        w1, w2, w3 = v[self.vr_w:self.vr_w + 3]
+        wd1, wd2, wd3 = v[self.vr_wd:self.vr_wd + 3]
+        hmax = self._hmax
+        hsat2 = (hmax * (1.0 - _ENVELOPE_TOL)) ** 2
+        hdmax = self._hdmax
+
+        def f(x1: float, x2: float, x3: float, c: float, sat: bool
+              ) -> tuple[float, float, float]:
+            a1, a2, a3 = w1 + wd1 * c, w2 + wd2 * c, w3 + wd3 * c
+            e1 = u1 + ud1 * c - (a2 * x3 - a3 * x2)
+            e2 = u2 + ud2 * c - (a3 * x1 - a1 * x3)
+            e3 = u3 + ud3 * c - (a1 * x2 - a2 * x1)
+            if sat:
+                hn = math.sqrt(x1 * x1 + x2 * x2 + x3 * x3)
+                rad = (e1 * x1 + e2 * x2 + e3 * x3) / hn
+                if rad > 0.0:
+                    g = rad / hn
+                    e1, e2, e3 = e1 - g * x1, e2 - g * x2, e3 - g * x3
+            rate = math.sqrt(e1 * e1 + e2 * e2 + e3 * e3)
+            if rate > hdmax:
+                g = hdmax / rate
+                e1, e2, e3 = e1 * g, e2 * g, e3 * g
+            return e1, e2, e3
+
+        x1, x2, x3 = self._h
+        nsub = max(1, math.ceil(h / self._dt_max - 1e-9))
+        dt = h / nsub
+        half = 0.5 * dt
+        for j in range(nsub):
+            c0 = j * dt
+            # on the envelope or not is decided once per sub-step (as an event-driven
+            # integrator would): RK4 stage points straddle the sphere
+            sat = x1 * x1 + x2 * x2 + x3 * x3 >= hsat2
+            k1 = f(x1, x2, x3, c0, sat)
+            k2 = f(x1 + half * k1[0], x2 + half * k1[1], x3 + half * k1[2], c0 + half, sat)
+            k3 = f(x1 + half * k2[0], x2 + half * k2[1], x3 + half * k2[2], c0 + half, sat)
+            k4 = f(x1 + dt * k3[0], x2 + dt * k3[1], x3 + dt * k3[2], c0 + dt, sat)
+            w = dt / 6.0
+            x1 += w * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
+            x2 += w * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
+            x3 += w * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
+            hn = math.sqrt(x1 * x1 + x2 * x2 + x3 * x3)
+            if hn > hmax:  # back onto the envelope
+                g = hmax / hn
+                x1, x2, x3 = x1 * g, x2 * g, x3 * g
+        h_old = self._h
+        self._h = [x1, x2, x3]
+        i = self.vr_hdm
+        v[i:i + 3] = [(x1 - h_old[0]) / h, (x2 - h_old[1]) / h, (x3 - h_old[2]) / h]
+        self._outputs(h, self._h)
+
+    def _outputs(self, c: float, hv: list[float]) -> None:
+        """h, limited h_dot, delivered u and flags at the communication point (offset c)."""
+        v = self._v
+        x1, x2, x3 = hv
+        u1, u2, u3 = v[self.vr_u:self.vr_u + 3]
+        ud1, ud2, ud3 = v[self.vr_ud:self.vr_ud + 3]
+        w1, w2, w3 = v[self.vr_w:self.vr_w + 3]
+        wd1, wd2, wd3 = v[self.vr_wd:self.vr_wd + 3]
+        a1, a2, a3 = w1 + wd1 * c, w2 + wd2 * c, w3 + wd3 * c
+        c1, c2, c3 = u1 + ud1 * c, u2 + ud2 * c, u3 + ud3 * c
+        g1 = a2 * x3 - a3 * x2
+        g2 = a3 * x1 - a1 * x3
+        g3 = a1 * x2 - a2 * x1
+        e1, e2, e3 = c1 - g1, c2 - g2, c3 - g3
+        hn = math.sqrt(x1 * x1 + x2 * x2 + x3 * x3)
+        env = False
+        if hn >= self._hmax * (1.0 - _ENVELOPE_TOL) and hn > 0.0:
+            rad = (e1 * x1 + e2 * x2 + e3 * x3) / hn
+            if rad > 0.0:
+                g = rad / hn
+                e1, e2, e3 = e1 - g * x1, e2 - g * x2, e3 - g * x3
+                env = True
+        rate = math.sqrt(e1 * e1 + e2 * e2 + e3 * e3)
+        rate_active = rate > self._hdmax
+        if rate_active:
+            g = self._hdmax / rate
+            e1, e2, e3 = e1 * g, e2 * g, e3 * g
+        i = self.vr_h
+        v[i:i + 3] = [x1, x2, x3]
+        i = self.vr_hd
+        v[i:i + 3] = [e1, e2, e3]
+        i = self.vr_uB
+        v[i:i + 3] = ([e1 + g1, e2 + g2, e3 + g3] if (env or rate_active) else [c1, c2, c3])
+        v[self.vr_env] = env
+        v[self.vr_rate] = rate_active
+        v[self.vr_hn] = hn

@@ -1,0 +1,331 @@
+"""What every zpm FMU must do: validate, run alone under fmpy, reproduce its reference, load
+together with the others in one process, save/restore its state bit for bit, reset, and
+refuse bad values with a logged error instead of a crash or a NaN."""
+
+from __future__ import annotations
+
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description, simulate_fmu
+from fmpy.fmi1 import FMICallException
+from fmpy.validation import validate_fmu
+
+from cosim.fmu_build import (
+    FMUS_DIR,
+    BuildError,
+    FmuSpec,
+    build_fmu,
+    check_unique,
+    load_spec,
+    read_reference,
+    reference_result,
+    stage,
+)
+from zpm_models.frames import to_inertial
+from zpm_models.mission import paper_mission
+
+NAMES = ["zpm_cmg", "zpm_environment", "zpm_plant"]
+FMI2_DISCARD = 2
+M = paper_mission()
+
+# inputs that make each FMU do something while its state is saved and restored
+RANDOM_INPUTS = {
+    "zpm_plant": {"tau_env_B": 5.0, "tau_env_dot_B": 0.01, "h_cmg_B": 3000.0,
+                  "h_cmg_dot_B": 100.0},
+    "zpm_environment": {"sigma_BO": 0.3, "omega_BI_B": 1e-3},
+    "zpm_cmg": {"u_cmd_B": 150.0, "u_cmd_dot_B": 2.0, "omega_BI_B": 1e-3,
+                "omega_dot_BI_B": 1e-6},
+}
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_fmpy_validate_reports_no_problem(built_fmus, name):
+    assert validate_fmu(str(built_fmus[name])) == []
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_model_description_declares_units_ranges_and_default_experiment(built_fmus, name):
+    md = read_model_description(str(built_fmus[name]))
+    assert float(md.defaultExperiment.startTime) == 0.0
+    assert float(md.defaultExperiment.stopTime) == 6000.0
+    assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
+    defined = {u.name for u in md.unitDefinitions}
+    for v in md.modelVariables:
+        assert v.description, v.name
+        if v.type == "Real":
+            assert v.unit in defined, v.name
+    outputs = [v for v in md.modelVariables if v.causality == "output"]
+    assert {u.variable.name for u in md.outputs} == {v.name for v in outputs}
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_fmpy_simulate_runs_each_fmu_alone(built_fmus, name):
+    res = simulate_fmu(str(built_fmus[name]), stop_time=60.0, output_interval=0.25)
+    assert len(res) == 241
+    for col in res.dtype.names:
+        assert np.all(np.isfinite(res[col].astype(float))), col
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_reference_output(built_fmus, name):
+    """The default experiment reproduces fmus/<name>/<model>_ref.csv."""
+    path = built_fmus[name]
+    ref = read_reference(FMUS_DIR / name / f"{path.stem}_ref.csv")
+    res = reference_result(path)
+    assert res.dtype.names == ref.dtype.names
+    for col in ref.dtype.names:
+        a, b = res[col].astype(float), ref[col]
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12 * max(1.0, np.abs(b).max()),
+                                   err_msg=col)
+
+
+def test_all_fmus_load_and_run_together_in_one_process(make_slave, extracted):
+    """All FMUs at once, coupled (environment -> CMG -> plant, Gauss-Seidel with ramps):
+    each runs its own bundled code, and the total inertial momentum changes exactly by the
+    integrated environmental torque."""
+    env = make_slave("zpm_environment").init()
+    cmg = make_slave("zpm_cmg").init()
+    plant = make_slave("zpm_plant").init()
+    # each FMU's modules come from an FMU's resources folder (the first copy of that FMU
+    # loaded in this process: PythonFMU imports by name once) and are distinct objects
+    for name, model in zip(NAMES, ("ZpmCmg", "ZpmEnvironment", "ZpmPlant"), strict=True):
+        for mod in (name, f"{name}_common", f"{name}_models.mission"):
+            f = Path(sys.modules[mod].__file__)
+            assert "resources" in (f.parent.name, f.parent.parent.name), mod
+        assert hasattr(sys.modules[name], model)
+        assert sys.modules[name].ZpmSlave is sys.modules[f"{name}_common"].ZpmSlave
+    assert len({id(sys.modules[f"{n}_common"].ZpmSlave) for n in extracted}) == len(extracted)
+    h = 0.25
+    H0 = plant.get("H_I")
+    tau_I = []
+    for _ in range(2400):
+        s, w, wd = plant.get("sigma_BO"), plant.get("omega_BI_B"), plant.get("omega_dot_BI_B")
+        env.set("sigma_BO", s)
+        env.set("omega_BI_B", w)
+        tau, taud = env.get("tau_env_B"), env.get("tau_env_dot_B")
+        tau_I.append(to_inertial(tau, s, plant.t, M.orbit_rate))
+        h_k = cmg.get("h_cmg_B")
+        cmg.set("omega_BI_B", w)
+        cmg.set("omega_dot_BI_B", wd)
+        cmg.set("u_cmd_B", [20.0, -10.0, 5.0])
+        cmg.step(h)
+        plant.set("tau_env_B", tau)
+        plant.set("tau_env_dot_B", taud)
+        plant.set("h_cmg_B", h_k)
+        plant.set("h_cmg_dot_B", cmg.get("h_cmg_dot_mean_B"))
+        plant.step(h)
+        env.step(h)
+    s = plant.get("sigma_BO")
+    tau_I.append(to_inertial(env.get("tau_env_B"), s, plant.t, M.orbit_rate))
+    np.testing.assert_allclose(plant.get("h_cmg_used_B"), cmg.get("h_cmg_B"), rtol=1e-13)
+    tau_I = np.array(tau_I)
+    dH = h * (tau_I[1:] + tau_I[:-1]).sum(axis=0) / 2.0  # trapezoid
+    np.testing.assert_allclose(plant.get("H_I") - H0, dH, rtol=1e-4)
+    assert np.linalg.norm(dH) > 100.0  # the environment did change the momentum
+
+
+def _drive(slave, name, rng, n):
+    """n steps of 0.5 s with random inputs; returns the outputs after each step."""
+    out = []
+    for _ in range(n):
+        for var, scale in RANDOM_INPUTS[name].items():
+            slave.set(var, rng.uniform(-scale, scale, 3))
+        slave.step(0.5)
+        out.append(slave.outputs())
+    return out
+
+
+def _same(a, b):
+    assert len(a) == len(b)
+    for x, y in zip(a, b, strict=True):
+        assert x.keys() == y.keys()
+        for k in x:
+            assert np.array_equal(np.asarray(x[k]), np.asarray(y[k])), k
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_state_save_restore_is_bit_exact(make_slave, name):
+    s = make_slave(name).init()
+    _drive(s, name, np.random.default_rng(1), 10)
+    t_saved = s.t
+    state = s.fmu.getFMUstate()
+    first = _drive(s, name, np.random.default_rng(2), 10)
+    s.fmu.setFMUstate(state)
+    s.t = t_saved
+    again = _drive(s, name, np.random.default_rng(2), 10)
+    _same(first, again)
+    # and through serialization
+    blob = s.fmu.serializeFMUstate(state)
+    s.fmu.freeFMUstate(state)
+    state2 = s.fmu.deSerializeFMUstate(blob)
+    s.fmu.setFMUstate(state2)
+    s.t = t_saved
+    _same(first, _drive(s, name, np.random.default_rng(2), 10))
+    s.fmu.freeFMUstate(state2)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_reset_and_reuse_reproduces_the_first_run(make_slave, name):
+    s = make_slave(name).init()
+    first = _drive(s, name, np.random.default_rng(3), 5)
+    for _ in range(3):
+        s.fmu.reset()
+        s.init()
+        _same(first, _drive(s, name, np.random.default_rng(3), 5))
+
+
+# ---------------------------------------------------------------------- bad values
+def _assert_refused(s, *fragments):
+    before = s.outputs()
+    with pytest.raises(FMICallException) as exc:
+        s.fmu.doStep(s.t, 0.5)
+    assert exc.value.status == FMI2_DISCARD
+    log = "\n".join(s.errors())
+    for f in fragments:
+        assert f in log, (f, log)
+    after = s.outputs()
+    for k in before:  # state and outputs untouched, nothing NaN
+        assert np.array_equal(np.asarray(before[k]), np.asarray(after[k])), k
+        assert np.all(np.isfinite(np.asarray(after[k], dtype=float))), k
+
+
+@pytest.mark.parametrize(("name", "var"), [("zpm_plant", "tau_env_B[2]"),
+                                           ("zpm_plant", "h_cmg_dot_B[1]"),
+                                           ("zpm_environment", "sigma_BO[3]"),
+                                           ("zpm_cmg", "u_cmd_B[1]")])
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf")])
+def test_non_finite_input_is_refused_and_logged(make_slave, name, var, bad):
+    s = make_slave(name).init()
+    s.step(0.5)
+    s.set(var, bad)
+    assert any(var in m and repr(bad) in m for m in s.errors())
+    _assert_refused(s, var, repr(bad))
+    s.set(var, 1e-3)  # a valid value clears the error
+    s.step(0.5)
+
+
+@pytest.mark.parametrize(("name", "var", "value"), [
+    ("zpm_plant", "orbit_rate", -1e-3), ("zpm_plant", "J_B[2,2]", 0.0),
+    ("zpm_plant", "max_internal_step", 0.0), ("zpm_plant", "omega0_BI_B[1]", 3.0),
+    ("zpm_environment", "inclination", 4.0), ("zpm_environment", "density", -1.0),
+    ("zpm_environment", "earth_mu", 0.0),
+    ("zpm_cmg", "hdot_max", 0.0), ("zpm_cmg", "h_max", -5.0),
+])
+def test_parameter_out_of_range_is_refused_and_logged(make_slave, name, var, value):
+    s = make_slave(name).init(**{var: value})
+    _assert_refused(s, var, repr(value), "rejected")
+
+
+@pytest.mark.parametrize(("name", "values", "fragment"), [
+    ("zpm_plant", {"J_B[1,2]": 4e7}, "positive definite"),
+    ("zpm_plant", {"J_B[1,1]": 1e6, "J_B[1,2]": 0.0, "J_B[1,3]": 0.0, "J_B[2,3]": 0.0},
+     "J1 + J2 >= J3"),
+    ("zpm_environment", {"tf": -1.0}, "tf = -1.0"),
+    ("zpm_cmg", {"h0_cmg_B": [20000.0, 0.0, 0.0]}, "h0_cmg_B"),
+])
+def test_inconsistent_parameters_are_refused(make_slave, name, values, fragment):
+    s = make_slave(name).init(**values)
+    _assert_refused(s, fragment)
+
+
+@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("h", [0.0, -0.25, float("nan")])
+def test_non_positive_step_size_is_refused(make_slave, name, h):
+    s = make_slave(name).init()
+    with pytest.raises(FMICallException) as exc:
+        s.fmu.doStep(0.0, h)
+    assert exc.value.status == FMI2_DISCARD
+    assert any("step_size" in m and repr(h) in m for m in s.errors())
+    s.step(0.25)  # the instance is still usable
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_parameter_change_after_initialization_is_refused(make_slave, name):
+    s = make_slave(name).init()
+    par = next(v.name for v in s.md.modelVariables
+               if v.causality == "parameter" and v.type == "Real")
+    s.set(par, 1.0)
+    _assert_refused(s, par, "after initialization")
+
+
+def test_step_from_the_wrong_time_is_refused(make_slave):
+    s = make_slave("zpm_plant").init()
+    with pytest.raises(FMICallException):
+        s.fmu.doStep(10.0, 0.5)
+    assert any("does not match" in m for m in s.errors())
+
+
+# ---------------------------------------------------------------------- build tool
+def test_colliding_module_names_are_refused(tmp_path):
+    a = load_spec(FMUS_DIR / "zpm_plant")
+    b = FmuSpec(folder=tmp_path / "other", script=a.script)
+    with pytest.raises(BuildError, match="zpm_plant"):
+        check_unique([a, b])
+
+
+def test_bundled_fmus_hold_only_their_own_module_names(built_fmus):
+    tops = {}
+    for name, path in built_fmus.items():
+        with zipfile.ZipFile(path) as zf:
+            tops[name] = {n.split("/")[1].removesuffix(".py") for n in zf.namelist()
+                          if n.startswith("resources/") and n.count("/") >= 1}
+            tops[name] -= {"pythonfmu", "slavemodule.txt"}
+            src = zf.read(f"resources/{name}.py").decode()
+            assert "zpm_models" not in src and "fmu_common" not in src
+        assert all(t == name or t.startswith(name + "_") for t in tops[name]), tops[name]
+    names = list(tops)
+    for i, x in enumerate(names):
+        for y in names[i + 1:]:
+            assert not tops[x] & tops[y]
+
+
+def _fake_fmu(tmp_path: Path, models: list[str], data: list[str]) -> tuple[FmuSpec, Path]:
+    """A tiny FMU that reads a bundled data file and uses a bundled model module."""
+    mdir = tmp_path / "models"
+    (mdir / "data").mkdir(parents=True)
+    (mdir / "gain.py").write_text("from .helper import twice\nK = twice(21.0)\n")
+    (mdir / "helper.py").write_text("def twice(x):\n    return 2.0 * x\n")
+    (mdir / "data" / "offset.txt").write_text("0.5\n")
+    folder = tmp_path / "zpm_probe"
+    folder.mkdir()
+    (folder / "zpm_probe.py").write_text('''
+from pathlib import Path
+from fmu_common import ZpmSlave
+import zpm_models.gain as gain
+
+OFFSET = float((Path(gain.__file__).parent / "data" / "offset.txt").read_text())
+
+
+class ZpmProbe(ZpmSlave):
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.vr_y = self.real("y", "output", 0.0, "1", "K + offset", depends=())
+
+    def initialize(self):
+        self._v[self.vr_y] = gain.K + OFFSET
+
+    def step(self, t, h):
+        pass
+''')
+    (folder / "fmu.toml").write_text(
+        f'[fmu]\nscript = "zpm_probe.py"\nmodels = {models!r}\ndata = {data!r}\n')
+    return load_spec(folder), mdir
+
+
+def test_build_bundles_extra_modules_and_data_files(tmp_path, make_slave):
+    spec, mdir = _fake_fmu(tmp_path, ["gain", "helper"], ["*.txt"])
+    fmu = build_fmu(spec, tmp_path / "out", models_dir=mdir)
+    with zipfile.ZipFile(fmu) as zf:
+        assert "resources/zpm_probe_models/data/offset.txt" in zf.namelist()
+    res = simulate_fmu(str(fmu), stop_time=1.0, output_interval=0.5)
+    assert res["y"][-1] == 42.5
+
+
+def test_build_refuses_a_module_that_is_not_bundled(tmp_path):
+    spec, mdir = _fake_fmu(tmp_path, ["gain"], [])
+    with pytest.raises(BuildError, match=r"\.helper"):
+        stage(spec, tmp_path / "stage", mdir)
