@@ -138,8 +138,8 @@ class ZpmSlave(Fmi2Slave):
                                    description=desc, getter=lambda i=vr: self._v[i],
                                    setter=lambda x, i=vr: None))
         if causality in ("parameter", "input"):
-            if kind == "Real":
-                self._real_set[vr] = (lo, hi)
+            if kind == "Real":  # an open lower bound is the next double up, inclusive
+                self._real_set[vr] = (math.nextafter(lo, INF) if lo_open else lo, hi)
             elif kind == "Integer":
                 self._int_set[vr] = (lo, hi)
             else:
@@ -259,9 +259,6 @@ class ZpmSlave(Fmi2Slave):
             b = chk.get(vr)
             # x - x == 0 rejects NaN and +-inf; the bounds are inclusive
             if b is not None and x - x == 0.0 and b[0] <= x <= b[1]:
-                if meta[vr].lo_open and x == b[0]:
-                    self._reject(vr, x, "Real")
-                    continue
                 v[vr] = x
                 if errors:
                     errors.pop(meta[vr].name, None)
