@@ -20,6 +20,7 @@ from cosim.fmu_build import (
     FmuSpec,
     build_fmu,
     check_unique,
+    discover,
     load_spec,
     read_reference,
     reference_result,
@@ -28,7 +29,7 @@ from cosim.fmu_build import (
 from zpm_models.frames import to_inertial
 from zpm_models.mission import paper_mission
 
-NAMES = ["zpm_cmg", "zpm_environment", "zpm_plant"]
+NAMES = [spec.folder.name for spec in discover()]  # every FMU of fmus/
 FMI2_DISCARD = 2
 M = paper_mission()
 
@@ -68,6 +69,12 @@ def test_fmpy_simulate_runs_each_fmu_alone(built_fmus, name):
     assert len(res) == 241
     for col in res.dtype.names:
         assert np.all(np.isfinite(res[col].astype(float))), col
+    # a tool that sets every start value of the modelDescription gets the same run: the
+    # start values are written with round-trip precision
+    res2 = simulate_fmu(str(built_fmus[name]), stop_time=60.0, output_interval=0.25,
+                        apply_default_start_values=True)
+    for col in res.dtype.names:
+        assert np.array_equal(res[col], res2[col]), col
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -83,22 +90,38 @@ def test_reference_output(built_fmus, name):
                                    err_msg=col)
 
 
-def test_all_fmus_load_and_run_together_in_one_process(make_slave, extracted):
-    """All FMUs at once, coupled (environment -> CMG -> plant, Gauss-Seidel with ramps):
-    each runs its own bundled code, and the total inertial momentum changes exactly by the
-    integrated environmental torque."""
+def test_all_fmus_load_and_run_together_in_one_process(make_slave):
+    """Every FMU of fmus/ instantiated at once and stepped interleaved: each reproduces its
+    own reference output, and its modules are its own (PythonFMU imports by name once per
+    process, so a shared module name would run one FMU's code for another)."""
+    slaves = {name: make_slave(name, instance_name=name).init() for name in NAMES}
+    refs = {}
+    for name, s in slaves.items():
+        model = s.md.coSimulation.modelIdentifier
+        refs[name] = read_reference(FMUS_DIR / name / f"{model}_ref.csv")
+        for mod in (name, f"{name}_common"):
+            f = Path(sys.modules[mod].__file__)
+            assert f.parent.name == "resources", mod
+        assert hasattr(sys.modules[name], model)
+        assert sys.modules[name].ZpmSlave is sys.modules[f"{name}_common"].ZpmSlave
+    assert len({id(sys.modules[f"{n}_common"].ZpmSlave) for n in NAMES}) == len(NAMES)
+    for _ in range(240):  # 60 s at the default step
+        for s in slaves.values():
+            s.step(0.25)
+    for name, s in slaves.items():
+        row = refs[name][1]
+        assert row["time"] == 60.0
+        for col in row.dtype.names[1:]:
+            np.testing.assert_allclose(float(s.get(col)), row[col], rtol=1e-9,
+                                       atol=1e-12 * max(1.0, abs(row[col])), err_msg=col)
+
+
+def test_coupled_fmus_change_momentum_only_by_the_environment(make_slave):
+    """Environment -> CMG -> plant, Gauss-Seidel with ramps, in one process: the total
+    inertial momentum changes by the integrated environmental torque, whatever the CMG."""
     env = make_slave("zpm_environment").init()
     cmg = make_slave("zpm_cmg").init()
     plant = make_slave("zpm_plant").init()
-    # each FMU's modules come from an FMU's resources folder (the first copy of that FMU
-    # loaded in this process: PythonFMU imports by name once) and are distinct objects
-    for name, model in zip(NAMES, ("ZpmCmg", "ZpmEnvironment", "ZpmPlant"), strict=True):
-        for mod in (name, f"{name}_common", f"{name}_models.mission"):
-            f = Path(sys.modules[mod].__file__)
-            assert "resources" in (f.parent.name, f.parent.parent.name), mod
-        assert hasattr(sys.modules[name], model)
-        assert sys.modules[name].ZpmSlave is sys.modules[f"{name}_common"].ZpmSlave
-    assert len({id(sys.modules[f"{n}_common"].ZpmSlave) for n in extracted}) == len(extracted)
     h = 0.25
     H0 = plant.get("H_I")
     tau_I = []
@@ -129,11 +152,18 @@ def test_all_fmus_load_and_run_together_in_one_process(make_slave, extracted):
 
 
 def _drive(slave, name, rng, n):
-    """n steps of 0.5 s with random inputs; returns the outputs after each step."""
+    """n steps of 0.5 s with random inputs; returns the outputs after each step. FMUs not in
+    RANDOM_INPUTS get every Real input perturbed by 5 percent of its start value."""
     out = []
+    starts = {v.name: float(v.start) for v in slave.md.modelVariables
+              if v.causality == "input" and v.type == "Real"}
     for _ in range(n):
-        for var, scale in RANDOM_INPUTS[name].items():
-            slave.set(var, rng.uniform(-scale, scale, 3))
+        if name in RANDOM_INPUTS:
+            for var, scale in RANDOM_INPUTS[name].items():
+                slave.set(var, rng.uniform(-scale, scale, 3))
+        else:
+            for var, x0 in starts.items():
+                slave.set(var, x0 * (1.0 + 0.05 * rng.uniform(-1, 1)) + 1e-6 * rng.normal())
         slave.step(0.5)
         out.append(slave.outputs())
     return out
@@ -205,6 +235,19 @@ def test_non_finite_input_is_refused_and_logged(make_slave, name, var, bad):
     assert any(var in m and repr(bad) in m for m in s.errors())
     _assert_refused(s, var, repr(bad))
     s.set(var, 1e-3)  # a valid value clears the error
+    s.step(0.5)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_every_fmu_refuses_a_nan_in_each_input(make_slave, name):
+    s = make_slave(name).init()
+    inputs = [v for v in s.md.modelVariables if v.causality == "input" and v.type == "Real"]
+    assert inputs
+    for v in inputs:
+        s.set(v.name, float("nan"))
+        _assert_refused(s, v.name, "nan")
+        s.set(v.name, float(v.start))
+        s.messages.clear()
     s.step(0.5)
 
 
