@@ -346,6 +346,9 @@ class ZpmSlave(Fmi2Slave):
                      f"FMU time {self._time!r} s (roll back with fmi2SetFMUstate first)",
                      Fmi2Status.error)
             return False
+        if self._dirty:  # direct-feedthrough outputs of the inputs just set (may flag errors)
+            self._safe(self.evaluate)
+            self._dirty = False
         if self._errors:
             for msg in self._errors.values():
                 self.log(f"doStep at t = {current_time!r} s refused: {msg}".replace("%", " "),

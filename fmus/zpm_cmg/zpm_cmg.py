@@ -151,6 +151,10 @@ class ZpmCmg(ZpmSlave):
             if hn > hmax:  # back onto the envelope
                 g = hmax / hn
                 x1, x2, x3 = x1 * g, x2 * g, x3 * g
+        chk = x1 + x2 + x3
+        if chk - chk != 0.0:  # NaN or overflow: refuse the step, keep state and outputs
+            raise FloatingPointError(f"h_cmg_B not finite after the step: {[x1, x2, x3]} "
+                                     "(inputs too large)")
         h_old = self._h
         self._h = [x1, x2, x3]
         i = self.vr_hdm

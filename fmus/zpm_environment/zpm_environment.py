@@ -198,6 +198,15 @@ class ZpmEnvironment(ZpmSlave):
         fd2 = -q * (vn * bd2 + vvd * b2)
         fd3 = -q * (vn * bd3 + vvd * b3)
         dist1, dist2, dist3 = d1 * p, d2 * p, d3 * p
+        td1 = ggd1 + (r2 * fd3 - r3 * fd2) + d1 * pd
+        td2 = ggd2 + (r3 * fd1 - r1 * fd3) + d2 * pd
+        td3 = ggd3 + (r1 * fd2 - r2 * fd1) + d3 * pd
+        chk = gg1 + gg2 + gg3 + a1 + a2 + a3 + dist1 + dist2 + dist3 + td1 + td2 + td3
+        if chk - chk != 0.0:  # keep the last valid outputs; the next doStep is refused
+            self.error("outputs", f"torque not finite at t = {t!r} s for sigma_BO = "
+                                  f"{[s1, s2, s3]}, omega_BI_B = {[w1, w2, w3]}")
+            return
+        self._errors.pop("outputs", None)
         i = self.vr_gg
         v[i:i + 3] = [gg1, gg2, gg3]
         i = self.vr_aero
@@ -209,6 +218,4 @@ class ZpmEnvironment(ZpmSlave):
         i = self.vr_tau
         v[i:i + 3] = [gg1 + a1 + dist1, gg2 + a2 + dist2, gg3 + a3 + dist3]
         i = self.vr_taud
-        v[i:i + 3] = [ggd1 + (r2 * fd3 - r3 * fd2) + d1 * pd,
-                      ggd2 + (r3 * fd1 - r1 * fd3) + d2 * pd,
-                      ggd3 + (r1 * fd2 - r2 * fd1) + d3 * pd]
+        v[i:i + 3] = [td1, td2, td3]

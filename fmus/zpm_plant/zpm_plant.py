@@ -212,6 +212,10 @@ class ZpmPlant(ZpmSlave):
             if ss > 1.0:  # shadow set: the same attitude with |sigma| < 1
                 s1, s2, s3 = -s1 / ss, -s2 / ss, -s3 / ss
                 self._nshadow += 1
+        chk = s1 + s2 + s3 + H1 + H2 + H3
+        if chk - chk != 0.0:  # NaN or overflow: refuse the step, keep state and outputs
+            raise FloatingPointError(f"state not finite after the step: sigma_BO = "
+                                     f"{[s1, s2, s3]}, H_B = {[H1, H2, H3]} (inputs too large)")
         self._y = [s1, s2, s3, H1, H2, H3]
         self._outputs((h1 + hd1 * h, h2 + hd2 * h, h3 + hd3 * h), (hd1, hd2, hd3),
                       (q1 + qd1 * h, q2 + qd2 * h, q3 + qd3 * h), t + h)

@@ -251,6 +251,22 @@ def test_every_fmu_refuses_a_nan_in_each_input(make_slave, name):
     s.step(0.5)
 
 
+@pytest.mark.parametrize(("name", "var", "value", "fragment"), [
+    ("zpm_plant", "tau_env_B", [1e308, 1e308, 0.0], "not finite"),
+    ("zpm_environment", "sigma_BO", [1e200, 0.0, 0.0], "not finite"),
+])
+def test_finite_inputs_that_overflow_are_refused(make_slave, name, var, value, fragment):
+    s = make_slave(name).init()
+    s.step(0.5)
+    s.messages.clear()
+    before = s.outputs()
+    s.set(var, value)
+    if name == "zpm_environment":  # direct feedthrough: the last valid outputs stay
+        for k, x in s.outputs().items():
+            assert np.array_equal(np.asarray(x), np.asarray(before[k])), k
+    _assert_refused(s, fragment)
+
+
 @pytest.mark.parametrize(("name", "var", "value"), [
     ("zpm_plant", "orbit_rate", -1e-3), ("zpm_plant", "J_B[2,2]", 0.0),
     ("zpm_plant", "max_internal_step", 0.0), ("zpm_plant", "omega0_BI_B[1]", 3.0),
