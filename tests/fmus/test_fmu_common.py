@@ -388,3 +388,69 @@ def test_build_refuses_a_module_that_is_not_bundled(tmp_path):
     spec, mdir = _fake_fmu(tmp_path, ["gain"], [])
     with pytest.raises(BuildError, match=r"\.helper"):
         stage(spec, tmp_path / "stage", mdir)
+
+
+# ---------------------------------------------------------------------- coupling accuracy
+def _u_cmd(t):
+    return np.array([3.0 * np.sin(2e-3 * t), -2.0 * np.cos(3e-3 * t), 1.5 * np.sin(1e-3 * t + 1)])
+
+
+def _u_cmd_dot(t):
+    return np.array([6e-3 * np.cos(2e-3 * t), 6e-3 * np.sin(3e-3 * t),
+                     1.5e-3 * np.cos(1e-3 * t + 1)])
+
+
+def _cosimulate(make_slave, h, T, ramps=True):
+    """The docs/fmus.md scheme with a prescribed smooth command (no limit reached)."""
+    env = make_slave("zpm_environment").init()
+    cmg = make_slave("zpm_cmg").init()
+    plant = make_slave("zpm_plant").init()
+    z = np.zeros(3)
+    for k in range(round(T / h)):
+        t = k * h
+        s, w, wd = plant.get("sigma_BO"), plant.get("omega_BI_B"), plant.get("omega_dot_BI_B")
+        env.set("sigma_BO", s)
+        env.set("omega_BI_B", w)
+        tau, taud = env.get("tau_env_B"), env.get("tau_env_dot_B")
+        h_k = cmg.get("h_cmg_B")
+        cmg.set("omega_BI_B", w)
+        cmg.set("omega_dot_BI_B", wd if ramps else z)
+        cmg.set("u_cmd_B", _u_cmd(t))
+        cmg.set("u_cmd_dot_B", _u_cmd_dot(t) if ramps else z)
+        cmg.step(h)
+        plant.set("tau_env_B", tau)
+        plant.set("tau_env_dot_B", taud if ramps else z)
+        plant.set("h_cmg_B", h_k)
+        plant.set("h_cmg_dot_B", cmg.get("h_cmg_dot_mean_B"))
+        plant.step(h)
+        env.step(h)
+    return cmg.get("h_cmg_B"), plant.get("sigma_BO")
+
+
+def test_coupled_fmus_converge_at_second_order_to_the_monolithic_solution(make_slave):
+    """Eq. 2-4 with the environment torque solved monolithically (DOP853, rtol 1e-12) against
+    the co-simulation: with the rate outputs used as ramps the error in h_cmg_B falls by 4
+    per halving of h (measured: 2.5e-3, 6.4e-4, 1.6e-4 Nms at h = 1, 0.5, 0.25 s over
+    1200 s); holding the inputs instead is first order (0.41 Nms at 0.25 s)."""
+    from scipy.integrate import solve_ivp
+
+    from zpm_models.dynamics import rhs_full
+    from zpm_models.environment import EnvironmentModel
+
+    env_m = EnvironmentModel.from_mission(M)
+    J = np.array(M.inertia_B)
+    b = M.boundary
+    T = 600.0
+    x0 = np.concatenate((b.sigma0_BO, b.omega0_BI_B, b.h0_cmg_B))
+    sol = solve_ivp(lambda t, x: rhs_full(x, _u_cmd(t), env_m.total_B(x[:3], t), J,
+                                          M.orbit_rate),
+                    (0.0, T), x0, method="DOP853", rtol=1e-12, atol=1e-12, max_step=10.0)
+    h_ref = sol.y[6:, -1]
+    err = {}
+    for h in (1.0, 0.5):
+        hc, _ = _cosimulate(make_slave, h, T)
+        err[h] = float(np.linalg.norm(hc - h_ref))
+    assert err[1.0] < 5e-3
+    assert 3.5 < err[1.0] / err[0.5] < 4.5, err
+    hc_hold, _ = _cosimulate(make_slave, 1.0, T, ramps=False)
+    assert np.linalg.norm(hc_hold - h_ref) > 30 * err[1.0]
