@@ -18,6 +18,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .mrp import cross
+
 __all__ = ["CMGOutput", "limit_cmg_torque"]
 
 
@@ -47,7 +49,7 @@ def limit_cmg_torque(u_cmd_B: np.ndarray, h_cmg_B: np.ndarray, omega_BI_B: np.nd
         Force the envelope test (used by an event-driven integrator that knows it is sliding
         on the envelope); ``None`` decides from ``|h| >= h_max``.
     """
-    gyro = np.cross(omega_BI_B, h_cmg_B)
+    gyro = cross(omega_BI_B, h_cmg_B)
     h_dot = u_cmd_B - gyro
     h_norm = math.sqrt(float(h_cmg_B @ h_cmg_B))
     saturated = h_norm >= h_max if on_envelope is None else on_envelope

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from .frames import omega_OI_B, omega_OI_O
-from .mrp import T_matrix, dcm
+from .mrp import T_matrix, cross, dcm
 
 __all__ = [
     "H_O_dot",
@@ -39,13 +39,13 @@ def sigma_dot(sigma_BO: np.ndarray, omega_BI_B: np.ndarray, n: float) -> np.ndar
 def omega_dot(omega_BI_B: np.ndarray, J: np.ndarray, tau_env_B: np.ndarray, u_B: np.ndarray,
               J_inv: np.ndarray | None = None) -> np.ndarray:
     """Eq. 3: ``omega_dot = J^-1 (tau_e - u - omega x (J omega))``."""
-    rhs = tau_env_B - u_B - np.cross(omega_BI_B, J @ omega_BI_B)
+    rhs = tau_env_B - u_B - cross(omega_BI_B, J @ omega_BI_B)
     return (J_inv @ rhs) if J_inv is not None else np.linalg.solve(J, rhs)
 
 
 def cmg_momentum_dot(h_cmg_B: np.ndarray, omega_BI_B: np.ndarray, u_B: np.ndarray) -> np.ndarray:
     """Eq. 4: ``h_dot = u - omega x h`` (body-frame derivative of the CMG momentum)."""
-    return u_B - np.cross(omega_BI_B, h_cmg_B)
+    return u_B - cross(omega_BI_B, h_cmg_B)
 
 
 def total_momentum_B(omega_BI_B: np.ndarray, h_cmg_B: np.ndarray, J: np.ndarray) -> np.ndarray:
@@ -61,7 +61,7 @@ def total_momentum_O(sigma_BO: np.ndarray, omega_BI_B: np.ndarray, h_cmg_B: np.n
 
 def H_O_dot(H_O: np.ndarray, tau_env_O: np.ndarray, n: float) -> np.ndarray:
     """Eq. 8: ``H^o_dot = -[omega_o^o x] H^o + tau_e^o``."""
-    return -np.cross(omega_OI_O(n), H_O) + tau_env_O
+    return -cross(omega_OI_O(n), H_O) + tau_env_O
 
 
 def rhs_full(x: np.ndarray, u_B: np.ndarray, tau_env_B: np.ndarray, J: np.ndarray, n: float,
@@ -81,4 +81,4 @@ def rhs_total_momentum(y: np.ndarray, h_cmg_B: np.ndarray, tau_env_B: np.ndarray
     """
     s, H = y[0:3], y[3:6]
     w = J_inv @ (H - h_cmg_B)
-    return np.concatenate((sigma_dot(s, w, n), tau_env_B - np.cross(w, H)))
+    return np.concatenate((sigma_dot(s, w, n), tau_env_B - cross(w, H)))

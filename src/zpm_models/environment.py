@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .mission import MissionData, MissionDataError
-from .mrp import dcm
+from .mrp import cross, dcm
 
 __all__ = ["EnvironmentModel", "disturbance_profile"]
 
@@ -80,7 +80,7 @@ class EnvironmentModel:
         """``tau_gg = 3 n^2 z x (J z)`` [Nm], body frame."""
         C = dcm(sigma_BO) if C_BO is None else C_BO
         z = C[:, 2]
-        return 3.0 * self.n**2 * np.cross(z, self.J_B @ z)
+        return 3.0 * self.n**2 * cross(z, self.J_B @ z)
 
     def relative_wind_O(self, t: float) -> np.ndarray:
         """Velocity of the station relative to the air [m/s], orbit frame."""
@@ -104,21 +104,23 @@ class EnvironmentModel:
     def aero_B(self, sigma_BO: np.ndarray, t: float, C_BO: np.ndarray | None = None
                ) -> np.ndarray:
         """Aerodynamic torque ``r_cp x F`` [Nm], body frame."""
-        return np.cross(self.r_cp_B, self.drag_force_B(sigma_BO, t, C_BO))
+        return cross(self.r_cp_B, self.drag_force_B(sigma_BO, t, C_BO))
 
     def disturbance_B(self, t: float) -> np.ndarray:
         """Eq. 33 disturbance [Nm], body frame."""
         return self.v_d_B * disturbance_profile(t, self.t0, self.tf)
 
     # ------------------------------------------------------------------ totals
-    def modelled_B(self, sigma_BO: np.ndarray, t: float) -> np.ndarray:
+    def modelled_B(self, sigma_BO: np.ndarray, t: float, C_BO: np.ndarray | None = None
+                   ) -> np.ndarray:
         """Gravity gradient + aerodynamic torque: the model of planner and guidance."""
-        C = dcm(sigma_BO)
+        C = dcm(sigma_BO) if C_BO is None else C_BO
         return self.gravity_gradient_B(sigma_BO, C) + self.aero_B(sigma_BO, t, C)
 
-    def total_B(self, sigma_BO: np.ndarray, t: float) -> np.ndarray:
+    def total_B(self, sigma_BO: np.ndarray, t: float, C_BO: np.ndarray | None = None
+                ) -> np.ndarray:
         """All environmental torque [Nm], body frame, including the Eq. 33 disturbance."""
-        return self.modelled_B(sigma_BO, t) + self.disturbance_B(t)
+        return self.modelled_B(sigma_BO, t, C_BO) + self.disturbance_B(t)
 
     def parts_B(self, sigma_BO: np.ndarray, t: float) -> dict[str, np.ndarray]:
         """The three parts and their sum: ``gg``, ``aero``, ``dist``, ``total``."""

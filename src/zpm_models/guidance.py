@@ -24,7 +24,7 @@ import numpy as np
 from .environment import EnvironmentModel
 from .frames import omega_OI_O
 from .mission import GuidanceGains, MissionData, MissionDataError
-from .mrp import T_dot, T_inverse, T_matrix, dcm, skew
+from .mrp import T_dot, T_inverse, T_matrix, cross, dcm, skew
 
 __all__ = [
     "AdjustedTrajectory",
@@ -148,22 +148,22 @@ def trajectory_adjustment(nom: NominalSample, delta_H_O: np.ndarray, R: np.ndarr
 def tracking_command(sigma_BO: np.ndarray, omega_BI_B: np.ndarray, J: np.ndarray,
                      tau_env_B: np.ndarray, n: float, sigma_hat: np.ndarray,
                      sigma_hat_dot: np.ndarray, sigma_hat_ddot: np.ndarray, k_p: float,
-                     k_d: float) -> np.ndarray:
+                     k_d: float, C_BO: np.ndarray | None = None) -> np.ndarray:
     """Feedback-linearising tracking law, Eq. 25-30; returns ``u_cmd`` [Nm], body frame.
 
     ``v = sigma_hat_ddot + k_p (sigma - sigma_hat) + k_d (sigma_dot - sigma_hat_dot)``
     (Eq. 27-29), then the inverse transformation of Eq. 30 with
-    ``dR_o^b/dt omega_o^o = -(omega - omega_o) x omega_o``.
+    ``dR_o^b/dt omega_o^o = -(omega - omega_o) x omega_o``. ``C_BO`` may pass ``dcm(sigma)``.
     """
-    C = dcm(sigma_BO)
+    C = dcm(sigma_BO) if C_BO is None else C_BO
     w_o = C @ omega_OI_O(n)
     w_rel = omega_BI_B - w_o
     T = T_matrix(sigma_BO)
     s_dot = T @ w_rel
     v = sigma_hat_ddot + k_p * (sigma_BO - sigma_hat) + k_d * (s_dot - sigma_hat_dot)
-    Rdot_wo = -np.cross(w_rel, w_o)
+    Rdot_wo = -cross(w_rel, w_o)
     inner = -T_dot(sigma_BO, s_dot) @ w_rel + T @ Rdot_wo + v
-    return tau_env_B - np.cross(omega_BI_B, J @ omega_BI_B) - J @ (T_inverse(sigma_BO) @ inner)
+    return tau_env_B - cross(omega_BI_B, J @ omega_BI_B) - J @ (T_inverse(sigma_BO) @ inner)
 
 
 class GuidanceOutput(NamedTuple):
@@ -219,14 +219,15 @@ class GuidanceController:
         """Commanded torque from the measured state at time ``t`` [s]."""
         n = self.env_model.n
         nom = self.nominal.sample(t)
-        H_O = dcm(sigma_BO).T @ (self.J_ctrl @ omega_BI_B + h_cmg_B)
+        C_BO = dcm(sigma_BO)
+        H_O = C_BO.T @ (self.J_ctrl @ omega_BI_B + h_cmg_B)
         dH = H_O - nom.H_O
         adj = trajectory_adjustment(nom, dH, self.R, self.gains.k_a, n,
                                     active=self.strategy is not Strategy.TRADITIONAL)
-        tau = self.env_model.modelled_B(sigma_BO, t)
+        tau = self.env_model.modelled_B(sigma_BO, t, C_BO)
         u = tracking_command(sigma_BO, omega_BI_B, self.J_ctrl, tau, n, adj.sigma_hat,
                              adj.sigma_hat_dot, adj.sigma_hat_ddot, self.gains.k_p,
-                             self.gains.k_d)
+                             self.gains.k_d, C_BO)
         if not np.all(np.isfinite(u)):
             raise FloatingPointError(
                 f"guidance: non-finite command at t = {t:g} s (sigma_BO = {sigma_BO.tolist()})")

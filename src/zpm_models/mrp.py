@@ -22,6 +22,7 @@ __all__ = [
     "T_dot",
     "T_inverse",
     "T_matrix",
+    "cross",
     "dcm",
     "mrp_compose",
     "mrp_from_axis_angle",
@@ -37,6 +38,13 @@ __all__ = [
 ]
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` of two 3-vectors; several times faster than ``np.cross`` on this size."""
+    a1, a2, a3 = float(a[0]), float(a[1]), float(a[2])
+    b1, b2, b3 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1])
+
+
 def skew(v: np.ndarray) -> np.ndarray:
     """Cross-product matrix ``[v x]`` such that ``skew(v) @ w == cross(v, w)``."""
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
@@ -44,10 +52,17 @@ def skew(v: np.ndarray) -> np.ndarray:
 
 def dcm(sigma: np.ndarray) -> np.ndarray:
     """Direction cosine matrix ``[BO] = R_o^b`` of the MRP ``sigma = sigma_BO``."""
-    s = np.asarray(sigma, dtype=float)
-    s2 = s @ s
-    S = skew(s)
-    return np.eye(3) + (8.0 * S @ S - 4.0 * (1.0 - s2) * S) / (1.0 + s2) ** 2
+    s1, s2, s3 = float(sigma[0]), float(sigma[1]), float(sigma[2])
+    ss = s1 * s1 + s2 * s2 + s3 * s3
+    d = 1.0 / (1.0 + ss) ** 2
+    a = 8.0 * d  # [s x]^2 = s s^T - ss I
+    b = 4.0 * (1.0 - ss) * d
+    diag = 1.0 - a * ss
+    return np.array([
+        [diag + a * s1 * s1, a * s1 * s2 + b * s3, a * s1 * s3 - b * s2],
+        [a * s2 * s1 - b * s3, diag + a * s2 * s2, a * s2 * s3 + b * s1],
+        [a * s3 * s1 + b * s2, a * s3 * s2 - b * s1, diag + a * s3 * s3],
+    ])
 
 
 def mrp_from_dcm(C: np.ndarray) -> np.ndarray:
@@ -111,9 +126,13 @@ def short_set(sigma: np.ndarray) -> np.ndarray:
 
 def T_matrix(sigma: np.ndarray) -> np.ndarray:
     """Kinematic matrix of Eq. 2: ``sigma_dot = T(sigma) (omega - omega_o)``."""
-    s = np.asarray(sigma, dtype=float)
-    s2 = s @ s
-    return 0.25 * ((1.0 - s2) * np.eye(3) + 2.0 * skew(s) + 2.0 * np.outer(s, s))
+    s1, s2, s3 = float(sigma[0]), float(sigma[1]), float(sigma[2])
+    c = 1.0 - (s1 * s1 + s2 * s2 + s3 * s3)
+    return 0.25 * np.array([
+        [c + 2.0 * s1 * s1, 2.0 * (s1 * s2 - s3), 2.0 * (s1 * s3 + s2)],
+        [2.0 * (s2 * s1 + s3), c + 2.0 * s2 * s2, 2.0 * (s2 * s3 - s1)],
+        [2.0 * (s3 * s1 - s2), 2.0 * (s3 * s2 + s1), c + 2.0 * s3 * s3],
+    ])
 
 
 def T_inverse(sigma: np.ndarray) -> np.ndarray:
@@ -164,7 +183,7 @@ def _quat_mult(q2: np.ndarray, q1: np.ndarray) -> np.ndarray:
     """Quaternion of the successive rotation ``[C2][C1]`` (Schaub's composition)."""
     a0, av = q2[0], q2[1:]
     b0, bv = q1[0], q1[1:]
-    return np.concatenate(([a0 * b0 - av @ bv], a0 * bv + b0 * av - np.cross(av, bv)))
+    return np.concatenate(([a0 * b0 - av @ bv], a0 * bv + b0 * av - cross(av, bv)))
 
 
 def principal_angle(sigma: np.ndarray) -> float:

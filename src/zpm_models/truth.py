@@ -1,0 +1,323 @@
+"""Monolithic closed-loop truth model: plant + CMG limits + environment + guidance, one ODE.
+
+The state is ``x = [sigma_BO, omega_BI_B, h_cmg_B]`` (Eq. 2-4). The CMG limits are
+non-smooth, so the integration is split at every switch of the limiter's mode
+(envelope sliding on/off, rate limit on/off, MRP shadow switch), located by ``solve_ivp``
+events. Inside a segment the right-hand side is smooth, and the result converges as the
+tolerance tightens instead of stalling at the kinks.
+
+This is the reference every co-simulation result is compared with.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .dynamics import sigma_dot
+from .environment import EnvironmentModel
+from .guidance import GuidanceController, NominalLike, Strategy
+from .metrics import TerminalMetrics, terminal_metrics
+from .mission import MissionData, MissionDataError
+from .mrp import cross, dcm, mrp_compose, shadow
+
+__all__ = ["Case", "SolverSettings", "TruthResult", "initial_state", "simulate_truth"]
+
+
+@dataclass(frozen=True)
+class Case:
+    """One closed-loop run at model level (what a scenario file describes).
+
+    Parameters
+    ----------
+    mission:
+        Mission data; its inertia is the nominal J the trajectory was planned with.
+    strategy:
+        Traditional tracking, LTAC or RTAC.
+    attitude_error_BO:
+        MRP of the initial attitude error, applied on top of the nominal: ``sigma(t0) =
+        attitude_error (+) sigma~(t0)``.
+    omega_error_B, h_cmg_error_B:
+        Initial errors in rate [rad/s] and CMG momentum [Nms], body frame.
+    inertia_true_B:
+        The plant's actual inertia (default: the mission's J).
+    inertia_ctrl_B:
+        The controller's inertia (default: the actual inertia, "obtained on-line", Sec. 4.3).
+    v_d_B:
+        Amplitude of the Eq. 33 disturbance [Nm], body frame; unknown to the guidance.
+    """
+
+    mission: MissionData
+    strategy: Strategy = Strategy.RTAC
+    attitude_error_BO: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    omega_error_B: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    h_cmg_error_B: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    inertia_true_B: np.ndarray | None = None
+    inertia_ctrl_B: np.ndarray | None = None
+    v_d_B: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "strategy", Strategy.parse(self.strategy))
+        for name in ("attitude_error_BO", "omega_error_B", "h_cmg_error_B", "v_d_B"):
+            v = np.array(getattr(self, name), dtype=float)
+            if v.shape != (3,) or not np.all(np.isfinite(v)):
+                raise MissionDataError(f"{name}: expected 3 finite numbers, got {v.tolist()}")
+            object.__setattr__(self, name, v)
+
+    @property
+    def J_true(self) -> np.ndarray:
+        return np.array(self.mission.inertia_B if self.inertia_true_B is None
+                        else self.inertia_true_B, dtype=float)
+
+    @property
+    def J_ctrl(self) -> np.ndarray:
+        return self.J_true if self.inertia_ctrl_B is None else np.array(self.inertia_ctrl_B,
+                                                                         dtype=float)
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """Integrator choice; the default is tight enough to be a reference."""
+
+    method: str = "DOP853"
+    rtol: float = 1e-9
+    atol_sigma: float = 1e-12
+    atol_omega: float = 1e-15
+    atol_h: float = 1e-7
+    output_step: float = 10.0  # [s] spacing of the recorded time series
+    max_events: int = 20000
+
+    def atol(self) -> np.ndarray:
+        return np.repeat([self.atol_sigma, self.atol_omega, self.atol_h], 3)
+
+
+@dataclass
+class TruthResult:
+    """Time series (arrays, first axis time) and the terminal metrics."""
+
+    t: np.ndarray
+    series: dict[str, np.ndarray]
+    metrics: TerminalMetrics
+    n_switches: int
+    n_rhs: int
+
+
+def initial_state(case: Case, nominal: NominalLike) -> np.ndarray:
+    """``x(t0)``: the nominal initial state plus the case's errors."""
+    nom0 = nominal.sample(case.mission.t0)
+    sigma0 = mrp_compose(case.attitude_error_BO, nom0.sigma_BO)
+    return np.concatenate((sigma0, nom0.omega_BI_B + case.omega_error_B,
+                           nom0.h_cmg_B + case.h_cmg_error_B))
+
+
+class _Loop:
+    """The closed loop's right-hand side in one limiter mode, with a one-entry cache."""
+
+    def __init__(self, case: Case, nominal: NominalLike) -> None:
+        m = case.mission
+        self.guidance = GuidanceController.from_mission(m, nominal, case.strategy,
+                                                        J_ctrl=case.J_ctrl)
+        self.env = EnvironmentModel.from_mission(m, inertia_B=case.J_true, v_d_B=case.v_d_B)
+        self.J = case.J_true
+        self.J_inv = np.linalg.inv(self.J)
+        self.n = m.orbit_rate
+        self.h_max = m.cmg.h_max
+        self.hdot_max = m.cmg.hdot_max
+        self.envelope = False
+        self.rate = False
+        self.n_rhs = 0
+        self._key: tuple[float, bytes] | None = None
+        self._val: tuple[np.ndarray, ...] = ()
+
+    def evaluate(self, t: float, x: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(x_dot, u_cmd, h_dot_raw, h_dot_limited, tau_env) at (t, x) in the current mode."""
+        key = (t, x.tobytes())
+        if key == self._key:
+            return self._val
+        self.n_rhs += 1
+        s, w, h = x[0:3], x[3:6], x[6:9]
+        u_cmd = self.guidance.command(t, s, w, h).u_cmd_B
+        gyro = cross(w, h)
+        hd_raw = u_cmd - gyro
+        hd = hd_raw
+        if self.envelope:
+            e = h / np.linalg.norm(h)
+            hd = hd - (hd @ e) * e
+        if self.rate:
+            hd = hd * (self.hdot_max / np.linalg.norm(hd))
+        u = hd + gyro
+        tau = self.env.total_B(s, t)
+        w_dot = self.J_inv @ (tau - u - cross(w, self.J @ w))
+        s_dot = sigma_dot(s, w, self.n)
+        x_dot = np.concatenate((s_dot, w_dot, hd))
+        self._key, self._val = key, (x_dot, u_cmd, hd_raw, hd, tau)
+        return self._val
+
+    def rhs(self, t: float, x: np.ndarray) -> np.ndarray:
+        return self.evaluate(t, x)[0]
+
+    # Event functions: zero crossings of the limiter's switching surfaces.
+    def ev_envelope(self, t: float, x: np.ndarray) -> float:
+        if self.envelope:  # leave when the command turns inward
+            h = x[6:9]
+            return float(self.evaluate(t, x)[2] @ h) / float(np.linalg.norm(h))
+        return float(np.linalg.norm(x[6:9])) - self.h_max
+
+    def ev_rate(self, t: float, x: np.ndarray) -> float:
+        hd_raw = self.evaluate(t, x)[2]
+        if self.envelope:
+            h = x[6:9]
+            e = h / np.linalg.norm(h)
+            hd_raw = hd_raw - (hd_raw @ e) * e
+        return float(np.linalg.norm(hd_raw)) - self.hdot_max
+
+    @staticmethod
+    def ev_shadow(t: float, x: np.ndarray) -> float:
+        return float(x[0:3] @ x[0:3]) - 1.0
+
+    def set_modes(self, t: float, x: np.ndarray) -> None:
+        """Choose the modes that hold just after (t, x)."""
+        self.envelope = False
+        self.rate = False
+        self._key = None
+        h = x[6:9]
+        hd_raw = self.evaluate(t, x)[2]
+        if np.linalg.norm(h) >= self.h_max * (1 - 1e-12) and hd_raw @ h > 0.0:
+            self.envelope = True
+        self._key = None
+        self.rate = self.ev_rate(t, x) > 0.0
+        self._key = None
+
+    def events(self) -> list[Callable[[float, np.ndarray], float]]:
+        """Terminal events for the current mode, as fresh closures."""
+        def envelope(t: float, x: np.ndarray) -> float:
+            return self.ev_envelope(t, x)
+
+        def rate(t: float, x: np.ndarray) -> float:
+            return self.ev_rate(t, x)
+
+        def leave_short_set(t: float, x: np.ndarray) -> float:
+            return self.ev_shadow(t, x)
+
+        envelope.direction = -1.0 if self.envelope else 1.0  # type: ignore[attr-defined]
+        rate.direction = -1.0 if self.rate else 1.0  # type: ignore[attr-defined]
+        leave_short_set.direction = 1.0  # type: ignore[attr-defined]
+        for ev in (envelope, rate, leave_short_set):
+            ev.terminal = True  # type: ignore[attr-defined]
+        return [envelope, rate, leave_short_set]
+
+
+def simulate_truth(case: Case, nominal: NominalLike,
+                   settings: SolverSettings | None = None,
+                   t_out: np.ndarray | None = None) -> TruthResult:
+    """Integrate the closed loop from t0 to tf and record the time series.
+
+    Parameters
+    ----------
+    case:
+        What to simulate.
+    nominal:
+        The nominal trajectory the guidance tracks.
+    settings:
+        Integrator and tolerances (:class:`SolverSettings`).
+    t_out:
+        Recording times; default every ``settings.output_step`` seconds and tf.
+    """
+    settings = settings or SolverSettings()
+    m = case.mission
+    loop = _Loop(case, nominal)
+    x = initial_state(case, nominal)
+    t = m.t0
+    if t_out is None:
+        k = math.floor(m.duration / settings.output_step + 1e-9)
+        t_out = m.t0 + settings.output_step * np.arange(k + 1)
+        if t_out[-1] < m.tf - 1e-9:
+            t_out = np.append(t_out, m.tf)
+    t_out = np.asarray(t_out, dtype=float)
+    wanted = set(t_out.tolist())
+    recorded: dict[float, tuple[np.ndarray, bool, bool]] = {}
+    if m.t0 in wanted:
+        recorded[m.t0] = (x.copy(), *_modes_at(loop, t, x))
+    switches = 0
+    atol = settings.atol()
+    loop.set_modes(t, x)
+    first_step = None
+    for t_break in _breakpoints(nominal, m.t0, m.tf, t_out):
+        # The reference is piecewise polynomial: integrating knot to knot keeps every
+        # solver step inside a smooth piece (high order holds, no step collapse at knots).
+        while t < t_break:
+            sol = solve_ivp(loop.rhs, (t, t_break), x, method=settings.method,
+                            rtol=settings.rtol, atol=atol, events=loop.events(),
+                            first_step=min(first_step, t_break - t) if first_step else None)
+            if sol.status == -1:
+                raise RuntimeError(f"truth model: integration failed at t = {sol.t[-1]:g} s: "
+                                   f"{sol.message}")
+            if sol.t.size > 1:
+                first_step = float(sol.t[-1] - sol.t[-2])
+            t, x = float(sol.t[-1]), sol.y[:, -1].copy()
+            if sol.status == 1:
+                switches += 1
+                if switches > settings.max_events:
+                    raise RuntimeError(
+                        f"truth model: more than {settings.max_events} limiter switches by "
+                        f"t = {t:g} s (chattering)")
+                if x[0:3] @ x[0:3] > 1.0:
+                    x[0:3] = shadow(x[0:3])
+                loop.set_modes(t, x)
+        if t_break in wanted:
+            recorded[t_break] = (x.copy(), loop.envelope, loop.rate)
+    series = _record(loop, [recorded[tk] for tk in t_out.tolist()], t_out)
+    final = series["x"][-1]
+    metrics = terminal_metrics(final[0:3], final[3:6], final[6:9], case.J_true,
+                               nominal.sample(m.tf))
+    return TruthResult(np.asarray(t_out, dtype=float), series, metrics, switches, loop.n_rhs)
+
+
+def _breakpoints(nominal: NominalLike, t0: float, tf: float, t_out: np.ndarray) -> list[float]:
+    """Knots of the nominal and recording times inside (t0, tf], sorted."""
+    grid = getattr(nominal, "grid", None)
+    knots = np.asarray(grid["t"], float) if grid is not None and "t" in grid else np.array([])
+    pts = np.concatenate((knots, t_out, [tf]))
+    pts = np.unique(pts[(pts > t0) & (pts <= tf)])
+    return pts.tolist()
+
+
+def _modes_at(loop: _Loop, t: float, x: np.ndarray) -> tuple[bool, bool]:
+    loop.set_modes(t, x)
+    return loop.envelope, loop.rate
+
+
+def _record(loop: _Loop, states: list[tuple[np.ndarray, bool, bool]], t_out: np.ndarray
+            ) -> dict[str, np.ndarray]:
+    """Re-evaluate the loop at the recording times, each in its own limiter mode."""
+    keys = ("sigma_BO", "omega_BI_B", "h_cmg_B", "H_O", "delta_H_O", "delta_sigma",
+            "sigma_hat", "u_cmd_B", "u_B", "tau_env_B")
+    out: dict[str, list] = {k: [] for k in keys}
+    out["x"] = []
+    flags_env, flags_rate = [], []
+    for tk, (x, env_mode, rate_mode) in zip(t_out.tolist(), states, strict=True):
+        loop.envelope, loop.rate, loop._key = env_mode, rate_mode, None
+        _, u_cmd, _, hd, tau = loop.evaluate(tk, x)
+        g = loop.guidance.command(tk, x[0:3], x[3:6], x[6:9])
+        s, w, h = x[0:3], x[3:6], x[6:9]
+        out["x"].append(x)
+        out["sigma_BO"].append(s)
+        out["omega_BI_B"].append(w)
+        out["h_cmg_B"].append(h)
+        out["H_O"].append(dcm(s).T @ (loop.J @ w + h))
+        out["delta_H_O"].append(g.delta_H_O)
+        out["delta_sigma"].append(g.adjusted.delta_sigma)
+        out["sigma_hat"].append(g.adjusted.sigma_hat)
+        out["u_cmd_B"].append(u_cmd)
+        out["u_B"].append(hd + cross(w, h))
+        out["tau_env_B"].append(tau)
+        flags_env.append(env_mode)
+        flags_rate.append(rate_mode)
+    series = {k: np.array(v) for k, v in out.items()}
+    series["envelope_active"] = np.array(flags_env)
+    series["rate_active"] = np.array(flags_rate)
+    return series
