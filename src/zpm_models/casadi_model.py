@@ -139,20 +139,21 @@ def env_torque_functions(env: EnvironmentModel) -> dict[str, ca.Function]:
     C = ca.jacobian(tau_O, s)
 
     def ddt(M: Sym, args: list[tuple[Sym, Sym]]) -> Sym:
-        v = ca.vec(M)
-        out = ca.jacobian(v, t)
-        for x, xd in args:
-            out = out + ca.jacobian(v, x) @ xd
-        return ca.reshape(out, 3, 3)
+        # Total derivative as one forward directional derivative (jtimes) along
+        # (t, sigma, sigma_dot, ...) -> (1, sigma_dot, sigma_ddot, ...).
+        x = ca.vertcat(t, *[a for a, _ in args])
+        xd = ca.vertcat(1, *[b for _, b in args])
+        return ca.reshape(ca.jtimes(ca.vec(M), x, xd), 3, 3)
 
     C1 = ddt(C, [(s, s1)])
     C2 = ddt(C1, [(s, s1), (s1, s2)])
     C3 = ddt(C2, [(s, s1), (s1, s2), (s2, s3)])
+    opts = {"cse": True}
     return {
-        "tau_O": ca.Function("tau_O", [s, t], [tau_O]),
-        "tau_B": ca.Function("tau_B", [s, t], [tau_env_B(env, s, t)]),
-        "C": ca.Function("C", [s, t], [C]),
-        "C_dot": ca.Function("C_dot", [s, s1, t], [C1]),
-        "C_ddot": ca.Function("C_ddot", [s, s1, s2, t], [C2]),
-        "C_dddot": ca.Function("C_dddot", [s, s1, s2, s3, t], [C3]),
+        "tau_O": ca.Function("tau_O", [s, t], [tau_O], opts),
+        "tau_B": ca.Function("tau_B", [s, t], [tau_env_B(env, s, t)], opts),
+        "C": ca.Function("C", [s, t], [C], opts),
+        "C_dot": ca.Function("C_dot", [s, s1, t], [C1], opts),
+        "C_ddot": ca.Function("C_ddot", [s, s1, s2, t], [C2], opts),
+        "C_dddot": ca.Function("C_dddot", [s, s1, s2, s3, t], [C3], opts),
     }

@@ -449,12 +449,15 @@ def solve_ocp(mission: MissionData, settings: PlannerSettings | None = None, *,
     tau_colloc = tau_nodes[1:]
     hk = np.repeat(np.diff(mesh), d)  # interval length of each collocation point
 
-    # Collocation: sum_r Z[:, k d + r] D[r, j] = h_k f(Z_j, V_j, tau_j), j = 1..d (vectorised).
-    Zi = ca.horzcat(*[Z[:, k * d:k * d + d + 1] for k in range(N)])  # 9 x N(d+1)
-    Dblk = np.kron(np.eye(N), D[:, 1:])  # N(d+1) x N d
+    # Collocation: sum_r Z[:, k d + r] D[r, j] = h_k f(Z_kj, V_kj, tau_kj), j = 1..d, written
+    # per collocation index j for all intervals at once (sparse slices, no dense matrices).
     Zc = Z[:, 1:]
     F = fun.map(K - 1)(Zc, V, ca.DM(tau_colloc).T)
-    g_col = (Zi @ ca.DM(Dblk)) * ca.DM(np.tile(1.0 / hk, (9, 1))) - F
+    inv_h = ca.DM(np.tile(1.0 / np.diff(mesh), (9, 1)))
+    g_col = []
+    for j in range(1, d + 1):
+        deriv = sum(float(D[r, j]) * Z[:, [k * d + r for k in range(N)]] for r in range(d + 1))
+        g_col.append(ca.vec(deriv * inv_h - F[:, [k * d + j - 1 for k in range(N)]]))
     g_h = ca.sum1(Z[6:9, :] ** 2)  # |h_c / h_max|^2 at every node
     g_v = ca.sum1(V**2)  # |hdot / r_plan|^2 at every collocation point
 
@@ -462,7 +465,7 @@ def solve_ocp(mission: MissionData, settings: PlannerSettings | None = None, *,
     J_int = ca.dot(ca.DM(w_q), ca.sum1(Zc[6:9, :] ** 2).T)
     J_ctl = settings.control_weight * ca.dot(ca.DM(w_q), g_v.T)
 
-    g = [ca.vec(g_col), g_h.T, g_v.T]
+    g = [*g_col, g_h.T, g_v.T]
     lbg = [np.zeros(9 * (K - 1)), -np.inf * np.ones(K), -np.inf * np.ones(K - 1)]
     ubg = [np.zeros(9 * (K - 1)), np.ones(K), np.ones(K - 1)]
     xs = [ca.vec(Z), ca.vec(V)]
@@ -506,7 +509,6 @@ def solve_ocp(mission: MissionData, settings: PlannerSettings | None = None, *,
 
     nlp = {"x": ca.vertcat(*xs), "f": obj, "g": ca.vertcat(*g)}
     opts = _ipopt_options(settings, verbose)
-    opts["expand"] = True
     solver = ca.nlpsol("zpm_plan", "ipopt", nlp, opts)
     tic = time.perf_counter()
     sol = solver(x0=np.concatenate([np.ravel(a) for a in x_init]),
