@@ -173,6 +173,12 @@ def check_unique(specs: Sequence[FmuSpec]) -> None:
                 raise BuildError(f"module name {name!r} of {s.folder} is also used by "
                                  f"{seen[name]}: PythonFMU would run one FMU's code for both")
             seen[name] = s.folder
+    # each FMU forgets the modules named stem or stem_* after instantiation (fmu_common)
+    for s in specs:
+        for name, folder in seen.items():
+            if folder != s.folder and (name == s.stem or name.startswith(s.stem + "_")):
+                raise BuildError(f"module name {name!r} of {folder} starts with {s.stem}_, "
+                                 f"the prefix of the FMU in {s.folder}")
 
 
 # ---------------------------------------------------------------------- staging

@@ -35,7 +35,9 @@ Messages are only delivered when the instance was created with ``loggingOn = fmi
 from __future__ import annotations
 
 import math
+import sys
 import traceback
+from pathlib import Path
 from typing import Any, ClassVar, NamedTuple
 from xml.etree.ElementTree import Element, SubElement
 
@@ -46,6 +48,8 @@ from pythonfmu.variables import Boolean, Integer, Real
 __all__ = ["UNITS", "Var", "ZpmSlave"]
 
 INF = math.inf
+# Rewritten by the build to this FMU's private package name (e.g. "zpm_plant_models").
+MODELS_PACKAGE = "zpm_models"
 
 # Unit name -> SI base-unit exponents (FMI 2.0 BaseUnit attributes).
 UNITS: dict[str, dict[str, int]] = {
@@ -85,6 +89,26 @@ def _fmt(x: float) -> str:
     return repr(float(x))
 
 
+def _forget_own_modules(stem: str) -> None:
+    """Drop this FMU's modules (``stem``, ``stem_*``, ``stem_models.*``) from ``sys.modules``.
+
+    PythonFMU's loader imports the slave module by name and then re-executes the script's
+    source at every instantiation. Python would keep serving the modules of the first copy
+    of this FMU loaded in the process, from a folder the importer may have deleted since
+    (``fmpy.simulate_fmu`` extracts to a temporary folder and removes it): module-level code
+    reading files next to those modules then raises inside PythonFMU's loader, which does not
+    check for it, and the process crashes at the next instantiation. Once the class is
+    instantiated its module is no longer needed by name, so forgetting it makes the next
+    instantiation import afresh from its own resources folder (first on ``sys.path``). The
+    build refuses FMUs whose module names start with another FMU's ``stem_``.
+    """
+    if not stem or stem == "__main__":
+        return
+    prefix = stem + "_"
+    for name in [m for m in sys.modules if m == stem or m.startswith(prefix)]:
+        del sys.modules[name]
+
+
 class ZpmSlave(Fmi2Slave):
     """Base class of the zpm slaves. Subclasses declare variables in ``__init__`` and implement
     :meth:`validate_parameters`, :meth:`initialize`, :meth:`step`.
@@ -96,6 +120,7 @@ class ZpmSlave(Fmi2Slave):
     STATE_ATTRS: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, **kwargs: Any) -> None:
+        _forget_own_modules(type(self).__module__)
         super().__init__(**kwargs)
         self._v: list[Any] = []  # values by value reference
         self._meta: list[Var] = []
@@ -108,6 +133,19 @@ class ZpmSlave(Fmi2Slave):
         self._initialized = False
         self._dirty = True  # inputs changed since the outputs were computed
         self._time = 0.0
+
+    # ------------------------------------------------------------------ resources
+    def data_path(self, name: str) -> Path:
+        """Path of a bundled data file (``data = [...]`` in fmu.toml) in *this* instance's
+        resources folder.
+
+        Use it (in ``__init__`` or ``initialize``) instead of ``Path(module.__file__)``:
+        PythonFMU re-executes the slave script at every instantiation but Python keeps the
+        modules it imports from the first FMU copy loaded in the process, whose folder the
+        importer may have deleted since (``fmpy.simulate_fmu`` does); module-level file I/O
+        would then fail inside PythonFMU's loader and crash the process.
+        """
+        return Path(self.resources or ".") / MODELS_PACKAGE / "data" / name
 
     # ------------------------------------------------------------------ declaration
     def _add(self, name: str, kind: str, causality: str, start: Any, unit: str | None,

@@ -99,12 +99,8 @@ def test_all_fmus_load_and_run_together_in_one_process(make_slave):
     for name, s in slaves.items():
         model = s.md.coSimulation.modelIdentifier
         refs[name] = read_reference(FMUS_DIR / name / f"{model}_ref.csv")
-        for mod in (name, f"{name}_common"):
-            f = Path(sys.modules[mod].__file__)
-            assert f.parent.name == "resources", mod
-        assert hasattr(sys.modules[name], model)
-        assert sys.modules[name].ZpmSlave is sys.modules[f"{name}_common"].ZpmSlave
-    assert len({id(sys.modules[f"{n}_common"].ZpmSlave) for n in NAMES}) == len(NAMES)
+        # each instantiation imported the FMU's own modules and then forgot them by name
+        assert not [m for m in sys.modules if m == name or m.startswith(name + "_")]
     for _ in range(240):  # 60 s at the default step
         for s in slaves.values():
             s.step(0.25)
@@ -324,6 +320,9 @@ def test_colliding_module_names_are_refused(tmp_path):
     b = FmuSpec(folder=tmp_path / "other", script=a.script)
     with pytest.raises(BuildError, match="zpm_plant"):
         check_unique([a, b])
+    c = FmuSpec(folder=tmp_path / "third", script="zpm_plant_x.py")  # zpm_plant_ prefix
+    with pytest.raises(BuildError, match="prefix"):
+        check_unique([a, c])
 
 
 def test_bundled_fmus_hold_only_their_own_module_names(built_fmus):
@@ -356,16 +355,26 @@ from pathlib import Path
 from fmu_common import ZpmSlave
 import zpm_models.gain as gain
 
+# module-level I/O next to a bundled module: safe only because ZpmSlave makes every
+# instantiation import the FMU's modules afresh from its own resources folder
 OFFSET = float((Path(gain.__file__).parent / "data" / "offset.txt").read_text())
 
 
 class ZpmProbe(ZpmSlave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.vr_y = self.real("y", "output", 0.0, "1", "K + offset", depends=())
+        offset = float(self.data_path("offset.txt").read_text())
+        self.vr_mode = self.integer("mode", "parameter", 1, "strategy 0, 1 or 2", lo=0, hi=2)
+        self.vr_neg = self.boolean("negate", "parameter", False, "negate y")
+        self.vr_y = self.real("y", "output", 0.0, "1", "K + offset + mode", depends=())
+        self.vr_on = self.boolean("positive", "output", False, "y > 0", depends=())
+        self._offset = offset
 
     def initialize(self):
-        self._v[self.vr_y] = gain.K + OFFSET
+        assert self._offset == OFFSET
+        y = gain.K + self._offset + self._v[self.vr_mode]
+        self._v[self.vr_y] = -y if self._v[self.vr_neg] else y
+        self._v[self.vr_on] = self._v[self.vr_y] > 0
 
     def step(self, t, h):
         pass
@@ -375,13 +384,27 @@ class ZpmProbe(ZpmSlave):
     return load_spec(folder), mdir
 
 
-def test_build_bundles_extra_modules_and_data_files(tmp_path, make_slave):
+def test_build_bundles_extra_modules_and_data_files(tmp_path):
+    """Bundled modules and data; also simulated repeatedly in one process (each fmpy run
+    extracts to a fresh folder and deletes it: data must be found through the instance's
+    resources, ZpmSlave.data_path)."""
     spec, mdir = _fake_fmu(tmp_path, ["gain", "helper"], ["*.txt"])
     fmu = build_fmu(spec, tmp_path / "out", models_dir=mdir)
     with zipfile.ZipFile(fmu) as zf:
         assert "resources/zpm_probe_models/data/offset.txt" in zf.namelist()
+    assert validate_fmu(str(fmu)) == []
     res = simulate_fmu(str(fmu), stop_time=1.0, output_interval=0.5)
-    assert res["y"][-1] == 42.5
+    assert res["y"][-1] == 43.5 and res["positive"][-1]
+    res = simulate_fmu(str(fmu), stop_time=1.0, output_interval=0.5,
+                       start_values={"mode": 2, "negate": True})
+    assert res["y"][-1] == -44.5 and not res["positive"][-1]
+    # fmpy ends a run at the last successful time when doStep discards (PythonFMU sets the
+    # fmi2Terminated status): the run stops at t = 0 with the error logged
+    messages = []
+    res = simulate_fmu(str(fmu), stop_time=1.0, output_interval=0.5, start_values={"mode": 3},
+                       debug_logging=True, logger=lambda *a: messages.append(a[-1].decode()))
+    assert res["time"].max() == 0.0
+    assert any("mode = 3 rejected" in m for m in messages), messages
 
 
 def test_build_refuses_a_module_that_is_not_bundled(tmp_path):
