@@ -384,7 +384,7 @@ class ZpmSlave(Fmi2Slave):
                      f"FMU time {self._time!r} s (roll back with fmi2SetFMUstate first)",
                      Fmi2Status.error)
             return False
-        if self._dirty:  # direct-feedthrough outputs of the inputs just set (may flag errors)
+        if self._errors and self._dirty:  # new inputs may clear an output error
             self._safe(self.evaluate)
             self._dirty = False
         if self._errors:
