@@ -477,3 +477,39 @@ def test_coupled_fmus_converge_at_second_order_to_the_monolithic_solution(make_s
     assert 3.5 < err[1.0] / err[0.5] < 4.5, err
     hc_hold, _ = _cosimulate(make_slave, 1.0, T, ramps=False)
     assert np.linalg.norm(hc_hold - h_ref) > 30 * err[1.0]
+
+
+def test_fmus_run_without_the_project_installed(built_fmus, tmp_path):
+    """In a fresh interpreter whose zpm_models and cosim cannot be imported (the editable
+    install's finder removed), every FMU still runs: it bundles what it needs."""
+    import json
+    import subprocess
+
+    code = """
+import json, sys
+sys.meta_path = [f for f in sys.meta_path if "editable" not in repr(f).lower()]
+root = sys.argv[2]
+sys.path = [p for p in sys.path if p not in ("", ".", root, root + "/src")]
+for mod in ("zpm_models", "cosim"):
+    try:
+        __import__(mod)
+    except ImportError:
+        pass
+    else:
+        raise SystemExit(f"{mod} is importable: the test proves nothing")
+from fmpy import simulate_fmu
+out = {}
+for name, path in json.loads(sys.argv[1]).items():
+    res = simulate_fmu(path, stop_time=5.0, output_interval=0.25)
+    out[name] = float(res[res.dtype.names[1]][-1])
+assert not any(m == "zpm_models" or m.startswith("zpm_models.") for m in sys.modules)
+print(json.dumps(out))
+"""
+    paths = {n: str(p) for n, p in built_fmus.items()}
+    root = str(FMUS_DIR.parent)
+    proc = subprocess.run([sys.executable, "-c", code, json.dumps(paths), root], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=300, check=False)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert set(out) == set(built_fmus)
+    assert all(np.isfinite(x) for x in out.values())
