@@ -177,11 +177,15 @@ class NominalTrajectory:
         m1 = np.hstack((d[1:], flat("C_dddot_end")))
         if m0.shape[0] != M - 1:
             raise NominalDataError("nominal data: C_dddot_* must have len(t) - 1 rows")
-        self._coef = _hermite_coeffs(t, y, m0, m1)  # (M-1, 4, 33)
-        # sigma derivatives: coefficient rows for d/dt and d2/dt2 of the first 3 channels
-        c = self._coef[:, :, 0:3]
-        self._sd_coef = np.stack((c[:, 1], 2.0 * c[:, 2], 3.0 * c[:, 3]), axis=1)
-        self._sdd_coef = np.stack((2.0 * c[:, 2], 6.0 * c[:, 3]), axis=1)
+        coef = _hermite_coeffs(t, y, m0, m1)  # (M-1, 4, 33)
+        # Append the power-basis coefficients of sigma_dot and sigma_ddot (channels 33-38),
+        # so that one (4,) @ (4, 39) product evaluates everything of an interval.
+        c = coef[:, :, 0:3]
+        z = np.zeros_like(c[:, 0])
+        sd = np.stack((c[:, 1], 2.0 * c[:, 2], 3.0 * c[:, 3], z), axis=1)
+        sdd = np.stack((2.0 * c[:, 2], 6.0 * c[:, 3], z, z), axis=1)
+        self._coef = np.ascontiguousarray(np.concatenate((coef, sd, sdd), axis=2))
+        self._Jl = self._J.tolist()
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -222,30 +226,43 @@ class NominalTrajectory:
         return k, t - self._tl[k]
 
     def sample(self, t: float) -> NominalSample:
-        """The nominal at time ``t`` [s] (clamped to ``[t0, tf]``); fast scalar evaluation."""
+        """The nominal at time ``t`` [s] (clamped to ``[t0, tf]``); fast scalar evaluation.
+
+        One bisection over the knots, one small matrix product with the interval's
+        polynomial coefficients, and the closed forms of ``R_o^b`` and ``T^-1`` written out
+        in floats (Schaub and Junkins): ``omega = T^-1 sigma_dot - n R[:, 1]``,
+        ``h_c = R H^o - J omega``.
+        """
         k, s = self._locate(t)
-        c = self._coef[k]
-        v = c[0] + s * (c[1] + s * (c[2] + s * c[3]))
-        sig = v[0:3]
-        cd = self._sd_coef[k]
-        sd = cd[0] + s * (cd[1] + s * cd[2])
-        cdd = self._sdd_coef[k]
-        sdd = cdd[0] + s * cdd[1]
-        H_O = v[3:6]
-        # R_o^b and T^-1 of sigma (Schaub and Junkins), written out for speed.
-        s1, s2, s3 = float(sig[0]), float(sig[1]), float(sig[2])
+        v = np.array((1.0, s, s * s, s * s * s)) @ self._coef[k]
+        s1, s2, s3, H1, H2, H3 = v[0:6].tolist()
+        d1, d2, d3 = v[33:36].tolist()
         ss = s1 * s1 + s2 * s2 + s3 * s3
-        S = np.array([[0.0, -s3, s2], [s3, 0.0, -s1], [-s2, s1, 0.0]])
-        S2 = S @ S
         den = (1.0 + ss) ** 2
-        R = np.eye(3) + (8.0 * S2 - 4.0 * (1.0 - ss) * S) / den
-        # T^-1 = 16 T^T / (1 + s^2)^2, T = 1/4 [(1 - s^2) I + 2 S + 2 s s^T]
-        Tinv = (4.0 / den) * ((1.0 - ss) * np.eye(3) - 2.0 * S + 2.0 * np.outer(sig, sig))
-        omega = Tinv @ sd - self._n * R[:, 1]
-        h = R @ H_O - self._J @ omega
+        a = 8.0 / den
+        b = 4.0 * (1.0 - ss) / den
+        diag = 1.0 - a * ss
+        # R = I + (8 (s s^T - ss I) - 4 (1 - ss) [s x]) / (1 + ss)^2
+        r00, r11, r22 = diag + a * s1 * s1, diag + a * s2 * s2, diag + a * s3 * s3
+        r01, r10 = a * s1 * s2 + b * s3, a * s1 * s2 - b * s3
+        r02, r20 = a * s1 * s3 - b * s2, a * s1 * s3 + b * s2
+        r12, r21 = a * s2 * s3 + b * s1, a * s2 * s3 - b * s1
+        # T^-1 sd = 4 / (1 + ss)^2 [(1 - ss) sd - 2 s x sd + 2 s (s . sd)]
+        q = 4.0 / den
+        sdot = s1 * d1 + s2 * d2 + s3 * d3
+        c1, c2, c3 = s2 * d3 - s3 * d2, s3 * d1 - s1 * d3, s1 * d2 - s2 * d1
+        n = self._n
+        w1 = q * ((1.0 - ss) * d1 - 2.0 * c1 + 2.0 * s1 * sdot) - n * r01
+        w2 = q * ((1.0 - ss) * d2 - 2.0 * c2 + 2.0 * s2 * sdot) - n * r11
+        w3 = q * ((1.0 - ss) * d3 - 2.0 * c3 + 2.0 * s3 * sdot) - n * r21
+        (j00, j01, j02), (j10, j11, j12), (j20, j21, j22) = self._Jl
+        h1 = r00 * H1 + r01 * H2 + r02 * H3 - (j00 * w1 + j01 * w2 + j02 * w3)
+        h2 = r10 * H1 + r11 * H2 + r12 * H3 - (j10 * w1 + j11 * w2 + j12 * w3)
+        h3 = r20 * H1 + r21 * H2 + r22 * H3 - (j20 * w1 + j21 * w2 + j22 * w3)
         return NominalSample(
-            sigma_BO=sig, sigma_dot=sd, sigma_ddot=sdd, omega_BI_B=omega, h_cmg_B=h,
-            H_O=H_O.copy(), C=v[6:15].reshape(3, 3), C_dot=v[15:24].reshape(3, 3),
+            sigma_BO=v[0:3], sigma_dot=v[33:36], sigma_ddot=v[36:39],
+            omega_BI_B=np.array((w1, w2, w3)), h_cmg_B=np.array((h1, h2, h3)), H_O=v[3:6],
+            C=v[6:15].reshape(3, 3), C_dot=v[15:24].reshape(3, 3),
             C_ddot=v[24:33].reshape(3, 3))
 
     def sample_many(self, t: np.ndarray) -> dict[str, np.ndarray]:
@@ -261,10 +278,8 @@ class NominalTrajectory:
         s = (t - self._t[k])[:, None]
         c = self._coef[k]
         v = c[:, 0] + s * (c[:, 1] + s * (c[:, 2] + s * c[:, 3]))
-        cd = self._sd_coef[k]
-        sd = cd[:, 0] + s * (cd[:, 1] + s * cd[:, 2])
-        cdd = self._sdd_coef[k]
-        sdd = cdd[:, 0] + s * cdd[:, 1]
+        sd = v[:, 33:36]
+        sdd = v[:, 36:39]
         sig = v[:, 0:3]
         H_O = v[:, 3:6]
         from .mrp import T_dot, T_inverse, dcm
