@@ -131,6 +131,7 @@ class ZpmSlave(Fmi2Slave):
         self._params: set[int] = set()
         self._errors: dict[str, str] = {}  # variable (or "step_size", ...) -> message
         self._initialized = False
+        self._in_init = False
         self._dirty = True  # inputs changed since the outputs were computed
         self._time = 0.0
 
@@ -263,10 +264,25 @@ class ZpmSlave(Fmi2Slave):
             self.error(m.name, f"{m.name} = {x!r} rejected: must be {self._describe_range(vr)}")
 
     # ------------------------------------------------------------------ FMI get/set
+    def _refresh(self) -> None:
+        """Bring the outputs up to date before a get: after initialization the feedthrough
+        outputs (``evaluate``); in initialization mode all outputs, from the current
+        parameters and inputs (the InitialUnknowns), if the parameters are valid."""
+        self._dirty = False
+        if self._initialized:
+            self._safe(self.evaluate)
+        elif self._in_init:
+            try:  # a preview: errors are reported by exitInitializationMode
+                if not self.validate_parameters():
+                    self.initialize()
+                    self.evaluate()
+            except Exception:
+                pass
+            self._dirty = False
+
     def get_real(self, vrs: list[int]) -> list[float]:
         if self._dirty:
-            self._safe(self.evaluate)
-            self._dirty = False
+            self._refresh()
         v = self._v
         try:
             return [v[i] for i in vrs]
@@ -276,15 +292,13 @@ class ZpmSlave(Fmi2Slave):
 
     def get_integer(self, vrs: list[int]) -> list[int]:
         if self._dirty:
-            self._safe(self.evaluate)
-            self._dirty = False
+            self._refresh()
         v = self._v
         return [int(v[i]) if 0 <= i < len(v) else 0 for i in vrs]
 
     def get_boolean(self, vrs: list[int]) -> list[bool]:
         if self._dirty:
-            self._safe(self.evaluate)
-            self._dirty = False
+            self._refresh()
         v = self._v
         return [bool(v[i]) if 0 <= i < len(v) else False for i in vrs]
 
@@ -357,6 +371,10 @@ class ZpmSlave(Fmi2Slave):
             self.error("startTime", f"setupExperiment: startTime = {start_time!r} must be "
                                     "finite")
 
+    def enter_initialization_mode(self) -> None:
+        self._in_init = True
+        self._dirty = True
+
     def exit_initialization_mode(self) -> None:
         msgs = []
         try:
@@ -369,6 +387,7 @@ class ZpmSlave(Fmi2Slave):
             self._safe(self.initialize)
         self._lock_parameters()
         self._initialized = True
+        self._in_init = False
         self._dirty = True
 
     def do_step(self, current_time: float, step_size: float) -> bool:
@@ -426,6 +445,8 @@ class ZpmSlave(Fmi2Slave):
             if state["initialized"] and not self._initialized:
                 self._lock_parameters()
             self._initialized = bool(state["initialized"])
+            if self._initialized:
+                self._in_init = False
             for a, x in state["extra"].items():
                 setattr(self, a, list(x) if isinstance(x, list | tuple) else x)
             self._dirty = True

@@ -204,6 +204,37 @@ def test_reset_and_reuse_reproduces_the_first_run(make_slave, name):
         _same(first, _drive(s, name, np.random.default_rng(3), 5))
 
 
+def test_outputs_are_consistent_in_initialization_mode(make_slave):
+    """The outputs are InitialUnknowns: read in initialization mode they follow the
+    parameters and inputs set so far."""
+    w0, h0 = np.array([1e-3, -2e-3, 5e-4]), np.array([100.0, 200.0, -300.0])
+    p = make_slave("zpm_plant")
+    p.fmu.setupExperiment(startTime=0.0)
+    p.fmu.enterInitializationMode()
+    p.set("omega0_BI_B", w0)
+    p.set("h_cmg_B", h0)
+    np.testing.assert_allclose(p.get("H_B"), np.array(M.inertia_B) @ w0 + h0, rtol=1e-14)
+    np.testing.assert_allclose(p.get("omega_BI_B"), w0, rtol=1e-12)
+    p.fmu.exitInitializationMode()
+    c = make_slave("zpm_cmg")
+    c.fmu.setupExperiment(startTime=0.0)
+    c.fmu.enterInitializationMode()
+    c.set("h0_cmg_B", h0)
+    np.testing.assert_array_equal(c.get("h_cmg_B"), h0)
+    c.fmu.exitInitializationMode()
+    e = make_slave("zpm_environment")
+    e.fmu.setupExperiment(startTime=0.0)
+    e.fmu.enterInitializationMode()
+    e.set("v_d_B", [1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(e.get("tau_dist_B"), np.zeros(3))  # profile is 0 at t0
+    e.set("sigma_BO", [0.1, 0.2, 0.3])
+    from zpm_models.environment import EnvironmentModel
+
+    ref = EnvironmentModel.from_mission(M).gravity_gradient_B(np.array([0.1, 0.2, 0.3]))
+    np.testing.assert_allclose(e.get("tau_gg_B"), ref, rtol=1e-12)
+    e.fmu.exitInitializationMode()
+
+
 # ---------------------------------------------------------------------- bad values
 def _assert_refused(s, *fragments):
     before = s.outputs()
