@@ -191,6 +191,20 @@ def test_H_O_integrates_eq8_along_sigma_at_any_t(nom):
     assert np.abs(h_f - B.hf_cmg_B).max() < 1.0
 
 
+def test_sample_many_rate_and_torque(nom):
+    """h_cmg_dot_B is the time derivative of h_cmg_B; tau_env_O is the numpy model."""
+    env = EnvironmentModel.from_mission(M)
+    t = np.array([0.7, 30.2, 58.9, 1000.1, 3333.3, 5970.4, 5999.5])
+    dt = 1e-3
+    d = nom.sample_many(t)
+    hp = nom.sample_many(t + dt)["h_cmg_B"]
+    hm = nom.sample_many(t - dt)["h_cmg_B"]
+    np.testing.assert_allclose(d["h_cmg_dot_B"], (hp - hm) / (2 * dt), rtol=0, atol=1e-3)
+    for i, ti in enumerate(t):
+        np.testing.assert_allclose(d["tau_env_O"][i], env.modelled_O(d["sigma_BO"][i], ti),
+                                   rtol=1e-12, atol=1e-12)
+
+
 def test_end_slopes_come_from_table1(nom):
     n = M.orbit_rate
     for t, s, w in ((nom.t0, B.sigma0_BO, B.omega0_BI_B), (nom.tf, B.sigmaf_BO, B.omegaf_BI_B)):

@@ -128,6 +128,34 @@ def _hermite_coeffs(t: np.ndarray, y: np.ndarray, m0: np.ndarray, m1: np.ndarray
     return np.stack((y0, m0, a2, a3), axis=1)
 
 
+def _dcm_many(sig: np.ndarray) -> np.ndarray:
+    """``R_o^b`` of each row of ``sig`` (N, 3) -> (N, 3, 3) (``mrp.dcm`` vectorised)."""
+    ss = np.einsum("ki,ki->k", sig, sig)
+    den = (1.0 + ss) ** 2
+    S = np.zeros((sig.shape[0], 3, 3))
+    S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -sig[:, 2], sig[:, 1], -sig[:, 0]
+    S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = sig[:, 2], -sig[:, 1], sig[:, 0]
+    S2 = S @ S
+    return np.eye(3) + (8.0 * S2 - 4.0 * (1.0 - ss)[:, None, None] * S) / den[:, None, None]
+
+
+def _tinv_times(sig: np.ndarray, x: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """``T(sigma)^-1 x`` row-wise, ``q = 4 / (1 + s^2)^2``: ``q [(1 - s^2) x - 2 s x x
+    + 2 s (s . x)]``."""
+    ss = np.einsum("ki,ki->k", sig, sig)[:, None]
+    sx = np.einsum("ki,ki->k", sig, x)[:, None]
+    return q[:, None] * ((1.0 - ss) * x - 2.0 * np.cross(sig, x) + 2.0 * sig * sx)
+
+
+def _tdot_times(sig: np.ndarray, sd: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``T_dot(sigma, sigma_dot) x`` row-wise (``mrp.T_dot`` vectorised)."""
+    def d(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.einsum("ki,ki->k", a, b)[:, None]
+
+    return 0.25 * (-2.0 * d(sig, sd) * x + 2.0 * np.cross(sd, x) + 2.0 * sd * d(sig, x)
+                   + 2.0 * sig * d(sd, x))
+
+
 class NominalTrajectory:
     """The nominal trajectory of a data file written by the planner.
 
@@ -282,34 +310,46 @@ class NominalTrajectory:
         sdd = v[:, 36:39]
         sig = v[:, 0:3]
         H_O = v[:, 3:6]
-        from .mrp import T_dot, T_inverse, dcm
-
         n = self._n
-        wo = np.array([0.0, -n, 0.0])
-        N = t.size
-        omega = np.empty((N, 3))
-        h = np.empty((N, 3))
-        hdot = np.empty((N, 3))
-        tau_O = np.empty((N, 3))
         J = self._J
-        for i in range(N):
-            R = dcm(sig[i])
-            Ti = T_inverse(sig[i])
-            om_o = R @ wo
-            w = Ti @ sd[i] + om_o
-            w_rel = w - om_o
-            H_B = R @ H_O[i]
-            tau_O[i] = self.env.modelled_O(sig[i], t[i])
-            w_dot = Ti @ (sdd[i] - T_dot(sig[i], sd[i]) @ w_rel) - np.cross(w_rel, om_o)
-            omega[i] = w
-            h[i] = H_B - J @ w
-            hdot[i] = R @ tau_O[i] - np.cross(w, H_B) - J @ w_dot
+        R = _dcm_many(sig)
+        om_o = -n * R[:, :, 1]  # R_o^b [0, -n, 0]
+        q = 4.0 / (1.0 + np.einsum("ki,ki->k", sig, sig)) ** 2
+        omega = _tinv_times(sig, sd, q) + om_o
+        w_rel = omega - om_o
+        H_B = np.einsum("kij,kj->ki", R, H_O)
+        h = H_B - omega @ J.T
+        tau_O = self._tau_env_O_many(sig, R, t)
+        tau_B = np.einsum("kij,kj->ki", R, tau_O)
+        # omega_dot = T^-1 (sigma_ddot - T_dot w_rel) + R_dot wo, R_dot wo = -w_rel x om_o
+        w_dot = _tinv_times(sig, sdd - _tdot_times(sig, sd, w_rel), q) - np.cross(w_rel, om_o)
+        hdot = tau_B - np.cross(omega, H_B) - w_dot @ J.T  # Eq. 3 + 4
+        N = t.size
         return {
             "t": t, "sigma_BO": sig, "sigma_dot": sd, "sigma_ddot": sdd, "omega_BI_B": omega,
             "h_cmg_B": h, "H_O": H_O, "C": v[:, 6:15].reshape(N, 3, 3),
             "C_dot": v[:, 15:24].reshape(N, 3, 3), "C_ddot": v[:, 24:33].reshape(N, 3, 3),
             "h_cmg_dot_B": hdot, "tau_env_O": tau_O,
         }
+
+    def _tau_env_O_many(self, sig: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """``EnvironmentModel.modelled_O`` vectorised over (sigma_k, t_k) (same formulas)."""
+        e = self.env
+        z = R[:, :, 2]
+        gg = 3.0 * e.n**2 * np.cross(z, z @ e.J_B.T)
+        r = e.orbit_radius
+        v_O = np.zeros((t.size, 3))
+        v_O[:, 0] = e.n * r
+        if e.rotating_atmosphere:
+            u = e.arg_latitude0 + e.n * (t - e.t0)
+            we_r = e.earth_rate * r
+            v_O[:, 0] -= we_r * np.cos(e.inclination)
+            v_O[:, 1] -= we_r * np.cos(u) * np.sin(e.inclination)
+        v_B = np.einsum("kij,kj->ki", R, v_O)
+        qd = 0.5 * e.density * e.drag_coefficient * e.area
+        F = -qd * np.linalg.norm(v_B, axis=1)[:, None] * v_B
+        tau_B = gg + np.cross(e.r_cp_B, F)
+        return np.einsum("kji,kj->ki", R, tau_B)  # R^T tau_B
 
     def __repr__(self) -> str:
         s = self.metadata.get("planner", {}).get("settings", {})
