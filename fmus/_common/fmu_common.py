@@ -294,12 +294,16 @@ class ZpmSlave(Fmi2Slave):
         if self._dirty:
             self._refresh()
         v = self._v
+        if not all(0 <= i < len(v) for i in vrs):
+            self.log(f"getInteger: unknown value reference in {list(vrs)}", Fmi2Status.error)
         return [int(v[i]) if 0 <= i < len(v) else 0 for i in vrs]
 
     def get_boolean(self, vrs: list[int]) -> list[bool]:
         if self._dirty:
             self._refresh()
         v = self._v
+        if not all(0 <= i < len(v) for i in vrs):
+            self.log(f"getBoolean: unknown value reference in {list(vrs)}", Fmi2Status.error)
         return [bool(v[i]) if 0 <= i < len(v) else False for i in vrs]
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
