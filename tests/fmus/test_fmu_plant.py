@@ -33,7 +33,7 @@ def test_torque_free_conserves_inertial_momentum_whatever_the_cmg_does(make_slav
         p.step(0.25)
         h = h + 0.25 * hd
         worst = max(worst, float(np.linalg.norm(p.get("H_I") - H0)))
-    assert worst / np.linalg.norm(H0) < 1e-12, worst
+    assert worst / np.linalg.norm(H0) < 1e-13, worst  # measured 3.4e-15 (1.5e-10 Nms)
     # the body-frame momentum itself moved a lot: the test is not trivial
     assert np.linalg.norm(p.get("H_B") - (J @ B.omega0_BI_B + B.h0_cmg_B)) > 100.0
     np.testing.assert_allclose(p.get("h_cmg_used_B"), h, rtol=1e-13)
