@@ -288,3 +288,17 @@ def test_planner_is_the_only_casadi_user():
             "zpm_models.nominal.load_default_nominal().sample(100.0); "
             "assert 'casadi' not in sys.modules, 'casadi imported'")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_progress_reports_phases_and_iterations():
+    phases: list[str] = []
+    r = plan(M, COARSE, progress=True, on_phase=phases.append)
+    assert phases[0].startswith("checking") and phases[-1].startswith("building")
+    assert any(p.startswith("solving OCP") for p in phases)
+    from zpm_models.planner import solve_ocp
+
+    its: list[tuple[int, float, float]] = []
+    sol = solve_ocp(M, COARSE, on_iteration=lambda k, f, v: its.append((k, f, v)))
+    assert len(its) == sol.iterations + 1
+    assert its[-1][2] < 1e-8  # feasible at the end
+    np.testing.assert_allclose(sol.x_nodes, r.solution.x_nodes, rtol=0, atol=1e-12)

@@ -268,6 +268,49 @@ def check_mission(mission: MissionData) -> None:
 
 
 # ---------------------------------------------------------------------------- OCP
+def _IterationCallback(nx: int, ng: int, lbg: np.ndarray, ubg: np.ndarray,
+                       report: Callable[[int, float, float], None]) -> Any:
+    """A CasADi iteration callback that reports (iteration, objective, max violation)."""
+    import casadi as ca
+
+    class _CB(ca.Callback):
+        def __init__(self) -> None:
+            ca.Callback.__init__(self)
+            self.iteration = 0
+            self.construct("zpm_plan_progress", {})
+
+        def get_n_in(self) -> int:
+            return ca.nlpsol_n_out()
+
+        def get_n_out(self) -> int:
+            return 1
+
+        def get_name_in(self, i: int) -> str:
+            return ca.nlpsol_out(i)
+
+        def get_name_out(self, i: int) -> str:
+            return "ret"
+
+        def get_sparsity_in(self, i: int) -> Any:
+            name = ca.nlpsol_out(i)
+            if name == "f":
+                return ca.Sparsity.scalar()
+            if name in ("x", "lam_x"):
+                return ca.Sparsity.dense(nx)
+            if name in ("g", "lam_g"):
+                return ca.Sparsity.dense(ng)
+            return ca.Sparsity(0, 0)
+
+        def eval(self, arg: list) -> list:
+            g = np.asarray(arg[ca.nlpsol_out().index("g")]).ravel()
+            viol = float(np.max(np.maximum(np.maximum(lbg - g, g - ubg), 0.0), initial=0.0))
+            report(self.iteration, float(arg[ca.nlpsol_out().index("f")]), viol)
+            self.iteration += 1
+            return [0]
+
+    return _CB()
+
+
 @dataclass
 class OCPSolution:
     """Collocation solution in SI units.
@@ -365,7 +408,9 @@ def _initial_guess(mission: MissionData, tau: np.ndarray) -> np.ndarray:
 
 def solve_ocp(mission: MissionData, settings: PlannerSettings | None = None, *,
               n_intervals: int = 40, uniform: bool = False,
-              guess: OCPSolution | None = None, verbose: bool = False) -> OCPSolution:
+              guess: OCPSolution | None = None, verbose: bool = False,
+              on_iteration: Callable[[int, float, float], None] | None = None
+              ) -> OCPSolution:
     """Solve the momentum-optimal OCP by Radau collocation with IPOPT.
 
     Parameters
@@ -380,6 +425,9 @@ def solve_ocp(mission: MissionData, settings: PlannerSettings | None = None, *,
         A previous solution used as the initial guess (interpolated onto the new mesh).
     verbose:
         Show IPOPT's iteration output.
+    on_iteration:
+        Called after every IPOPT iteration with (iteration, objective, max constraint
+        violation); used for the progress display.
 
     Raises
     ------
@@ -509,12 +557,18 @@ def solve_ocp(mission: MissionData, settings: PlannerSettings | None = None, *,
 
     nlp = {"x": ca.vertcat(*xs), "f": obj, "g": ca.vertcat(*g)}
     opts = _ipopt_options(settings, verbose)
+    lbg_all, ubg_all = np.concatenate(lbg), np.concatenate(ubg)
+    callback = None
+    if on_iteration is not None:
+        callback = _IterationCallback(nlp["x"].numel(), nlp["g"].numel(), lbg_all, ubg_all,
+                                      on_iteration)
+        opts["iteration_callback"] = callback
     solver = ca.nlpsol("zpm_plan", "ipopt", nlp, opts)
     tic = time.perf_counter()
     sol = solver(x0=np.concatenate([np.ravel(a) for a in x_init]),
                  lbx=np.concatenate([np.ravel(a) for a in lbx]),
                  ubx=np.concatenate([np.ravel(a) for a in ubx]),
-                 lbg=np.concatenate(lbg), ubg=np.concatenate(ubg))
+                 lbg=lbg_all, ubg=ubg_all)
     elapsed = time.perf_counter() - tic
     stats = solver.stats()
     status = str(stats.get("return_status", "unknown"))
@@ -772,9 +826,17 @@ def plan(mission: MissionData | None = None, settings: PlannerSettings | None = 
                               uniform=True, verbose=verbose)
             done("coarse", tic, f"({guess.iterations} iterations)")
         tic = time.perf_counter()
-        phase(f"solving OCP ({settings.n_intervals} intervals, Radau {settings.degree}, "
-              f"objective {settings.objective})")
-        sol = solve_ocp(mission, settings, guess=guess, verbose=verbose)
+        phase(f"solving OCP (Radau {settings.degree}, objective {settings.objective})")
+        label = (f"solving OCP ({len(_mesh(settings, mission.duration)) - 1} intervals, "
+                 f"Radau {settings.degree}, objective {settings.objective})")
+
+        def on_iteration(k: int, f: float, viol: float) -> None:
+            if st is not None:
+                st.update(f"[bold]{label}[/bold]: IPOPT iteration {k}, objective {f:.6g}, "
+                          f"constraint violation {viol:.1e}")
+
+        sol = solve_ocp(mission, settings, guess=guess, verbose=verbose,
+                        on_iteration=on_iteration if st is not None else None)
         done("solve", tic, f"({sol.iterations} iterations, {sol.status})")
         tic = time.perf_counter()
         phase("building the dense reference")
