@@ -302,3 +302,14 @@ def test_progress_reports_phases_and_iterations():
     assert len(its) == sol.iterations + 1
     assert its[-1][2] < 1e-8  # feasible at the end
     np.testing.assert_allclose(sol.x_nodes, r.solution.x_nodes, rtol=0, atol=1e-12)
+
+
+def test_stored_nominal_is_converged_in_the_mesh(stored):
+    """A finer mesh (half the end intervals, twice the middle ones, Radau 4) changes the
+    reference by far less than the acceptance tolerances: the discretisation is resolved."""
+    r = plan(M, PlannerSettings(n_intervals=120, end_interval=0.5, degree=4))
+    d = stored.sample_many(r.arrays["t"])
+    assert np.abs(d["sigma_BO"] - r.arrays["sigma_BO"]).max() < 1e-6
+    assert np.abs(d["omega_BI_B"] - r.arrays["omega_BI_B"]).max() < 2e-7
+    assert np.abs(d["h_cmg_B"] - r.arrays["h_cmg_B"]).max() < 5.0
+    assert r.summary()["peak_h"] == pytest.approx(stored.metadata["summary"]["peak_h"], abs=1.0)
