@@ -63,7 +63,15 @@ import numpy as np
 from .environment import EnvironmentModel
 from .frames import dcm_OI
 from .mission import MissionData, paper_mission
-from .mrp import T_inverse, T_matrix, dcm, mrp_from_quat, principal_angle_between, quat_from_mrp
+from .mrp import (
+    T_dot,
+    T_inverse,
+    T_matrix,
+    dcm,
+    mrp_from_quat,
+    principal_angle_between,
+    quat_from_mrp,
+)
 
 __all__ = [
     "FORMAT_VERSION",
@@ -593,13 +601,11 @@ def solve_ocp(mission: MissionData, settings: PlannerSettings | None = None, *,
 
 
 # ---------------------------------------------------------------------------- reference
-def _clamped_spline_coeffs(t: np.ndarray, y: np.ndarray, d0: np.ndarray, d1: np.ndarray
-                           ) -> tuple[np.ndarray, np.ndarray]:
-    """Knot slopes of the C2 cubic spline through (t, y) with end slopes d0, d1."""
+def _clamped_spline(t: np.ndarray, y: np.ndarray, d0: np.ndarray, d1: np.ndarray) -> Any:
+    """The C2 cubic spline through (t, y) with end slopes d0, d1 (scipy CubicSpline)."""
     from scipy.interpolate import CubicSpline
 
-    cs = CubicSpline(t, y, bc_type=((1, d0), (1, d1)))
-    return cs(t, 1), cs
+    return CubicSpline(t, y, bc_type=((1, d0), (1, d1)))
 
 
 def dense_grid(mission: MissionData, settings: PlannerSettings) -> np.ndarray:
@@ -623,7 +629,7 @@ def build_nominal_data(mission: MissionData, sol: OCPSolution, settings: Planner
                        ) -> dict[str, np.ndarray]:
     """Dense nominal data (arrays, SI) from a collocation solution; see the module doc.
 
-    Returns arrays on the uniform grid ``t`` (M,): ``sigma_BO``, ``sigma_dot``,
+    Returns arrays on the dense grid ``t`` (M,) of :func:`dense_grid`: ``sigma_BO``, ``sigma_dot``,
     ``sigma_ddot``, ``omega_BI_B``, ``h_cmg_B``, ``h_cmg_dot_B``, ``H_O``, ``H_O_dot``,
     ``tau_env_O`` (M, 3); ``C``, ``C_dot``, ``C_ddot`` (M, 3, 3); ``C_dddot_start``,
     ``C_dddot_end`` (M-1, 3, 3) (the one-sided third derivatives at the start and end of
@@ -649,7 +655,7 @@ def build_nominal_data(mission: MissionData, sol: OCPSolution, settings: Planner
     wo = np.array([0.0, -n, 0.0])
     sd0 = T_matrix(b.sigma0_BO) @ (b.omega0_BI_B - dcm(b.sigma0_BO) @ wo)
     sdf = T_matrix(b.sigmaf_BO) @ (b.omegaf_BI_B - dcm(b.sigmaf_BO) @ wo)
-    _, cs = _clamped_spline_coeffs(t, sig_s, sd0, sdf)
+    cs = _clamped_spline(t, sig_s, sd0, sdf)
     sigma = cs(t)
     sigma_dot = cs(t, 1)
     sigma_ddot = cs(t, 2)
@@ -684,8 +690,6 @@ def build_nominal_data(mission: MissionData, sol: OCPSolution, settings: Planner
     tau_B = np.einsum("kij,kj->ki", R, tau_env_O)
     # omega_dot from d/dt (T^-1 sigma_dot + R wo): T^-1 (sigma_ddot - Tdot (omega - omega_o))
     # + Rdot wo with Rdot = -[(omega - omega_o) x] R.
-    from .mrp import T_dot
-
     omega_dot = np.empty_like(omega)
     for k in range(M):
         w_rel = omega[k] - R[k] @ wo
