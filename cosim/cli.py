@@ -16,6 +16,8 @@ COMMANDS = [
     "plan",
     "truth",
     "build",
+    "env",
+    "build_c",
 ]
 
 
