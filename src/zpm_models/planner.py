@@ -134,8 +134,9 @@ class PlannerSettings:
         Weight of ``int |hdot / hdot_plan|^2 dtau`` (regularisation of singular arcs).
     peak_integral_weight:
         For ``min_peak``: weight of the integral objective added to the peak bound.
-    tol, max_iter:
-        IPOPT tolerance and iteration limit.
+    tol, max_iter, max_wall_time:
+        IPOPT tolerance, iteration limit and wall-clock limit [s] (a failing solve ends with
+        a clear error instead of running on).
     dense_dt, dense_dt_end:
         Spacing [s] of the dense reference grid (spline knots) between and in the end
         windows.
@@ -154,6 +155,7 @@ class PlannerSettings:
     peak_integral_weight: float = 1e-2
     tol: float = 1e-9
     max_iter: int = 3000
+    max_wall_time: float = 600.0
     dense_dt: float = 4.0
     dense_dt_end: float = 0.5
     warm_start_intervals: int | None = None
@@ -176,6 +178,8 @@ class PlannerSettings:
                 raise ValueError(f"{name}: must be >= 0, got {getattr(self, name)!r}")
         if not self.tol > 0.0:
             raise ValueError(f"tol: must be > 0, got {self.tol!r}")
+        if not self.max_wall_time > 0.0:
+            raise ValueError(f"max_wall_time: must be > 0 s, got {self.max_wall_time!r}")
         if int(self.max_iter) != self.max_iter or self.max_iter < 1:
             raise ValueError(f"max_iter: must be a positive integer, got {self.max_iter!r}")
         for name in ("dense_dt", "dense_dt_end"):
@@ -198,6 +202,7 @@ def _ipopt_options(settings: PlannerSettings, verbose: bool) -> dict[str, Any]:
         "ipopt.constr_viol_tol": 1e-10,
         "ipopt.acceptable_iter": 0,  # never stop on the 'acceptable' criterion
         "ipopt.max_iter": int(settings.max_iter),
+        "ipopt.max_wall_time": float(settings.max_wall_time),
         "ipopt.mu_strategy": "adaptive",
         "ipopt.linear_solver": "mumps",
         "ipopt.hessian_approximation": "exact",
@@ -585,6 +590,7 @@ def solve_ocp(mission: MissionData, settings: PlannerSettings | None = None, *,
             "Infeasible_Problem_Detected": "the boundary values of Table 1 cannot be joined "
             "under the limits |h_c| <= h_max and |hdot| <= plan_rate_factor * hdot_max",
             "Maximum_Iterations_Exceeded": "no convergence within max_iter iterations",
+            "Maximum_WallTime_Exceeded": "no convergence within max_wall_time seconds",
             "Restoration_Failed": "IPOPT could not find a feasible point",
         }.get(status, "see IPOPT's output with --verbose")
         raise PlannerError(f"trajectory planning failed: IPOPT returned {status} "
