@@ -1,0 +1,279 @@
+"""Per-worker runners: what turns one Monte-Carlo case into its terminal metrics.
+
+A campaign worker (a dask worker process, or the main process) keeps one runner per engine
+and reuses it for every sample it is given: ``setup()`` once (build and instantiate FMUs,
+load the nominal trajectory ...), then ``run(case)`` per sample (the runner resets its FMU
+instances itself), and ``close()`` when the worker shuts down or the campaign ends.
+
+Engines are looked up in :data:`RUNNERS` by name (``"truth"``; the co-simulation master adds
+``"cosim"``), or given as an import path ``"package.module:ClassName"`` (used by the tests
+and handy while a runner is being written).
+
+Only the runner knows how a case is simulated; the engine, the store and the report never
+look inside it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib
+import json
+import os
+import socket
+import threading
+import time
+import traceback
+from collections.abc import Mapping
+from typing import Any, ClassVar, Protocol, runtime_checkable
+
+from zpm_models.metrics import TERMINAL_METRIC_NAMES, TerminalMetrics
+from zpm_models.truth import Case
+
+__all__ = [
+    "RUNNERS",
+    "Runner",
+    "RunnerError",
+    "TruthRunner",
+    "close_runners",
+    "discard_runner",
+    "get_runner",
+    "resolve_runner",
+    "run_sample",
+]
+
+
+class RunnerError(ValueError):
+    """Unknown engine, or a runner class that does not implement :class:`Runner`."""
+
+
+@runtime_checkable
+class Runner(Protocol):
+    """What a campaign engine needs from a simulation back end.
+
+    A runner class is constructed with keyword options only (``Runner(**options)``, the
+    JSON-able ``engine_options`` of the campaign, ``{}`` by default), and then:
+
+    * ``setup()`` is called once per worker process, before the first sample;
+    * ``run(case)`` is called for each sample, in any order, one at a time per instance;
+      it returns the terminal metrics of Tables 2-5 and raises on failure. The runner
+      must start every run from a clean state (reset its FMU instances);
+    * ``close()`` is called once when the worker shuts down or the runner is discarded
+      (after a failed run the engine discards the instance and makes a fresh one).
+
+    Attributes
+    ----------
+    engine:
+        Short name stored with every result (``"truth"``, ``"cosim"``).
+    nominal_version:
+        Identifies the nominal trajectory (and anything else the results depend on) that
+        the runner uses; known after ``setup()``. Stored with every result.
+    """
+
+    engine: ClassVar[str]
+    nominal_version: str
+
+    def setup(self) -> None: ...
+
+    def run(self, case: Case) -> TerminalMetrics: ...
+
+    def close(self) -> None: ...
+
+
+class TruthRunner:
+    """The monolithic reference runner: :func:`zpm_models.truth.simulate_truth`, one ODE.
+
+    Not a co-simulation: it integrates plant, CMG limits, environment and guidance as one
+    system. It is the reference the co-simulation runner is compared with, and the engine
+    behind ``zpm mc --engine truth``.
+
+    Parameters
+    ----------
+    rtol:
+        Relative tolerance of the integrator (default: that of :class:`SolverSettings`).
+    method:
+        ``solve_ivp`` method (default ``DOP853``).
+    """
+
+    engine: ClassVar[str] = "truth"
+
+    def __init__(self, rtol: float | None = None, method: str | None = None) -> None:
+        from zpm_models.truth import SolverSettings
+
+        kw: dict[str, Any] = {}
+        if rtol is not None:
+            if not isinstance(rtol, int | float) or not 0 < rtol < 1:
+                raise RunnerError(f"engine option rtol: must be in (0, 1), got {rtol!r}")
+            kw["rtol"] = float(rtol)
+        if method is not None:
+            kw["method"] = str(method)
+        self.settings = SolverSettings(**kw)
+        self.nominal_version = ""
+        self._nominal: Any = None
+
+    def setup(self) -> None:
+        from zpm_models.nominal import load_default_nominal
+
+        self._nominal = load_default_nominal()
+        self.nominal_version = str(self._nominal.metadata["content_hash"])
+
+    def run(self, case: Case) -> TerminalMetrics:
+        from zpm_models.truth import simulate_truth
+
+        if self._nominal is None:
+            raise RuntimeError("TruthRunner.run before setup()")
+        # A coarse output grid: only the final state matters for the metrics.
+        return simulate_truth(case, self._nominal, self.settings,
+                              t_out=[case.mission.t0, case.mission.tf]).metrics
+
+    def close(self) -> None:
+        self._nominal = None
+
+
+#: Engines by name. The co-simulation master registers ``RUNNERS["cosim"] = CosimRunner``.
+RUNNERS: dict[str, type] = {"truth": TruthRunner}
+
+
+def resolve_runner(engine: str) -> type:
+    """The runner class of an engine name or of an import path ``"module:Class"``.
+
+    Raises
+    ------
+    RunnerError
+        Unknown name, import failure, or a class without ``setup``/``run``/``close``.
+    """
+    if engine in RUNNERS:
+        cls = RUNNERS[engine]
+    elif ":" in engine:
+        mod_name, _, cls_name = engine.partition(":")
+        try:
+            cls = getattr(importlib.import_module(mod_name), cls_name)
+        except (ImportError, AttributeError) as exc:
+            raise RunnerError(f"engine: cannot import {engine!r}: {exc}") from None
+    else:
+        raise RunnerError(f"engine: unknown runner {engine!r}; registered: {sorted(RUNNERS)} "
+                          f"(or give 'package.module:ClassName')")
+    missing = [m for m in ("setup", "run", "close") if not callable(getattr(cls, m, None))]
+    if missing:
+        raise RunnerError(f"engine {engine!r}: {cls!r} lacks {missing} (see Runner)")
+    return cls
+
+
+# ---------------------------------------------------------------------- per-process cache
+_CACHE: dict[tuple[str, str], Runner] = {}
+_LOCK = threading.Lock()
+
+
+def _options_key(options: Mapping[str, Any]) -> str:
+    return json.dumps(dict(options), sort_keys=True)
+
+
+def get_runner(engine: str, options: Mapping[str, Any] | None = None) -> Runner:
+    """The runner of this process for ``(engine, options)``, set up on first use."""
+    key = (engine, _options_key(options or {}))
+    with _LOCK:
+        runner = _CACHE.get(key)
+        if runner is None:
+            runner = resolve_runner(engine)(**dict(options or {}))
+            runner.setup()
+            _CACHE[key] = runner
+        return runner
+
+
+def discard_runner(engine: str, options: Mapping[str, Any] | None = None) -> None:
+    """Close and forget this process's runner for ``(engine, options)`` (after a failure)."""
+    key = (engine, _options_key(options or {}))
+    with _LOCK:
+        runner = _CACHE.pop(key, None)
+    if runner is not None:
+        with contextlib.suppress(Exception):  # a broken runner must not hide the error
+            runner.close()
+
+
+def close_runners() -> int:
+    """Close every cached runner of this process; returns how many were closed."""
+    with _LOCK:
+        runners = list(_CACHE.values())
+        _CACHE.clear()
+    for r in runners:
+        with contextlib.suppress(Exception):  # closing is best effort at shutdown
+            r.close()
+    return len(runners)
+
+
+# ---------------------------------------------------------------------- the task
+_SCENARIOS: dict[tuple[str, int, int], Any] = {}
+
+
+def _scenario(text: str, source: str, samples: int, seed: int) -> Any:
+    """Parse a scenario's TOML text once per process and apply the campaign's overrides."""
+    import dataclasses
+    import hashlib
+    import tomllib
+
+    from cosim.scenario import Scenario
+
+    digest = hashlib.sha256(text.encode()).hexdigest()
+    key = (digest, samples, seed)
+    sc = _SCENARIOS.get(key)
+    if sc is None:
+        sc = Scenario.from_dict(tomllib.loads(text), source=source)
+        if sc.dispersion is None:
+            raise RunnerError(f"{source}: no [dispersion] table, not a Monte-Carlo scenario")
+        sc = dataclasses.replace(sc, dispersion=dataclasses.replace(
+            sc.dispersion, samples=samples, seed=seed))
+        _SCENARIOS[key] = sc
+    return sc
+
+
+def _worker_name() -> str:
+    try:
+        from distributed import get_worker
+
+        w = get_worker()
+        return f"{w.address} pid {os.getpid()}"
+    except (ImportError, ValueError):
+        return f"{socket.gethostname()} pid {os.getpid()}"
+
+
+def run_sample(task: Mapping[str, Any]) -> dict[str, Any]:
+    """Run one sample in this process; the function every worker executes.
+
+    Parameters
+    ----------
+    task:
+        ``scenario_text`` (TOML), ``scenario_source``, ``samples``, ``seed``, ``strategy``,
+        ``index``, ``engine``, ``engine_options``.
+
+    Returns
+    -------
+    dict
+        ``strategy``, ``index``, ``params`` (the draw), ``metrics`` (dict of the four floats,
+        or ``None``), ``status`` (``ok``/``failed``), ``error`` (traceback text or ``None``),
+        ``wall_time`` [s], ``worker``, ``engine``, ``nominal_version``. A runner exception
+        is returned as a failed result, not raised: only the death of the worker itself
+        reaches the engine as an exception.
+    """
+    t0 = time.perf_counter()
+    out: dict[str, Any] = {"strategy": task["strategy"], "index": int(task["index"]),
+                           "params": None, "metrics": None, "status": "failed", "error": None,
+                           "worker": _worker_name(), "engine": task["engine"],
+                           "nominal_version": ""}
+    options = task.get("engine_options") or {}
+    try:
+        sc = _scenario(task["scenario_text"], task["scenario_source"], int(task["samples"]),
+                       int(task["seed"]))
+        case, params = sc.sample_case(task["strategy"], int(task["index"]))
+        out["params"] = params
+        runner = get_runner(task["engine"], options)
+        out["nominal_version"] = str(getattr(runner, "nominal_version", ""))
+        metrics = runner.run(case)
+        values = {m: float(getattr(metrics, m)) for m in TERMINAL_METRIC_NAMES}
+        if not metrics.is_finite():
+            raise FloatingPointError(f"non-finite terminal metrics {values}")
+        out["metrics"] = values
+        out["status"] = "ok"
+    except Exception:  # every failure is recorded with its traceback
+        out["error"] = traceback.format_exc(limit=8)
+        discard_runner(task["engine"], options)  # the next sample gets a fresh instance
+    out["wall_time"] = time.perf_counter() - t0
+    return out
