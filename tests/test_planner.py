@@ -313,3 +313,12 @@ def test_stored_nominal_is_converged_in_the_mesh(stored):
     assert np.abs(d["omega_BI_B"] - r.arrays["omega_BI_B"]).max() < 2e-7
     assert np.abs(d["h_cmg_B"] - r.arrays["h_cmg_B"]).max() < 5.0
     assert r.summary()["peak_h"] == pytest.approx(stored.metadata["summary"]["peak_h"], abs=1.0)
+
+
+def test_cli_refuses_to_overwrite_the_shipped_file_with_other_settings(capsys):
+    from cosim.cli import main
+
+    before = default_data_path().read_bytes()
+    assert main(["plan", "-q", "--objective", "min_peak"]) == 2
+    assert "--output" in capsys.readouterr().err
+    assert default_data_path().read_bytes() == before

@@ -24,7 +24,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="collocation intervals between the end windows")
     p.add_argument("--degree", type=int, default=None, help="Radau collocation degree")
     p.add_argument("--output", "-o", metavar="PATH",
-                   help="data file to write; default: the shipped nominal_v1.npz")
+                   help="data file to write; default: the shipped nominal_v1.npz (only for the "
+                   "default settings and the paper's mission)")
     p.add_argument("--no-write", action="store_true", help="plan and report, write nothing")
     p.add_argument("--plot", nargs="?", const=".", metavar="DIR",
                    help="write PNGs of sigma, omega, |h_c| and |h_c dot| to DIR (default .)")
@@ -43,6 +44,13 @@ def run(args: argparse.Namespace) -> int:
     if args.degree is not None:
         changes["degree"] = args.degree
     settings = PlannerSettings(**changes)
+    shipped = args.output is None and not args.no_write
+    if shipped and (settings != PlannerSettings()
+                    or mission.fingerprint() != paper_mission().fingerprint()):
+        print("error: the shipped nominal file holds the default plan of the paper's mission; "
+              "give --output PATH (or --no-write) for other settings or missions",
+              file=sys.stderr)
+        return 2
     try:
         result = plan(mission, settings, verbose=args.verbose, progress=not args.quiet)
     except PlannerError as exc:
