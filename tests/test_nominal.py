@@ -230,3 +230,43 @@ def test_corrupt_or_foreign_files_are_rejected(nom, tmp_path):
         NominalTrajectory.load(tmp_path / "v99.npz")
     shutil.copy(default_nominal_path(), tmp_path / "copy.npz")
     assert NominalTrajectory.load(tmp_path / "copy.npz").metadata == nom.metadata
+
+
+def test_tracking_the_reference_lands_on_table1(nom):
+    """Closed loop on the plant of Eq. 2-4 (no limits, no disturbance) with a feedback-
+    linearising tracker of sigma~ (Eq. 24-30, gains of Eq. 32, written out here): starting
+    exactly at Table 1, the final state is Table 1 and the peak is the nominal's. This is the
+    dynamic consistency the guidance relies on (open-loop replay of the plan diverges)."""
+    from zpm_models.mrp import T_dot
+
+    env = EnvironmentModel.from_mission(M)
+    J = M.inertia_B
+    J_inv = np.linalg.inv(J)
+    n = M.orbit_rate
+    wo = np.array([0.0, -n, 0.0])
+    kp, kd = M.gains.k_p, M.gains.k_d
+
+    def rhs(t, x):
+        s, w, h = x[0:3], x[3:6], x[6:9]
+        r = nom.sample(t)
+        R = dcm(s)
+        om_o = R @ wo
+        w_rel = w - om_o
+        T = T_matrix(s)
+        sd = T @ w_rel
+        v = r.sigma_ddot + kp * (s - r.sigma_BO) + kd * (sd - r.sigma_dot)
+        tau = env.modelled_B(s, t)
+        u = tau - np.cross(w, J @ w) - J @ T_inverse(s) @ (
+            -T_dot(s, sd) @ w_rel + T @ (-np.cross(w_rel, om_o)) + v)  # Eq. 30
+        return np.concatenate((sd, J_inv @ (tau - u - np.cross(w, J @ w)), u - np.cross(w, h)))
+
+    x0 = np.r_[B.sigma0_BO, B.omega0_BI_B, B.h0_cmg_B]
+    atol = np.r_[1e-10 * np.ones(3), 1e-11 * np.ones(3), 1e-4 * np.ones(3)]
+    sol = solve_ivp(rhs, (nom.t0, nom.tf), x0, method="DOP853", rtol=1e-8, atol=atol)
+    assert sol.success
+    xf = sol.y[:, -1]
+    assert np.abs(xf[0:3] - B.sigmaf_BO).max() < 1e-6
+    assert np.abs(xf[3:6] - B.omegaf_BI_B).max() < 1e-8
+    assert np.abs(xf[6:9] - B.hf_cmg_B).max() < 1.0
+    peak = np.linalg.norm(sol.y[6:9], axis=0).max()
+    assert peak == pytest.approx(nom.metadata["summary"]["peak_h"], abs=5.0)
