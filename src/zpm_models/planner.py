@@ -924,7 +924,7 @@ def plot_result(result: PlanResult, mission: MissionData, outdir: str | Path = "
     fig, ax = plt.subplots(figsize=(8, 4.5))
     for i in range(3):
         ax.plot(t, a["sigma_BO"][:, i], label=f"σ{i + 1}")
-    ax.plot(sol.t_nodes, sol.x_nodes[:, 0:3], "k.", ms=2, label="_colloc")
+    ax.plot(sol.t_nodes, sol.x_nodes[:, 0:3], "k.", ms=1, alpha=0.4, label="_colloc")
     ax.set(xlabel="t [s]", ylabel="σ_BO [-]", title=f"nominal attitude (MRP), objective {obj}")
     ax.legend()
     ax.grid(True)
@@ -940,7 +940,7 @@ def plot_result(result: PlanResult, mission: MissionData, outdir: str | Path = "
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
     ax.plot(t, np.linalg.norm(a["h_cmg_B"], axis=1), label="|h̃_c| (reference)")
-    ax.plot(sol.t_nodes, np.linalg.norm(sol.x_nodes[:, 6:9], axis=1), "k.", ms=2,
+    ax.plot(sol.t_nodes, np.linalg.norm(sol.x_nodes[:, 6:9], axis=1), "k.", ms=1, alpha=0.4,
             label="collocation")
     ax.axhline(h_max, color="r", ls="--", label="h_max")
     ax.set(xlabel="t [s]", ylabel="|h_c| [Nms]", title="CMG momentum magnitude (Eq. 5)")
@@ -950,7 +950,7 @@ def plot_result(result: PlanResult, mission: MissionData, outdir: str | Path = "
 
     fig, ax = plt.subplots(figsize=(8, 4.5))
     ax.plot(t, np.linalg.norm(a["h_cmg_dot_B"], axis=1), label="|dh̃_c/dt| (reference)")
-    ax.plot(sol.t_nodes[1:], np.linalg.norm(sol.hdot, axis=1), "k.", ms=2,
+    ax.plot(sol.t_nodes[1:], np.linalg.norm(sol.hdot, axis=1), "k.", ms=1, alpha=0.4,
             label="collocation")
     ax.axhline(r_plan, color="r", ls="--", label=f"{mission.plan_rate_factor:g} ḣ_max")
     ax.axhline(mission.cmg.hdot_max, color="r", ls=":", label="ḣ_max")
