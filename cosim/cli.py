@@ -18,6 +18,8 @@ COMMANDS = [
     "build",
     "env",
     "build_c",
+    "mc",
+    "report",
 ]
 
 

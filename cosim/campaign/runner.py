@@ -129,8 +129,10 @@ class TruthRunner:
         self._nominal = None
 
 
-#: Engines by name. The co-simulation master registers ``RUNNERS["cosim"] = CosimRunner``.
-RUNNERS: dict[str, type] = {"truth": TruthRunner}
+#: Engines by name: a runner class, or its import path ``"module:Class"`` (imported on first
+#: use, so that registering costs no import). The co-simulation master adds
+#: ``"cosim": "cosim.master:CosimRunner"`` (or assigns the class at import time).
+RUNNERS: dict[str, type | str] = {"truth": TruthRunner}
 
 
 def resolve_runner(engine: str) -> type:
@@ -141,14 +143,15 @@ def resolve_runner(engine: str) -> type:
     RunnerError
         Unknown name, import failure, or a class without ``setup``/``run``/``close``.
     """
-    if engine in RUNNERS:
-        cls = RUNNERS[engine]
-    elif ":" in engine:
-        mod_name, _, cls_name = engine.partition(":")
+    target: type | str = RUNNERS.get(engine, engine)
+    if isinstance(target, type):
+        cls = target
+    elif ":" in target:
+        mod_name, _, cls_name = target.partition(":")
         try:
             cls = getattr(importlib.import_module(mod_name), cls_name)
         except (ImportError, AttributeError) as exc:
-            raise RunnerError(f"engine: cannot import {engine!r}: {exc}") from None
+            raise RunnerError(f"engine {engine!r}: cannot import {target!r}: {exc}") from None
     else:
         raise RunnerError(f"engine: unknown runner {engine!r}; registered: {sorted(RUNNERS)} "
                           f"(or give 'package.module:ClassName')")

@@ -1,0 +1,469 @@
+"""The reproduction report: Markdown with PNG figures, ours beside the paper's.
+
+* Tables 3-5: for every Monte-Carlo campaign in a results store, the average and maximum of
+  each terminal error over the samples that finished ok, as ``ours (paper)``.
+* Table 2 and the numbers Sections 4.2-4.3 state in the text, from the single runs.
+* Figures 2-12 of Section 4 (sigma components, ``||h_c||``, ``||h_c - h~_c||``,
+  ``||delta H^o||`` for the three strategies) from single-run time series, plus a
+  distribution plot per campaign.
+
+The figure code sees only :class:`SingleRun` (a time series) and :class:`NominalSeries`; any
+engine can provide them through a :data:`SeriesProvider`. :func:`truth_series` is the one of
+the monolithic truth model. Every file is written atomically (temporary file, then rename),
+the Markdown last, so a report never points at a missing or half-written figure.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cosim.campaign.store import CampaignInfo, ResultStore
+from cosim.tables import METRIC_LABELS, STRATEGY_LABELS, fmt
+from zpm_models.guidance import Strategy
+from zpm_models.metrics import TERMINAL_METRIC_NAMES
+
+__all__ = [
+    "FIGURES",
+    "SINGLE_RUN_SCENARIOS",
+    "CampaignStats",
+    "NominalSeries",
+    "SeriesProvider",
+    "SingleRun",
+    "campaign_stats",
+    "format_mc_table",
+    "truth_series",
+    "write_report",
+]
+
+#: The single-run scenarios of Section 4 whose figures the report draws.
+SINGLE_RUN_SCENARIOS = ("4.1", "4.2", "4.3")
+
+
+@dataclass(frozen=True)
+class SingleRun:
+    """Time series of one single run, whatever engine produced it.
+
+    Attributes
+    ----------
+    t:
+        Times [s], shape (N,).
+    sigma_BO:
+        MRP of the body frame relative to LVLH, (N, 3) [-].
+    h_cmg_B:
+        CMG momentum, body frame, (N, 3) [Nms].
+    delta_H_O:
+        Total-momentum error ``H^o - H~^o`` as the guidance measures it, (N, 3) [Nms].
+    metrics:
+        Terminal errors (the four names of Tables 2-5), or empty.
+    """
+
+    t: np.ndarray
+    sigma_BO: np.ndarray
+    h_cmg_B: np.ndarray
+    delta_H_O: np.ndarray
+    metrics: Mapping[str, float]
+
+
+@dataclass(frozen=True)
+class NominalSeries:
+    """The nominal trajectory on a time grid: ``t`` (N,), ``sigma_BO``, ``h_cmg_B`` (N, 3)."""
+
+    t: np.ndarray
+    sigma_BO: np.ndarray
+    h_cmg_B: np.ndarray
+
+    def at(self, t: np.ndarray) -> NominalSeries:
+        """Linearly interpolated onto other times."""
+        t = np.asarray(t, float)
+        return NominalSeries(t, *(np.stack([np.interp(t, self.t, a[:, k]) for k in range(3)],
+                                           axis=1) for a in (self.sigma_BO, self.h_cmg_B)))
+
+
+#: Produces the single run of ``(scenario name, strategy)``.
+SeriesProvider = Callable[[str, Strategy], SingleRun]
+
+
+def truth_series(scenario: str, strategy: Strategy) -> SingleRun:
+    """A single run with the monolithic truth model (:func:`zpm_models.truth.simulate_truth`)."""
+    from cosim.scenario import load_scenario
+    from zpm_models.nominal import load_default_nominal
+    from zpm_models.truth import simulate_truth
+
+    sc = load_scenario(scenario)
+    res = simulate_truth(sc.case(strategy), load_default_nominal())
+    s = res.series
+    return SingleRun(t=np.asarray(res.t), sigma_BO=np.asarray(s["sigma_BO"]),
+                     h_cmg_B=np.asarray(s["h_cmg_B"]), delta_H_O=np.asarray(s["delta_H_O"]),
+                     metrics=res.metrics.as_dict())
+
+
+def default_nominal_series(t: np.ndarray | None = None) -> NominalSeries:
+    """The shipped nominal on ``t`` (default: every 10 s over the maneuver)."""
+    from zpm_models.nominal import load_default_nominal
+
+    nom = load_default_nominal()
+    if t is None:
+        t = np.linspace(nom.t0, nom.tf, 601)
+    d = nom.sample_many(np.asarray(t, float))
+    return NominalSeries(np.asarray(d["t"]), np.asarray(d["sigma_BO"]),
+                         np.asarray(d["h_cmg_B"]))
+
+
+# ---------------------------------------------------------------------- Monte-Carlo tables
+@dataclass(frozen=True)
+class CampaignStats:
+    """Average and maximum of each metric per strategy over the ok samples."""
+
+    campaign: CampaignInfo
+    average: dict[str, dict[str, float]]  # strategy -> metric -> value
+    maximum: dict[str, dict[str, float]]
+    n_ok: dict[str, int]
+    n_failed: dict[str, int]
+    n_missing: dict[str, int]
+    wall_time: float  # [s] sum of the ok samples' run times
+    values: dict[str, dict[str, np.ndarray]]  # strategy -> metric -> values of ok samples
+
+
+def campaign_stats(store: ResultStore, campaign: CampaignInfo) -> CampaignStats:
+    """Statistics of one campaign over sample indices ``< campaign.samples``."""
+    rows = [r for r in store.samples(campaign.id) if r.index < campaign.samples]
+    avg: dict[str, dict[str, float]] = {}
+    mx: dict[str, dict[str, float]] = {}
+    n_ok: dict[str, int] = {}
+    n_failed: dict[str, int] = {}
+    n_missing: dict[str, int] = {}
+    values: dict[str, dict[str, np.ndarray]] = {}
+    wall = 0.0
+    for s in campaign.strategies:
+        ok = [r for r in rows if r.strategy == s and r.status == "ok"]
+        n_ok[s] = len(ok)
+        n_failed[s] = sum(1 for r in rows if r.strategy == s and r.status == "failed")
+        n_missing[s] = campaign.samples - n_ok[s] - n_failed[s]
+        wall += sum(r.wall_time or 0.0 for r in ok)
+        values[s] = {m: np.array([r.metrics[m] for r in ok if r.metrics]) for m in
+                     TERMINAL_METRIC_NAMES}
+        avg[s] = {m: float(np.mean(v)) for m, v in values[s].items() if v.size}
+        mx[s] = {m: float(np.max(v)) for m, v in values[s].items() if v.size}
+    return CampaignStats(campaign, avg, mx, n_ok, n_failed, n_missing, wall, values)
+
+
+def format_mc_table(stats: CampaignStats, paper: Mapping[str, Any]) -> str:
+    """Markdown: one row per strategy, average and maximum of each metric as ours (paper)."""
+    head = ["strategy", "ok / failed"]
+    for m in TERMINAL_METRIC_NAMES:
+        head += [f"{METRIC_LABELS[m]} avg", f"{METRIC_LABELS[m]} max"]
+    lines = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
+    for s in stats.campaign.strategies:
+        entry = paper.get(s, {})
+        cells = [STRATEGY_LABELS[Strategy.parse(s)], f"{stats.n_ok[s]} / {stats.n_failed[s]}"]
+        for m in TERMINAL_METRIC_NAMES:
+            for stat, ours in (("average", stats.average), ("maximum", stats.maximum)):
+                cells.append(f"{fmt(ours[s].get(m))} ({fmt(entry.get(stat, {}).get(m))})")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------- figures
+@dataclass(frozen=True)
+class FigureSpec:
+    """One figure of Section 4: its number, scenario, quantity and the paper's caption."""
+
+    number: int
+    scenario: str
+    quantity: str  # sigma1..3, h_norm, h_error_norm, dH_norm
+    caption: str
+
+
+FIGURES: tuple[FigureSpec, ...] = (
+    FigureSpec(2, "4.1", "sigma1", "σ1 under the initial CMGs momentum error"),
+    FigureSpec(3, "4.1", "sigma2", "σ2 under the initial CMGs momentum error"),
+    FigureSpec(4, "4.1", "sigma3", "σ3 under the initial CMGs momentum error"),
+    FigureSpec(5, "4.1", "h_norm", "CMGs momentum magnitude under the initial CMGs momentum "
+               "error"),
+    FigureSpec(6, "4.1", "dH_norm", "total momentum error magnitude under the initial CMGs "
+               "momentum error"),
+    FigureSpec(7, "4.2", "sigma1", "σ1 under the disturbance torque"),
+    FigureSpec(8, "4.2", "sigma2", "σ2 under the disturbance torque"),
+    FigureSpec(9, "4.2", "sigma3", "σ3 under the disturbance torque"),
+    FigureSpec(10, "4.2", "h_error_norm", "CMGs momentum error magnitude under the "
+               "disturbance torque"),
+    FigureSpec(11, "4.2", "h_norm", "CMGs momentum magnitude under the disturbance torque"),
+    FigureSpec(12, "4.3", "h_norm", "CMGs momentum magnitude under the inertial uncertainty"),
+)
+
+_COLOURS = {"traditional": "tab:blue", "ltac": "tab:orange", "rtac": "tab:green"}
+_YLABEL = {"h_norm": "||h_c|| [Nms]", "h_error_norm": "||h_c - h~_c|| [Nms]",
+           "dH_norm": "||δH^o|| [Nms]"}
+
+
+def _quantity(run: SingleRun | NominalSeries, nominal: NominalSeries, q: str) -> np.ndarray:
+    if q.startswith("sigma"):
+        return run.sigma_BO[:, int(q[-1]) - 1]
+    if q == "h_norm":
+        return np.linalg.norm(run.h_cmg_B, axis=1)
+    if q == "h_error_norm":
+        return np.linalg.norm(run.h_cmg_B - nominal.at(run.t).h_cmg_B, axis=1)
+    if q == "dH_norm":
+        if isinstance(run, NominalSeries):
+            return np.zeros(run.t.size)
+        return np.linalg.norm(run.delta_H_O, axis=1)
+    raise ValueError(f"quantity: unknown {q!r}")
+
+
+def _atomic_savefig(fig: Any, path: Path) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def plot_figure(spec: FigureSpec, runs: Mapping[Strategy, SingleRun], nominal: NominalSeries,
+                path: Path) -> None:
+    """Draw one Section 4 figure (nominal dashed, one line per strategy) into ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    try:
+        if spec.quantity.startswith("sigma") or spec.quantity == "h_norm":
+            ax.plot(nominal.t, _quantity(nominal, nominal, spec.quantity), "k--", lw=1.2,
+                    label="nominal")
+        for s, run in runs.items():
+            ax.plot(run.t, _quantity(run, nominal, spec.quantity), color=_COLOURS[s.value],
+                    lw=1.2, label=STRATEGY_LABELS[s])
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel(_YLABEL.get(spec.quantity, f"σ{spec.quantity[-1]} [-]"))
+        ax.set_title(f"Fig. {spec.number}: {spec.caption}", fontsize=9)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+        _atomic_savefig(fig, path)
+    finally:
+        plt.close(fig)
+
+
+def plot_distribution(stats: CampaignStats, paper: Mapping[str, Any], path: Path) -> None:
+    """Per metric, the samples of each strategy (log scale) with the paper's avg and max."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 4, figsize=(13, 3.4))
+    try:
+        strategies = stats.campaign.strategies
+        for ax, m in zip(axes, TERMINAL_METRIC_NAMES, strict=True):
+            for k, s in enumerate(strategies):
+                v = stats.values[s][m]
+                v = v[v > 0]
+                if v.size:
+                    jitter = k + 0.15 * np.sin(np.arange(v.size) * 2.399)  # deterministic
+                    ax.plot(jitter, v, ".", color=_COLOURS[s], alpha=0.6, ms=4)
+                for stat, marker in (("average", "_"), ("maximum", "x")):
+                    pv = paper.get(s, {}).get(stat, {}).get(m)
+                    if pv:
+                        ax.plot([k + 0.3], [pv], marker, color="k", ms=9,
+                                label=f"paper {stat}" if k == 0 else None)
+            ax.set_yscale("log")
+            ax.set_xticks(range(len(strategies)), strategies)
+            ax.set_title(METRIC_LABELS[m], fontsize=9)
+            ax.grid(True, which="both", alpha=0.2)
+        axes[0].legend(fontsize=7)
+        fig.suptitle(f"{stats.campaign.title}: samples (dots), paper (black)", fontsize=10)
+        _atomic_savefig(fig, path)
+    finally:
+        plt.close(fig)
+
+
+# ---------------------------------------------------------------------- the report
+def _single_table(title: str, runs: Mapping[Strategy, SingleRun],
+                  paper: Mapping[Strategy, Mapping[str, float | None]]) -> str:
+    from cosim.tables import format_single_table
+
+    ours = {s: dict(r.metrics) for s, r in runs.items()}
+    return format_single_table(title, ours, paper, list(runs))
+
+
+def _campaign_label(c: CampaignInfo) -> str:
+    opts = f", options {c.engine_options}" if c.engine_options else ""
+    return f"engine `{c.engine}`{opts}, seed {c.seed}, {c.samples} samples"
+
+
+def write_report(out_dir: str | Path, store: ResultStore | None = None,
+                 single_runs: Mapping[str, Mapping[Strategy, SingleRun]] | None = None,
+                 nominal: NominalSeries | None = None, title: str = "ZPM reproduction report",
+                 engine_note: str = "",
+                 single_run_errors: Mapping[tuple[str, str], str] | None = None) -> Path:
+    """Write ``report.md`` and ``figures/*.png`` into ``out_dir``; returns the Markdown path.
+
+    Parameters
+    ----------
+    out_dir:
+        Created if missing.
+    store:
+        Results store whose Monte-Carlo campaigns give Tables 3-5 (``None``: no tables).
+    single_runs:
+        ``scenario name -> strategy -> SingleRun`` for Table 2 and Figures 2-12 (``None``:
+        no single-run section). See :func:`truth_series`.
+    nominal:
+        The nominal on a time grid (default: the shipped nominal).
+    engine_note:
+        One line saying which engine produced the single runs.
+    single_run_errors:
+        ``(scenario, strategy) -> error text`` of single runs that failed (listed).
+    """
+    from cosim.scenario import Scenario, load_scenario
+
+    out = Path(out_dir)
+    figs = out / "figures"
+    figs.mkdir(parents=True, exist_ok=True)
+    md: list[str] = [f"# {title}", ""]
+    md += ["Ours beside the paper's (Zhang, Zhao, Huang and Tang, Section 4): each cell is "
+           "`ours (paper)`; `-` where the paper gives no number.", ""]
+
+    # Monte-Carlo tables
+    if store is not None:
+        campaigns = store.campaigns()
+        md += ["## Monte-Carlo campaigns (Tables 3-5)", ""]
+        if not campaigns:
+            md += ["No campaign in the results store.", ""]
+        for c in sorted(campaigns, key=lambda c: (c.scenario, c.engine, c.seed)):
+            import tomllib
+
+            sc = Scenario.from_dict(tomllib.loads(c.scenario_text), source=c.scenario_source)
+            stats = campaign_stats(store, c)
+            md += [f"### {c.title}", "",
+                   f"Scenario `{c.scenario}` ({_campaign_label(c)}); code {c.code_version}.", ""]
+            md += [format_mc_table(stats, sc.paper), ""]
+            missing = {s: n for s, n in stats.n_missing.items() if n}
+            if missing:
+                md += [f"Not yet run (resume the campaign): {missing}.", ""]
+            if any(stats.n_failed.values()):
+                failed = [r for r in store.samples(c.id, status="failed")
+                          if r.index < c.samples]
+                md += ["Failed samples (tried twice):", ""]
+                for r in failed[:20]:
+                    last = (r.error or "").strip().splitlines()[-1:] or [""]
+                    md.append(f"* {r.strategy} #{r.index}: {last[0]}")
+                if len(failed) > 20:
+                    md.append(f"* ... and {len(failed) - 20} more")
+                md.append("")
+            n_ok = sum(stats.n_ok.values())
+            if n_ok:
+                md += [f"Run time: {stats.wall_time:.1f} s of simulation for {n_ok} samples "
+                       f"({stats.wall_time / n_ok:.2f} s per sample).", ""]
+            name = f"mc_{c.scenario}_{c.engine.replace(':', '_').replace('.', '_')}"
+            name += f"_seed{c.seed}.png"
+            if n_ok:
+                plot_distribution(stats, sc.paper, figs / name)
+                md += [f"![{c.scenario} distribution](figures/{name})", ""]
+
+    # Single runs
+    if single_runs:
+        nominal = nominal or default_nominal_series()
+        md += ["## Single runs (Table 2, Sections 4.2-4.3, Figures 2-12)", ""]
+        if engine_note:
+            md += [engine_note, ""]
+        if single_run_errors:
+            md += ["Single runs that failed:", ""]
+            md += [f"* {n} {s}: {e}" for (n, s), e in sorted(single_run_errors.items())]
+            md.append("")
+        for name, runs in single_runs.items():
+            sc = load_scenario(name)
+            paper = {s: {m: sc.paper_value(s, m) for m in TERMINAL_METRIC_NAMES} for s in runs}
+            if any(r.metrics for r in runs.values()):
+                md += [_single_table(sc.title, runs, paper), ""]
+        for spec in FIGURES:
+            runs = single_runs.get(spec.scenario)
+            if not runs:
+                continue
+            fname = f"fig{spec.number:02d}_{spec.scenario.replace('.', '_')}_{spec.quantity}.png"
+            plot_figure(spec, runs, nominal, figs / fname)
+            md += [f"**Fig. {spec.number}** ({spec.scenario}): {spec.caption}", "",
+                   f"![Fig. {spec.number}](figures/{fname})", ""]
+        # ||delta H^o|| of the other single runs (the paper shows it for 4.1 only)
+        for name in single_runs:
+            if name == "4.1":
+                continue
+            spec = FigureSpec(0, name, "dH_norm", f"total momentum error magnitude ({name})")
+            fname = f"dH_{name.replace('.', '_')}.png"
+            plot_figure(spec, single_runs[name], nominal, figs / fname)
+            md += [f"**||δH^o||** ({name}, not a figure of the paper)", "",
+                   f"![dH {name}](figures/{fname})", ""]
+    path = out / "report.md"
+    _atomic_write_text(path, "\n".join(md).rstrip() + "\n")
+    return path
+
+
+def single_runs(provider: SeriesProvider, scenarios: Sequence[str] = SINGLE_RUN_SCENARIOS,
+                processes: int = 1) -> tuple[dict[str, dict[Strategy, SingleRun]],
+                                             dict[tuple[str, str], str]]:
+    """Every strategy of each scenario through ``provider``; failures are returned as text.
+
+    Parameters
+    ----------
+    provider:
+        ``(scenario, strategy) -> SingleRun``; must be picklable when ``processes > 1``.
+    scenarios:
+        Scenario names.
+    processes:
+        Run in this many processes (``concurrent.futures``), 1 = here.
+
+    Returns
+    -------
+    runs, errors
+        ``scenario -> strategy -> SingleRun`` of those that worked, and
+        ``(scenario, strategy) -> error text`` of those that raised.
+    """
+    from cosim.scenario import load_scenario
+
+    jobs = [(n, s) for n in scenarios for s in load_scenario(n).strategies]
+    runs: dict[str, dict[Strategy, SingleRun]] = {n: {} for n in scenarios}
+    errors: dict[tuple[str, str], str] = {}
+    if processes <= 1:
+        for n, s in jobs:
+            try:
+                runs[n][s] = provider(n, s)
+            except Exception as exc:  # recorded in the report
+                errors[(n, s.value)] = f"{type(exc).__name__}: {exc}"
+    else:
+        import concurrent.futures as cf
+
+        with cf.ProcessPoolExecutor(max_workers=processes) as pool:
+            futs = {pool.submit(provider, n, s): (n, s) for n, s in jobs}
+            for fut in cf.as_completed(futs):
+                n, s = futs[fut]
+                try:
+                    runs[n][s] = fut.result()
+                except Exception as exc:
+                    errors[(n, s.value)] = f"{type(exc).__name__}: {exc}"
+    for n in scenarios:  # strategy order of the scenario, not completion order
+        order = list(load_scenario(n).strategies)
+        runs[n] = {s: runs[n][s] for s in order if s in runs[n]}
+    return runs, errors
+

@@ -1,0 +1,110 @@
+"""``zpm mc SCENARIO``: a Monte-Carlo campaign of Tables 3-5 on a dask cluster."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+NAME = "mc"
+HELP = "run a Monte-Carlo campaign (Tables 3-5) on a dask cluster into a results store"
+
+EPILOG = """\
+examples:
+  zpm mc table3 --engine truth                 # 100 samples x 3 strategies, all cores
+  zpm mc table4 --samples 10 --workers 2 --db runs.db
+  zpm mc table3 --engine truth --resume        # continue an interrupted campaign
+  zpm mc table5 --scheduler tcp://10.0.0.5:8786 --engine truth
+  zpm report --db campaigns.db --out report/
+
+engines: 'truth' is the monolithic reference runner (one ODE, not a co-simulation);
+'cosim' (the FMU co-simulation) is registered by cosim.master. 'package.module:Class'
+names any class with setup()/run(case)/close().
+"""
+
+
+def _option(text: str) -> tuple[str, Any]:
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip():
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    try:
+        return key.strip(), json.loads(value)
+    except json.JSONDecodeError:
+        return key.strip(), value
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.epilog = EPILOG
+    p.formatter_class = argparse.RawDescriptionHelpFormatter
+    p.add_argument("scenario", help="Monte-Carlo scenario (table3, table4, table5) or a .toml "
+                   "file with a [dispersion] table")
+    p.add_argument("--samples", type=int, help="number of samples (default: the scenario's, 100)")
+    p.add_argument("--seed", type=int, help="seed of the draw (default: the scenario's)")
+    p.add_argument("--engine", default="truth",
+                   help="runner: 'truth' (monolithic reference), 'cosim' once registered, or "
+                   "'module:Class' (default: truth)")
+    p.add_argument("--engine-option", action="append", type=_option, default=[],
+                   metavar="KEY=VALUE", help="keyword option of the runner (JSON value), "
+                   "repeatable; part of the campaign's identity")
+    p.add_argument("--workers", type=int,
+                   help="worker processes of the local cluster (default: one per core)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on an existing dask cluster (tcp://host:port) instead")
+    p.add_argument("--db", type=Path, default=Path("campaigns.db"),
+                   help="SQLite results store (default: ./campaigns.db)")
+    p.add_argument("--strategy", action="append", choices=["traditional", "ltac", "rtac"],
+                   help="run only this strategy (repeatable); default: the scenario's")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the campaign of the same scenario, seed and engine in --db")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--connect-timeout", type=float, default=20.0,
+                   help="seconds to reach --scheduler and see a worker (20)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from cosim.campaign.engine import CampaignError, CampaignSpec, run_campaign
+    from cosim.campaign.report import campaign_stats, format_mc_table
+    from cosim.campaign.store import ResultStore
+    from cosim.scenario import load_scenario
+
+    console = Console(stderr=True)
+    if args.samples is not None and args.samples < 1:
+        raise CampaignError(f"samples: --samples must be >= 1, got {args.samples}")
+    if args.workers is not None and args.workers < 1:
+        raise CampaignError(f"workers: --workers must be >= 1, got {args.workers}")
+    spec = CampaignSpec.from_scenario(
+        args.scenario, samples=args.samples, seed=args.seed, strategies=args.strategy,
+        engine=args.engine, engine_options=dict(args.engine_option))
+    with ResultStore(args.db) as store:
+        console.print(f"campaign {spec.scenario}: {spec.samples} samples x "
+                      f"{len(spec.strategies)} strategies, seed {spec.seed}, engine "
+                      f"{spec.engine!r}, results in {args.db}")
+        try:
+            summary = run_campaign(spec, store, resume=args.resume, workers=args.workers,
+                                   scheduler=args.scheduler, progress=not args.no_progress,
+                                   connect_timeout=args.connect_timeout)
+        except KeyboardInterrupt:
+            info = store.find_campaign(spec.scenario, spec.seed, spec.engine,
+                                       spec.engine_options)
+            n = sum(1 for r in store.samples(info.id, "ok")) if info else 0
+            console.print(f"interrupted: {n} samples are committed in {args.db}; continue "
+                          f"with the same command and --resume")
+            raise
+        info = summary.campaign
+        console.print(f"{summary.submitted} to run: {summary.ok} ok, {summary.failed} failed "
+                      f"twice, {summary.retried} retried; {summary.wall_time:.1f} s on "
+                      f"{summary.n_workers} worker(s)")
+        stats = campaign_stats(store, info)
+        sc = load_scenario(spec.scenario_source)
+        print(f"**{info.title}** (engine {info.engine}, seed {info.seed}, "
+              f"{info.samples} samples): ours (paper)\n")
+        print(format_mc_table(stats, sc.paper))
+        failed = sum(stats.n_failed[s] for s in spec.strategies)
+        missing = sum(stats.n_missing[s] for s in spec.strategies)
+    if failed:
+        print(f"{failed} sample(s) failed twice; see 'zpm report'", file=sys.stderr)
+    return min(failed + missing, 100)

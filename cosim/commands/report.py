@@ -1,0 +1,50 @@
+"""``zpm report``: Markdown and PNG figures of the reproduction, ours beside the paper's."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+NAME = "report"
+HELP = "write the reproduction report (Tables 2-5, Figures 2-12) as Markdown with PNG figures"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--db", type=Path, default=Path("campaigns.db"),
+                   help="results store of 'zpm mc' (default: ./campaigns.db)")
+    p.add_argument("--out", type=Path, default=Path("report"),
+                   help="output folder (default: ./report): report.md and figures/")
+    p.add_argument("--single-runs", choices=["truth", "none"], default="truth",
+                   help="engine of the single runs of Sections 4.1-4.3 for Table 2 and the "
+                   "figures: truth (monolithic reference, ~1 min) or none")
+    p.add_argument("--processes", type=int, default=0,
+                   help="processes for the single runs (default: one per core)")
+
+
+def run(args: argparse.Namespace) -> int:
+    import os
+
+    from rich.console import Console
+
+    from cosim.campaign.report import single_runs, truth_series, write_report
+    from cosim.campaign.store import ResultStore, StoreError
+
+    console = Console(stderr=True)
+    if not args.db.exists():
+        raise StoreError(f"db: no results file {args.db} (run 'zpm mc' first, or pass --db)")
+    if args.out.exists() and not args.out.is_dir():
+        raise ValueError(f"out: {args.out} exists and is not a folder")
+    runs, errors, note = None, {}, ""
+    if args.single_runs == "truth":
+        n = args.processes or len(os.sched_getaffinity(0))
+        with console.status("single runs 4.1-4.3 with the truth model ..."):
+            runs, errors = single_runs(truth_series, processes=n)
+        note = ("Single runs: monolithic truth model (`zpm_models.truth.simulate_truth`), "
+                "the reference, not the co-simulation.")
+    with ResultStore(args.db) as store:
+        path = write_report(args.out, store, single_runs=runs, engine_note=note,
+                            single_run_errors=errors)
+    console.print(f"wrote {path}")
+    for (n_, s), e in errors.items():
+        console.print(f"[red]single run {n_} {s} failed: {e}")
+    return len(errors)
