@@ -51,6 +51,7 @@ CONNECTIONS: list[Connection] = [
     *_vec("environment", "tau_env_dot_B", "plant", "tau_env_dot_B"),
     *_vec("cmg", "h_cmg_B", "plant", "h_cmg_B"),
     *_vec("cmg", "h_cmg_dot_mean_B", "plant", "h_cmg_dot_B", "after-step"),
+    *_vec("cmg", "h_cmg_dot_B", "plant", "h_cmg_dot_start_B"),
 ]
 
 # What `zpm run` records (vectors expand to [1..3]).
@@ -79,7 +80,7 @@ def case_parameters(case: Case, nominal: NominalLike, max_internal_step: float =
     return {
         "plant": {**_sym("J_B", case.J_true), "orbit_rate": m.orbit_rate, "t0": m.t0,
                   **_v3("sigma0_BO", x0[0:3]), **_v3("omega0_BI_B", x0[3:6]),
-                  "max_internal_step": max_internal_step},
+                  "max_internal_step": max_internal_step, "quadratic_cmg_ramp": True},
         "environment": {**_sym("J_B", case.J_true), "orbit_rate": m.orbit_rate,
                         "area": a.area, "drag_coefficient": a.drag_coefficient,
                         "density": a.density, **_v3("r_cp_B", a.r_cp_B),

@@ -13,13 +13,8 @@ SC = load_scenario("4.1")
 
 
 @pytest.fixture(scope="module")
-def nominal():
-    return load_default_nominal()
-
-
-@pytest.fixture(scope="module")
-def runs_41(nominal):
-    return {s: simulate_truth(SC.case(s), nominal) for s in Strategy}
+def runs_41(truth_41):
+    return truth_41
 
 
 def test_no_initial_error_traditional_tracking_follows_nominal(nominal):
@@ -38,7 +33,7 @@ def test_traditional_keeps_momentum_error_constant_eq12(runs_41):
     from zpm_models.frames import to_inertial
     ts, s, h = res.t, res.series["sigma_BO"], res.series["h_cmg_B"]
     n = SC.mission.orbit_rate
-    nom = load_default_nominal().sample_many(ts)
+    nom = load_default_nominal().sample_many(ts)  # cached
     err_I = np.array([to_inertial(h[k] - nom["h_cmg_B"][k], s[k], ts[k], n)
                       for k in range(ts.size)])
     assert np.max(np.linalg.norm(err_I - err_I[0], axis=1)) < 2.0

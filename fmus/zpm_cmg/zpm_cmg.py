@@ -39,7 +39,8 @@ class ZpmCmg(ZpmSlave):
     version = "0.1.0"
     license = "MIT"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=6000.0, step_size=0.25)
-    STATE_ATTRS: ClassVar[tuple[str, ...]] = ("_h", "_hmax", "_hdmax", "_dt_max")
+    STATE_ATTRS: ClassVar[tuple[str, ...]] = ("_h", "_hmax", "_hdmax", "_dt_max", "_prev",
+                                              "_curv", "_order")
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
@@ -52,6 +53,10 @@ class ZpmCmg(ZpmSlave):
                         "initial CMG momentum, body frame (Table 1)")
         self.vr_dtmax = r("max_internal_step", "parameter", 1.0, "s",
                           "largest internal RK4 step", lo=0.0, hi=1e4, lo_open=True)
+        self.vr_order = self.integer("extrapolation_order", "parameter", 2,
+                                     "order of the input extrapolation over a step: 1 linear "
+                                     "(value and rate), 2 quadratic (curvature from the rates "
+                                     "of the previous step)", lo=1, hi=2)
         self.vr_u = v3("u_cmd_B", "input", (0.0, 0.0, 0.0), "N.m",
                        "commanded torque at the step start, body frame (the u of Eq. 3-4)")
         self.vr_ud = v3("u_cmd_dot_B", "input", (0.0, 0.0, 0.0), "N.m/s",
@@ -85,6 +90,9 @@ class ZpmCmg(ZpmSlave):
         self._hmax = _M.cmg.h_max
         self._hdmax = _M.cmg.hdot_max
         self._dt_max = 1.0
+        self._prev: list[float] = []  # [h_step, u_cmd_dot(3), omega_dot(3)] of the last step
+        self._curv: list[float] = [0.0] * 6  # half curvatures of u_cmd, omega this step
+        self._order = 2
 
     def validate_parameters(self) -> list[str]:
         v = self._v
@@ -100,6 +108,9 @@ class ZpmCmg(ZpmSlave):
         self._hmax = v[self.vr_hmax]
         self._hdmax = v[self.vr_hdmax]
         self._dt_max = v[self.vr_dtmax]
+        self._order = int(v[self.vr_order])
+        self._prev = []
+        self._curv = [0.0] * 6
         self._outputs(0.0, self._h)
 
     def step(self, t: float, h: float) -> None:
@@ -108,16 +119,27 @@ class ZpmCmg(ZpmSlave):
         ud1, ud2, ud3 = v[self.vr_ud:self.vr_ud + 3]
         w1, w2, w3 = v[self.vr_w:self.vr_w + 3]
         wd1, wd2, wd3 = v[self.vr_wd:self.vr_wd + 3]
+        # Quadratic extrapolation: half the curvature from the change of the rates since
+        # the previous step (order 2), so the input error over a step is O(h^3).
+        if self._order == 2 and self._prev:
+            hp = self._prev[0]
+            q = [0.5 * (r - p) / hp for r, p in zip((ud1, ud2, ud3, wd1, wd2, wd3),
+                                                     self._prev[1:], strict=True)]
+        else:
+            q = [0.0] * 6
+        self._curv = q
+        uq1, uq2, uq3, wq1, wq2, wq3 = q
         hmax = self._hmax
         hsat2 = (hmax * (1.0 - _ENVELOPE_TOL)) ** 2
         hdmax = self._hdmax
 
         def f(x1: float, x2: float, x3: float, c: float, sat: bool
               ) -> tuple[float, float, float]:
-            a1, a2, a3 = w1 + wd1 * c, w2 + wd2 * c, w3 + wd3 * c
-            e1 = u1 + ud1 * c - (a2 * x3 - a3 * x2)
-            e2 = u2 + ud2 * c - (a3 * x1 - a1 * x3)
-            e3 = u3 + ud3 * c - (a1 * x2 - a2 * x1)
+            cc = c * c
+            a1, a2, a3 = w1 + wd1 * c + wq1 * cc, w2 + wd2 * c + wq2 * cc, w3 + wd3 * c + wq3 * cc
+            e1 = u1 + ud1 * c + uq1 * cc - (a2 * x3 - a3 * x2)
+            e2 = u2 + ud2 * c + uq2 * cc - (a3 * x1 - a1 * x3)
+            e3 = u3 + ud3 * c + uq3 * cc - (a1 * x2 - a2 * x1)
             if sat:
                 hn = math.sqrt(x1 * x1 + x2 * x2 + x3 * x3)
                 rad = (e1 * x1 + e2 * x2 + e3 * x3) / hn
@@ -159,6 +181,7 @@ class ZpmCmg(ZpmSlave):
         self._h = [x1, x2, x3]
         i = self.vr_hdm
         v[i:i + 3] = [(x1 - h_old[0]) / h, (x2 - h_old[1]) / h, (x3 - h_old[2]) / h]
+        self._prev = [h, ud1, ud2, ud3, wd1, wd2, wd3]
         self._outputs(h, self._h)
 
     def _outputs(self, c: float, hv: list[float]) -> None:
@@ -169,8 +192,10 @@ class ZpmCmg(ZpmSlave):
         ud1, ud2, ud3 = v[self.vr_ud:self.vr_ud + 3]
         w1, w2, w3 = v[self.vr_w:self.vr_w + 3]
         wd1, wd2, wd3 = v[self.vr_wd:self.vr_wd + 3]
-        a1, a2, a3 = w1 + wd1 * c, w2 + wd2 * c, w3 + wd3 * c
-        c1, c2, c3 = u1 + ud1 * c, u2 + ud2 * c, u3 + ud3 * c
+        uq1, uq2, uq3, wq1, wq2, wq3 = self._curv if c > 0.0 else (0.0,) * 6
+        cc = c * c
+        a1, a2, a3 = w1 + wd1 * c + wq1 * cc, w2 + wd2 * c + wq2 * cc, w3 + wd3 * c + wq3 * cc
+        c1, c2, c3 = u1 + ud1 * c + uq1 * cc, u2 + ud2 * c + uq2 * cc, u3 + ud3 * c + uq3 * cc
         g1 = a2 * x3 - a3 * x2
         g2 = a3 * x1 - a1 * x3
         g3 = a1 * x2 - a2 * x1

@@ -60,6 +60,10 @@ class ZpmPlant(ZpmSlave):
         self.vr_omega0 = v3("omega0_BI_B", "parameter", _B.omega0_BI_B, "rad/s",
                             "initial inertial angular velocity of b, body frame (Table 1)",
                             lo=-1.0, hi=1.0)
+        self.vr_quad = self.boolean("quadratic_cmg_ramp", "parameter", False,
+                                    "true: h_cmg(t_k + c) = h + h_dot_start c + (h_dot - "
+                                    "h_dot_start) c^2 / h_step, the quadratic through both "
+                                    "rates that still ends at h + h_dot h_step; false: linear")
         self.vr_dtmax = r("max_internal_step", "parameter", 1.0, "s",
                           "largest internal RK4 step; a communication step is split into "
                           "ceil(h / max_internal_step) equal steps", lo=0.0, hi=1e4,
@@ -73,7 +77,11 @@ class ZpmPlant(ZpmSlave):
                        "CMG array momentum at the step start, body frame; at the first step "
                        "it also fixes H_B(t_start) = J omega0_BI_B + h_cmg_B")
         self.vr_hd = v3("h_cmg_dot_B", "input", (0.0, 0.0, 0.0), "N.m",
-                        "body-frame rate of h_cmg_B over the step (linear ramp)")
+                        "body-frame rate of h_cmg_B over the step (linear ramp; with "
+                        "quadratic_cmg_ramp: the mean rate over the step)")
+        self.vr_hd0 = v3("h_cmg_dot_start_B", "input", (0.0, 0.0, 0.0), "N.m",
+                         "body-frame rate of h_cmg_B at the step start (used only with "
+                         "quadratic_cmg_ramp)")
         # outputs (no direct feedthrough: all are computed by doStep / at initialization)
         none: tuple[str, ...] = ()
         self.vr_sigma = v3("sigma_BO", "output", _B.sigma0_BO, "1",
@@ -155,6 +163,12 @@ class ZpmPlant(ZpmSlave):
             self._started = True
         h1, h2, h3 = v[self.vr_h:self.vr_h + 3]
         hd1, hd2, hd3 = v[self.vr_hd:self.vr_hd + 3]
+        if v[self.vr_quad]:
+            b1, b2, b3 = v[self.vr_hd0:self.vr_hd0 + 3]
+            g1, g2, g3 = (hd1 - b1) / h, (hd2 - b2) / h, (hd3 - b3) / h
+        else:
+            b1, b2, b3 = hd1, hd2, hd3
+            g1 = g2 = g3 = 0.0
         q1, q2, q3 = v[self.vr_tau:self.vr_tau + 3]
         qd1, qd2, qd3 = v[self.vr_taud:self.vr_taud + 3]
         a11, a12, a13, a22, a23, a33 = self._Ji
@@ -165,9 +179,9 @@ class ZpmPlant(ZpmSlave):
         def f(s1: float, s2: float, s3: float, H1: float, H2: float, H3: float,
               c: float) -> tuple[float, float, float, float, float, float]:
             # omega = J^-1 (H - h(c))
-            e1 = H1 - h1 - hd1 * c
-            e2 = H2 - h2 - hd2 * c
-            e3 = H3 - h3 - hd3 * c
+            e1 = H1 - h1 - (b1 + g1 * c) * c
+            e2 = H2 - h2 - (b2 + g2 * c) * c
+            e3 = H3 - h3 - (b3 + g3 * c) * c
             w1 = a11 * e1 + a12 * e2 + a13 * e3
             w2 = a12 * e1 + a22 * e2 + a23 * e3
             w3 = a13 * e1 + a23 * e2 + a33 * e3
@@ -217,7 +231,9 @@ class ZpmPlant(ZpmSlave):
             raise FloatingPointError(f"state not finite after the step: sigma_BO = "
                                      f"{[s1, s2, s3]}, H_B = {[H1, H2, H3]} (inputs too large)")
         self._y = [s1, s2, s3, H1, H2, H3]
-        self._outputs((h1 + hd1 * h, h2 + hd2 * h, h3 + hd3 * h), (hd1, hd2, hd3),
+        # the rate at the step end: the ramp's slope there
+        self._outputs((h1 + hd1 * h, h2 + hd2 * h, h3 + hd3 * h),
+                      (b1 + 2.0 * g1 * h, b2 + 2.0 * g2 * h, b3 + 2.0 * g3 * h),
                       (q1 + qd1 * h, q2 + qd2 * h, q3 + qd3 * h), t + h)
 
     def _outputs(self, hc: Any, hd: Any, tau: Any, t: float | None = None) -> None:

@@ -19,13 +19,6 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
 )
 
-from cosim.fmu_build import build_all
-
-
-@pytest.fixture(scope="session")
-def built_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    """Folder name -> path of the freshly built .fmu."""
-    return build_all(dest=tmp_path_factory.mktemp("fmus"))
 
 
 @pytest.fixture(scope="session")

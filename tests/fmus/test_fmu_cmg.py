@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from zpm_models.cmg import limit_cmg_torque
 from zpm_models.mission import paper_mission
@@ -80,7 +81,8 @@ def test_gyroscopic_term_rotates_h_rigidly(make_slave):
 def test_outputs_at_the_communication_point_equal_limit_cmg_torque(make_slave):
     """Extrapolated inputs at the step end through zpm_models.cmg.limit_cmg_torque."""
     rng = np.random.default_rng(5)
-    c = make_slave("zpm_cmg").init(h0_cmg_B=np.array([19000.0, 3000.0, 0.0]))
+    c = make_slave("zpm_cmg").init(h0_cmg_B=np.array([19000.0, 3000.0, 0.0]),
+                                   extrapolation_order=1)
     hit = {"env": False, "rate": False, "none": False}
     for _ in range(200):
         u, ud = rng.normal(0, 150, 3), rng.normal(0, 5, 3)
@@ -103,3 +105,29 @@ def test_outputs_at_the_communication_point_equal_limit_cmg_torque(make_slave):
         hit["none"] |= not (ref.envelope_active or ref.rate_active)
         assert np.linalg.norm(c.get("h_cmg_B")) <= HMAX * (1 + 1e-15)
     assert all(hit.values()), hit
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_quadratic_extrapolation_follows_a_quadratic_command(make_slave, order):
+    """u(t) = a + b t + c t^2 given as value and rate at each point, omega = 0, no limit:
+    order 2 integrates it exactly after the first (linear) step; order 1 lags by O(h^2)."""
+    a, b = np.array([10.0, -5.0, 2.0]), np.array([0.2, 0.1, -0.3])
+    cq = np.array([1e-3, -2e-3, 5e-4])
+    h0 = np.array([100.0, 200.0, -300.0])
+    c = make_slave("zpm_cmg").init(h0_cmg_B=h0, extrapolation_order=order)
+    c.set("omega_BI_B", np.zeros(3))
+    h, n = 2.0, 50
+    for k in range(n):
+        t = k * h
+        c.set("u_cmd_B", a + b * t + cq * t * t)
+        c.set("u_cmd_dot_B", b + 2 * cq * t)
+        c.step(h)
+    T = n * h
+    exact = h0 + a * T + b * T**2 / 2 + cq * T**3 / 3
+    first_step_error = cq * h**3 / 3  # the first step extrapolates linearly
+    err = c.get("h_cmg_B") - exact
+    if order == 2:
+        np.testing.assert_allclose(err, -first_step_error, atol=1e-9)
+    else:
+        # every step lags by c h^3 / 3
+        np.testing.assert_allclose(err, -n * first_step_error, rtol=1e-9)

@@ -1,0 +1,131 @@
+"""The co-simulation of the four FMUs against the monolithic truth model (Section 4.1)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from cosim.master import CosimError, Master
+from cosim.scenario import load_scenario
+from cosim.ssp import Connection, SSPError
+from cosim.zpm_system import RECORD, zpm_system
+from zpm_models.guidance import Strategy
+from zpm_models.mrp import principal_angle_between
+
+SC = load_scenario("4.1")
+STEP = 1.0  # [s] the step that meets the accuracy below
+
+
+def run(case, nominal, fmu_dir, h, record=RECORD, every=20):
+    system = zpm_system(case, nominal, fmu_dir=fmu_dir, step_size=h)
+    with Master(system) as m:
+        m.initialize()
+        return m.run(record=record, record_every=every)
+
+
+def final_state(res):
+    return (res.vector("plant", "sigma_BO")[-1], res.vector("plant", "omega_BI_B")[-1],
+            res.vector("cmg", "h_cmg_B")[-1])
+
+
+@pytest.fixture(scope="module")
+def fmu_dir(built_fmus):
+    return built_fmus["zpm_plant"].parent
+
+
+@pytest.fixture(scope="module")
+def cosim_41(nominal, fmu_dir):
+    return {s: run(SC.case(s), nominal, fmu_dir, STEP) for s in Strategy}
+
+
+@pytest.mark.parametrize("strategy", list(Strategy))
+def test_terminal_state_matches_truth(cosim_41, truth_41, strategy):
+    s, w, h = final_state(cosim_41[strategy])
+    x = truth_41[strategy].series["x"][-1]
+    assert np.linalg.norm(h - x[6:9]) < 1.0
+    assert np.degrees(principal_angle_between(s, x[0:3])) < 1e-3
+    assert np.linalg.norm(w - x[3:6]) < 1e-7
+
+
+def test_traditional_keeps_momentum_error_eq12(cosim_41):
+    dH = np.linalg.norm(cosim_41[Strategy.TRADITIONAL].vector("guidance", "delta_H_O"), axis=1)
+    assert np.all(np.abs(dH - 4500.0) <= 1.0), (dH.min(), dH.max())
+
+
+def test_rtac_eliminates_the_error(cosim_41, nominal):
+    _, _, h = final_state(cosim_41[Strategy.RTAC])
+    assert np.linalg.norm(h - nominal.sample(6000.0).h_cmg_B) < 2.0
+
+
+def test_results_converge_as_the_step_shrinks(cosim_41, truth_41, nominal, fmu_dir):
+    x = truth_41[Strategy.RTAC].series["x"][-1]
+    half = run(SC.case("rtac"), nominal, fmu_dir, STEP / 2,
+               record=["cmg.h_cmg_B", "plant.sigma_BO", "plant.omega_BI_B"], every=1000)
+    err_h = np.linalg.norm(final_state(cosim_41[Strategy.RTAC])[2] - x[6:9])
+    err_half = np.linalg.norm(final_state(half)[2] - x[6:9])
+    order = np.log2(err_h / err_half)
+    assert order > 1.4, (err_h, err_half)  # about second order, not the first of a ZOH
+
+
+def test_communication_points_on_an_integer_grid(cosim_41):
+    t = cosim_41[Strategy.RTAC].time
+    assert t[-1] == 6000.0
+    np.testing.assert_array_equal(t, np.arange(t.size) * (20 * STEP))
+
+
+def test_unknown_variable_is_an_error_naming_the_connection(nominal, fmu_dir):
+    system = zpm_system(SC.case("rtac"), nominal, fmu_dir=fmu_dir)
+    system.connections[0] = dataclasses.replace(system.connections[0],
+                                                start_connector="sigma_XY[1]")
+    with pytest.raises(SSPError, match=r"plant.sigma_XY\[1\] -> environment.sigma_BO\[1\]"):
+        Master(system)
+
+
+def test_unconnected_input_is_an_error(nominal, fmu_dir):
+    system = zpm_system(SC.case("rtac"), nominal, fmu_dir=fmu_dir)
+    system.connections = [c for c in system.connections if c.end_connector != "tau_env_B[2]"]
+    with pytest.raises(SSPError, match=r"plant.*tau_env_B\[2\].*not connected"):
+        Master(system)
+
+
+def test_type_mismatch_and_double_feed_are_errors(nominal, fmu_dir):
+    system = zpm_system(SC.case("rtac"), nominal, fmu_dir=fmu_dir)
+    system.connections.append(Connection("cmg", "envelope_active", "plant", "tau_env_B[1]"))
+    with pytest.raises(SSPError, match="type mismatch|already fed"):
+        Master(system)
+
+
+def test_algebraic_loop_is_detected(nominal, fmu_dir):
+    system = zpm_system(SC.case("rtac"), nominal, fmu_dir=fmu_dir)
+    # guidance -> environment -> guidance through feedthrough outputs only
+    system.connections = [c for c in system.connections
+                          if not (c.end_element == "environment" and c.end_connector ==
+                                  "sigma_BO[1]")]
+    system.connections.append(Connection("guidance", "sigma_hat_BO[1]", "environment",
+                                         "sigma_BO[1]"))
+    system.connections = [c for c in system.connections
+                          if not (c.end_element == "guidance" and c.end_connector ==
+                                  "omega_dot_BI_B[1]")]
+    system.connections.append(Connection("environment", "tau_env_B[1]", "guidance",
+                                         "omega_dot_BI_B[1]"))
+    with pytest.raises(SSPError, match="algebraic loop"):
+        Master(system)
+
+
+def test_bad_parameter_error_names_component_variable_and_time(nominal, fmu_dir):
+    system = zpm_system(SC.case("rtac"), nominal, fmu_dir=fmu_dir)
+    system.component("cmg").parameters["h_max"] = -5.0
+    with Master(system) as m, pytest.raises(CosimError, match=r"cmg.*h_max.*-5"):
+        m.initialize()
+        m.run(stop_time=10.0, step_size=1.0)
+
+
+def test_master_reuses_instances_after_reset(nominal, fmu_dir):
+    case = SC.case("ltac")
+    system = zpm_system(case, nominal, fmu_dir=fmu_dir, step_size=1.0)
+    with Master(system) as m:
+        m.initialize()
+        a = m.run(stop_time=200.0, record=["cmg.h_cmg_B"], record_every=50)
+        m.initialize()
+        b = m.run(stop_time=200.0, record=["cmg.h_cmg_B"], record_every=50)
+    np.testing.assert_array_equal(a.vector("cmg", "h_cmg_B"), b.vector("cmg", "h_cmg_B"))
