@@ -293,7 +293,8 @@ def plot_distribution(stats: CampaignStats, paper: Mapping[str, Any], path: Path
             ax.set_xticks(range(len(strategies)), strategies)
             ax.set_title(METRIC_LABELS[m], fontsize=9)
             ax.grid(True, which="both", alpha=0.2)
-        axes[0].legend(fontsize=7)
+        if axes[0].get_legend_handles_labels()[0]:
+            axes[0].legend(fontsize=7)
         fig.suptitle(f"{stats.campaign.title}: samples (dots), paper (black)", fontsize=10)
         _atomic_savefig(fig, path)
     finally:

@@ -1,0 +1,80 @@
+"""Cheap runners for the campaign tests (imported by the dask workers as ``module:Class``).
+
+The metrics are closed forms of the drawn errors, so a sample costs microseconds (plus an
+optional sleep), results are deterministic, and a chosen sample can fail or kill its worker.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+
+from zpm_models.metrics import TerminalMetrics
+from zpm_models.truth import Case
+
+MODULE = "_campaign_runners"
+
+_FACTOR = {"traditional": 1.0, "ltac": 0.1, "rtac": 0.01}
+
+
+def closed_form(case: Case) -> TerminalMetrics:
+    """Terminal 'errors' as fixed functions of the drawn initial errors."""
+    f = _FACTOR[case.strategy.value]
+    att = math.degrees(4.0 * math.atan(float(np.linalg.norm(case.attitude_error_BO))))
+    scale = float(np.trace(case.J_true) / np.trace(case.mission.inertia_B))
+    return TerminalMetrics(
+        attitude_error_deg=f * att * scale,
+        omega_error=f * float(np.linalg.norm(case.omega_error_B)),
+        h_cmg_error=f * float(np.linalg.norm(case.h_cmg_error_B)) * math.pi,
+        H_error=f * float(np.sum(np.abs(case.h_cmg_error_B))) / 3.0)
+
+
+class ClosedFormRunner:
+    """Closed-form metrics; counts its setups and runs (per process) for the reuse test."""
+
+    engine: ClassVar[str] = "closed-form"
+    setups: ClassVar[int] = 0
+
+    def __init__(self, sleep: float = 0.0, fail_on: float | None = None,
+                 crash_on: float | None = None, marker: str | None = None,
+                 log: str | None = None) -> None:
+        self.sleep = sleep
+        self.fail_on = fail_on  # h_cmg_error_B[0] of the sample that always fails
+        self.crash_on = crash_on  # ... of the sample that kills its worker once
+        self.marker = marker  # file that records that the crash happened
+        self.log = log  # folder: one line per setup/run/close, per process
+        self.nominal_version = ""
+        self.runs = 0
+
+    def _log(self, what: str) -> None:
+        if self.log:
+            with open(Path(self.log) / f"{os.getpid()}.log", "a") as f:
+                f.write(what + "\n")
+
+    def setup(self) -> None:
+        type(self).setups += 1
+        self.nominal_version = "closed-form-v1"
+        self._log("setup")
+
+    def run(self, case: Case) -> TerminalMetrics:
+        self.runs += 1
+        self._log("run")
+        if self.sleep:
+            time.sleep(self.sleep)
+        hx = float(case.h_cmg_error_B[0])
+        if self.fail_on is not None and hx == self.fail_on:
+            raise RuntimeError("deterministic failure of this sample (test)")
+        if self.crash_on is not None and hx == self.crash_on:
+            marker = Path(self.marker or "")
+            if not marker.exists():
+                marker.write_text(str(os.getpid()))
+                os._exit(17)  # the worker process dies mid-task
+        return closed_form(case)
+
+    def close(self) -> None:
+        self._log("close")

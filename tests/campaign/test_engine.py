@@ -1,0 +1,222 @@
+"""The dask engine on a local cluster: every sample committed once, determinism, resume after
+an interruption, retry-once of failures, the death of a worker mid-campaign, runner reuse."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sqlite3
+import struct
+import subprocess
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import pytest
+from _campaign_runners import closed_form
+from conftest import CLOSED_FORM
+
+from cosim.campaign.engine import CampaignError, CampaignSpec, run_campaign
+from cosim.campaign.runner import RunnerError
+from cosim.campaign.store import ResultStore
+from cosim.cli import main
+from cosim.scenario import load_scenario
+
+N = 6
+
+
+def _spec(samples: int = N, **options) -> CampaignSpec:
+    return CampaignSpec.from_scenario("table5", samples=samples, engine=CLOSED_FORM,
+                                      engine_options=options)
+
+
+def _bits(store: ResultStore) -> list[tuple]:
+    c = store.campaigns()[0]
+    return [(r.strategy, r.index, r.params, tuple(struct.pack("<d", r.metrics[m]) for m in
+                                                   sorted(r.metrics)))
+            for r in store.samples(c.id)]
+
+
+def _h_x(index: int) -> float:
+    case, _ = load_scenario("table5").sample_case("rtac", index)
+    return float(case.h_cmg_error_B[0])
+
+
+def test_campaign_commits_every_sample_once_with_the_runner_result(tmp_path):
+    log = tmp_path / "log"
+    log.mkdir()
+    with ResultStore(tmp_path / "a.db") as store:
+        s = run_campaign(_spec(log=str(log)), store, workers=2, progress=False)
+        assert (s.submitted, s.ok, s.failed, s.retried, s.n_workers) == (3 * N, 3 * N, 0, 0, 2)
+        rows = store.samples(s.campaign.id)
+    assert Counter((r.strategy, r.index) for r in rows) == {
+        (st, i): 1 for st in ("traditional", "ltac", "rtac") for i in range(N)}
+    sc = load_scenario("table5")
+    for r in rows:
+        case, params = sc.sample_case(r.strategy, r.index)
+        assert r.metrics == closed_form(case).as_dict()  # exactly, through pickling and SQL
+        assert r.params == params and r.status == "ok" and r.attempts == 1
+        assert r.wall_time >= 0 and "pid" in r.worker and r.nominal_version == "closed-form-v1"
+    # Each worker process set its runner up once and reused it for all its samples.
+    events = [f.read_text().split() for f in log.iterdir()]
+    assert sum(e.count("run") for e in events) == 3 * N
+    assert all(e.count("setup") == 1 for e in events), events
+    assert all(e[-1] == "close" for e in events), events  # plugin teardown closed them
+
+
+def test_same_seed_gives_bit_identical_results_and_another_seed_does_not(tmp_path):
+    bits = []
+    for name, seed in (("a", None), ("b", None), ("c", 12345)):
+        with ResultStore(tmp_path / f"{name}.db") as store:
+            spec = CampaignSpec.from_scenario("table3", samples=4, seed=seed, engine=CLOSED_FORM)
+            run_campaign(spec, store, workers=2, progress=False)
+            bits.append(_bits(store))
+    assert bits[0] == bits[1]
+    assert [b[3] for b in bits[0]] != [b[3] for b in bits[2]]
+
+
+def test_interrupted_campaign_resumes_without_duplicate_or_missing_sample(tmp_path):
+    spec = _spec(samples=8)
+    seen = []
+
+    def stop_after_five(result, status):
+        seen.append((result["strategy"], result["index"]))
+        if len(seen) == 5:
+            raise KeyboardInterrupt
+
+    with ResultStore(tmp_path / "r.db") as store:
+        with pytest.raises(KeyboardInterrupt):
+            run_campaign(spec, store, workers=2, progress=False, on_result=stop_after_five)
+        before = {(r.strategy, r.index): r.finished for r in store.samples(1)}
+        assert len(before) == 5
+        with pytest.raises(Exception, match="--resume"):
+            run_campaign(spec, store, workers=1, progress=False)
+        s = run_campaign(spec, store, resume=True, workers=2, progress=False)
+        assert s.submitted == 3 * 8 - 5 and s.ok == s.submitted
+        rows = store.samples(1)
+    assert sorted((r.strategy, r.index) for r in rows) == sorted(
+        (st, i) for st in ("traditional", "ltac", "rtac") for i in range(8))
+    assert all(r.attempts == 1 for r in rows)
+    assert all(r.finished == before[(r.strategy, r.index)] for r in rows
+               if (r.strategy, r.index) in before)  # not run again
+    with ResultStore(tmp_path / "r.db") as store:  # nothing left: a no-op
+        assert run_campaign(spec, store, resume=True, progress=False).submitted == 0
+
+
+def test_deterministic_failure_is_recorded_retried_once_and_the_campaign_completes(tmp_path):
+    spec = _spec(fail_on=_h_x(3))
+    with ResultStore(tmp_path / "r.db") as store:
+        s = run_campaign(spec, store, workers=2, progress=False)
+        assert (s.ok, s.failed, s.retried) == (3 * (N - 1), 3, 3)
+        failed = store.samples(s.campaign.id, status="failed")
+        assert [(r.index, r.attempts) for r in failed] == [(3, 2)] * 3
+        assert all("deterministic failure of this sample" in r.error for r in failed)
+        assert all(r.params["index"] == 3 for r in failed)
+        # Failed twice: a resume does not run it again.
+        assert run_campaign(spec, store, resume=True, progress=False).submitted == 0
+
+
+def test_worker_killed_mid_campaign_the_sample_is_recorded_retried_and_completes(tmp_path):
+    marker = tmp_path / "crashed"
+    spec = _spec(crash_on=_h_x(2), marker=str(marker), sleep=0.05)
+    with ResultStore(tmp_path / "r.db") as store:
+        s = run_campaign(CampaignSpec.from_scenario(
+            "table5", samples=N, strategies=["rtac"], engine=CLOSED_FORM,
+            engine_options=spec.engine_options), store, workers=2, progress=False)
+        rows = store.samples(s.campaign.id)
+    assert marker.exists()  # a worker process really died (os._exit in the runner)
+    assert [r.index for r in rows] == list(range(N)) and s.failed == 0
+    assert all(r.status == "ok" for r in rows)
+    by_index = {r.index: r for r in rows}
+    assert by_index[2].attempts == 2
+    assert "worker lost" in by_index[2].error and "KilledWorker" in by_index[2].error
+    # Samples that were queued on the dying worker may share its fate; none is lost.
+    assert s.retried >= 1
+
+
+def test_bad_input_names_the_field(tmp_path):
+    with pytest.raises(CampaignError, match="samples"):
+        CampaignSpec.from_scenario("table3", samples=0)
+    with pytest.raises(CampaignError, match="seed"):
+        CampaignSpec.from_scenario("table3", seed=-1)
+    with pytest.raises(CampaignError, match="dispersion"):
+        CampaignSpec.from_scenario("4.1")
+    with pytest.raises(ValueError, match="scenario"):
+        CampaignSpec.from_scenario("no-such-table")
+    with pytest.raises(RunnerError, match="engine"):
+        CampaignSpec.from_scenario("table3", engine="warp-drive")
+    with pytest.raises(RunnerError, match="cannot import"):
+        CampaignSpec.from_scenario("table3", engine="no_such_module:Runner")
+    spec = CampaignSpec.from_scenario("table3", samples=1, engine=CLOSED_FORM)
+    with ResultStore(tmp_path / "r.db") as store:
+        with pytest.raises(CampaignError, match="scheduler: cannot connect"):
+            run_campaign(spec, store, scheduler="tcp://127.0.0.1:9", connect_timeout=1.0,
+                         progress=False, resume=True)
+        with pytest.raises(CampaignError, match="workers"):
+            run_campaign(spec, store, scheduler="tcp://127.0.0.1:9", workers=2,
+                         progress=False, resume=True)
+        with pytest.raises(CampaignError, match="workers"):
+            run_campaign(spec, store, workers=0, progress=False, resume=True)
+
+
+def test_cli_bad_input_exits_2_with_the_field(capsys, tmp_path):
+    db = str(tmp_path / "r.db")
+    assert main(["mc", "table3", "--samples", "0", "--db", db]) == 2
+    assert "samples" in capsys.readouterr().err
+    assert main(["mc", "table9", "--db", db]) == 2
+    assert "scenario" in capsys.readouterr().err
+    assert main(["mc", "table3", "--samples", "1", "--scheduler", "tcp://127.0.0.1:9",
+                 "--connect-timeout", "1", "--db", db, "--no-progress"]) == 2
+    assert "scheduler" in capsys.readouterr().err
+    assert main(["report", "--db", str(tmp_path / "none.db")]) == 2
+    assert "db" in capsys.readouterr().err
+
+
+def test_cli_interrupted_by_sigint_then_resumed(tmp_path):
+    """`zpm mc` in its own process, SIGINT after a few commits, then `--resume`."""
+    db = tmp_path / "r.db"
+    cmd = [sys.executable, "-m", "cosim.cli", "mc", "table4", "--samples", "6", "--workers",
+           "2", "--engine", CLOSED_FORM, "--engine-option", "sleep=0.25", "--db", str(db),
+           "--no-progress"]
+    env = {**os.environ}
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        deadline = time.monotonic() + 60
+        n = 0
+        while time.monotonic() < deadline and proc.poll() is None:
+            if db.exists():
+                with sqlite3.connect(db) as con:
+                    try:
+                        n = con.execute("SELECT COUNT(*) FROM sample").fetchone()[0]
+                    except sqlite3.OperationalError:
+                        n = 0
+                if n >= 4:
+                    break
+            time.sleep(0.05)
+        assert n >= 4, proc.communicate(timeout=30)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert "--resume" in err
+    with sqlite3.connect(db) as con:
+        n_before = con.execute("SELECT COUNT(*) FROM sample").fetchone()[0]
+    assert 4 <= n_before < 18
+    done = subprocess.run([*cmd, "--resume"], env=env, capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "Table 4" in done.stdout and "(0.5808e4)" not in done.stdout
+    with sqlite3.connect(db) as con:
+        rows = con.execute("SELECT strategy, sample_index, attempts, status FROM sample"
+                           ).fetchall()
+    assert sorted((s, i) for s, i, _, _ in rows) == sorted(
+        (s, i) for s in ("traditional", "ltac", "rtac") for i in range(6))
+    assert {(a, st) for _, _, a, st in rows} == {(1, "ok")}
+
+
+def test_closed_form_runner_module_is_where_the_workers_find_it():
+    assert Path(sys.modules["_campaign_runners"].__file__).parent == Path(__file__).parent

@@ -1,0 +1,138 @@
+"""Results store: WAL mode, one committed row per sample, no duplicates, all-or-nothing."""
+
+from __future__ import annotations
+
+import math
+import sqlite3
+import struct
+
+import numpy as np
+import pytest
+
+from cosim.campaign.store import MAX_ATTEMPTS, ResultStore, StoreError
+
+TEXT = 'name = "x"\ntitle = "t"\n[dispersion]\nsamples = 5\n'
+
+
+def _open(store: ResultStore, resume: bool = False, text: str = TEXT, samples: int = 5):
+    return store.open_campaign(
+        scenario="x", scenario_source="x.toml", scenario_text=text, title="t", seed=1,
+        samples=samples, engine="fake", engine_options={}, strategies=["rtac", "ltac"],
+        code_version="test", resume=resume)
+
+
+def _ok(index: int, strategy: str = "rtac", value: float = 1.0) -> dict:
+    return {"strategy": strategy, "index": index, "status": "ok", "params": {"index": index},
+            "metrics": {"attitude_error_deg": value, "omega_error": value / 3,
+                        "h_cmg_error": value * 7, "H_error": -value},
+            "wall_time": 0.5, "worker": "w", "engine": "fake", "nominal_version": "n"}
+
+
+def _failed(index: int, strategy: str = "rtac", error: str = "boom") -> dict:
+    return {"strategy": strategy, "index": index, "status": "failed", "params": None,
+            "metrics": None, "error": error, "wall_time": 0.1, "worker": "w",
+            "engine": "fake", "nominal_version": "n"}
+
+
+def test_wal_mode_and_each_result_is_visible_to_another_connection_at_once(tmp_path):
+    path = tmp_path / "r.db"
+    with ResultStore(path) as store:
+        assert store.journal_mode() == "wal"
+        c = _open(store)
+        store.record(c.id, _ok(0), "v")
+        other = sqlite3.connect(path)  # a reader that did not take part: the row is committed
+        assert other.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+        assert other.execute("SELECT COUNT(*) FROM sample").fetchone()[0] == 1
+        store.record(c.id, _ok(1), "v")
+        assert other.execute("SELECT COUNT(*) FROM sample").fetchone()[0] == 2
+        other.close()
+
+
+def test_floats_are_stored_exactly(tmp_path):
+    rng = np.random.default_rng(0)
+    values = [float(v) for v in rng.normal(size=20) * 10.0 ** rng.integers(-300, 300, 20)]
+    values += [5e-324, 1.0 + 2**-52, math.pi]
+    with ResultStore(tmp_path / "r.db") as store:
+        c = _open(store, samples=len(values))
+        for i, v in enumerate(values):
+            store.record(c.id, _ok(i, value=v), "v")
+        rows = store.samples(c.id)
+    got = [r.metrics["attitude_error_deg"] for r in rows]
+    assert [struct.pack("<d", v) for v in got] == [struct.pack("<d", v) for v in values]
+
+
+def test_unique_key_an_ok_row_is_never_duplicated_nor_overwritten(tmp_path):
+    with ResultStore(tmp_path / "r.db") as store:
+        c = _open(store)
+        assert store.record(c.id, _ok(0, value=1.0), "v") == ("ok", 1)
+        assert store.record(c.id, _ok(0, value=2.0), "v") == ("ok", 1)  # ignored
+        assert store.record(c.id, _failed(0), "v") == ("ok", 1)  # ignored
+        rows = store.samples(c.id)
+        assert len(rows) == 1 and rows[0].metrics["attitude_error_deg"] == 1.0
+        with pytest.raises(sqlite3.IntegrityError):  # the key itself, not only our upsert
+            store._conn.execute(
+                "INSERT INTO sample (campaign_id, strategy, sample_index, status, attempts, "
+                "engine, code_version, nominal_version, finished) "
+                "VALUES (?, 'rtac', 0, 'failed', 1, 'e', 'c', 'n', 0)", (c.id,))
+
+
+def test_failure_then_retry_keeps_the_error_and_counts_attempts(tmp_path):
+    with ResultStore(tmp_path / "r.db") as store:
+        c = _open(store)
+        assert store.record(c.id, _failed(2, error="worker lost: KilledWorker"), "v") == (
+            "failed", 1)
+        assert store.record(c.id, _ok(2), "v") == ("ok", 2)
+        (row,) = store.samples(c.id)
+        assert row.status == "ok" and row.attempts == 2
+        assert "KilledWorker" in row.error
+        assert row.params == {"index": 2}  # a lost result has no params; the retry's kept
+
+
+def test_todo_is_everything_not_ok_minus_the_twice_failed(tmp_path):
+    with ResultStore(tmp_path / "r.db") as store:
+        c = _open(store)
+        store.record(c.id, _ok(0), "v")
+        store.record(c.id, _failed(1), "v")  # one failure: still to do (its retry)
+        store.record(c.id, _failed(2), "v")
+        store.record(c.id, _failed(2), "v")  # failed twice: given up
+        assert MAX_ATTEMPTS == 2
+        todo = store.todo(c.id, ["rtac", "ltac"], 5)
+        assert todo == [("rtac", 1), ("rtac", 3), ("rtac", 4)] + [("ltac", i) for i in range(5)]
+
+
+def test_a_failing_transaction_leaves_nothing_half_written(tmp_path):
+    with ResultStore(tmp_path / "r.db") as store:
+        c = _open(store)
+        with pytest.raises(StoreError, match="metrics"):
+            store.record(c.id, {**_ok(0), "metrics": {"attitude_error_deg": 1.0}}, "v")
+        with pytest.raises(StoreError, match="metrics"):
+            store.record(c.id, _ok(0, value=math.nan), "v")
+        with pytest.raises(RuntimeError), store.transaction() as conn:
+            conn.execute("UPDATE campaign SET samples = 99")
+            conn.execute("INSERT INTO sample (campaign_id, strategy, sample_index, status, "
+                         "attempts, engine, code_version, nominal_version, finished) "
+                         "VALUES (?, 'rtac', 4, 'failed', 1, 'e', 'c', 'n', 0)", (c.id,))
+            raise RuntimeError("crash in the middle")
+        assert store.samples(c.id) == []
+        assert store.campaigns()[0].samples == 5
+
+
+def test_existing_campaign_needs_resume_and_the_same_scenario_text(tmp_path):
+    with ResultStore(tmp_path / "r.db") as store:
+        c = _open(store)
+        store.record(c.id, _ok(0), "v")
+        with pytest.raises(StoreError, match="--resume"):
+            _open(store)
+        again = _open(store, resume=True, samples=8)
+        assert again.id == c.id and again.samples == 8
+        with pytest.raises(StoreError, match="changed"):
+            _open(store, resume=True, text=TEXT + "# edited\n")
+
+
+def test_not_a_store_is_a_clear_error(tmp_path):
+    bad = tmp_path / "junk.db"
+    bad.write_bytes(b"this is not sqlite" * 100)
+    with pytest.raises(StoreError, match="db:"):
+        ResultStore(bad)
+    with pytest.raises(StoreError, match="db: folder"):
+        ResultStore(tmp_path / "missing" / "r.db")

@@ -1,0 +1,97 @@
+"""End to end with the real monolithic reference runner (``--engine truth``) on a short
+maneuver: through the workers, the metrics are bit for bit those of ``simulate_truth``."""
+
+from __future__ import annotations
+
+import struct
+from pathlib import Path
+
+import pytest
+
+from cosim.campaign.engine import CampaignSpec, run_campaign
+from cosim.campaign.runner import RUNNERS, Runner, TruthRunner, get_runner, run_sample
+from cosim.campaign.store import ResultStore
+from cosim.cli import main
+from cosim.scenario import load_scenario
+from zpm_models.nominal import load_default_nominal
+from zpm_models.truth import simulate_truth
+
+# Table 3's dispersion on the first 300 s of the maneuver (~1.5 s per run instead of ~8).
+SHORT = """\
+name = "short3"
+title = "Table 3 dispersion, first 300 s"
+strategies = ["traditional", "rtac"]
+
+[mission]
+tf = 300.0
+
+[dispersion]
+samples = 2
+seed = 3
+attitude_error_deg = 5.0
+omega_error_n = 0.05
+h_cmg_error = 1000.0
+
+[paper.rtac]
+average = { h_cmg_error = 1.4483 }
+maximum = { h_cmg_error = 11.0783 }
+"""
+
+
+@pytest.fixture(scope="module")
+def short_scenario(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("sc") / "short3.toml"
+    path.write_text(SHORT)
+    return path
+
+
+def test_truth_runner_is_a_registered_runner():
+    assert RUNNERS["truth"] is TruthRunner
+    r = TruthRunner()
+    assert isinstance(r, Runner)
+    r.setup()
+    assert r.nominal_version == load_default_nominal().metadata["content_hash"]
+    r.close()
+
+
+def test_truth_campaign_through_workers_is_bit_identical_to_simulate_truth(
+        tmp_path, short_scenario):
+    spec = CampaignSpec.from_scenario(short_scenario, engine="truth", strategies=["rtac"])
+    assert spec.samples == 2
+    with ResultStore(tmp_path / "r.db") as store:
+        s = run_campaign(spec, store, workers=2, progress=False)
+        assert s.ok == 2
+        rows = store.samples(s.campaign.id)
+    sc = load_scenario(short_scenario)
+    nominal = load_default_nominal()
+    for r in rows:
+        case, _ = sc.sample_case("rtac", r.index)
+        ref = simulate_truth(case, nominal, TruthRunner().settings,
+                             t_out=[case.mission.t0, case.mission.tf]).metrics.as_dict()
+        assert {m: struct.pack("<d", v) for m, v in r.metrics.items()} == {
+            m: struct.pack("<d", v) for m, v in ref.items()}
+        assert r.engine == "truth" and r.nominal_version == nominal.metadata["content_hash"]
+
+
+def test_run_sample_in_process_reuses_the_runner_and_records_failures(short_scenario):
+    spec = CampaignSpec.from_scenario(short_scenario, engine="truth")
+    first = get_runner("truth")
+    out = run_sample(spec.task("traditional", 0))
+    assert out["status"] == "ok" and out["error"] is None, out["error"]
+    assert get_runner("truth") is first  # cached for the process
+    bad = run_sample({**spec.task("traditional", 0), "index": 7})  # beyond the samples
+    assert bad["status"] == "failed" and "sample index" in bad["error"]
+
+
+def test_cli_mc_truth_then_report(tmp_path, short_scenario, capsys):
+    db = tmp_path / "r.db"
+    rc = main(["mc", str(short_scenario), "--engine", "truth", "--samples", "1", "--workers",
+               "1", "--strategy", "traditional", "--db", str(db), "--no-progress"])
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "Table 3 dispersion, first 300 s" in out and "1 / 0" in out
+    rc = main(["report", "--db", str(db), "--out", str(tmp_path / "rep"), "--single-runs",
+               "none"])
+    assert rc == 0
+    text = (tmp_path / "rep" / "report.md").read_text()
+    assert "short3" in text and "engine `truth`" in text
