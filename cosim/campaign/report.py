@@ -38,6 +38,7 @@ __all__ = [
     "SingleRun",
     "campaign_stats",
     "format_mc_table",
+    "format_single_run_table",
     "truth_series",
     "write_report",
 ]
@@ -154,11 +155,16 @@ def campaign_stats(store: ResultStore, campaign: CampaignInfo) -> CampaignStats:
     return CampaignStats(campaign, avg, mx, n_ok, n_failed, n_missing, wall, values)
 
 
+def _label(metric: str) -> str:
+    """The metric's label with its pipes escaped for a Markdown table cell."""
+    return METRIC_LABELS[metric].replace("|", "\\|")
+
+
 def format_mc_table(stats: CampaignStats, paper: Mapping[str, Any]) -> str:
     """Markdown: one row per strategy, average and maximum of each metric as ours (paper)."""
     head = ["strategy", "ok / failed"]
     for m in TERMINAL_METRIC_NAMES:
-        head += [f"{METRIC_LABELS[m]} avg", f"{METRIC_LABELS[m]} max"]
+        head += [f"{_label(m)} avg", f"{_label(m)} max"]
     lines = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
     for s in stats.campaign.strategies:
         entry = paper.get(s, {})
@@ -302,12 +308,16 @@ def plot_distribution(stats: CampaignStats, paper: Mapping[str, Any], path: Path
 
 
 # ---------------------------------------------------------------------- the report
-def _single_table(title: str, runs: Mapping[Strategy, SingleRun],
-                  paper: Mapping[Strategy, Mapping[str, float | None]]) -> str:
-    from cosim.tables import format_single_table
-
-    ours = {s: dict(r.metrics) for s, r in runs.items()}
-    return format_single_table(title, ours, paper, list(runs))
+def format_single_run_table(title: str, runs: Mapping[Strategy, SingleRun],
+                            paper: Mapping[Strategy, Mapping[str, float | None]]) -> str:
+    """Markdown: one row per strategy, each terminal error of a single run as ours (paper)."""
+    head = ["strategy"] + [_label(m) for m in TERMINAL_METRIC_NAMES]
+    lines = [f"**{title}**", "", "| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
+    for s, run in runs.items():
+        cells = [STRATEGY_LABELS[s]] + [f"{fmt(run.metrics.get(m))} ({fmt(paper[s].get(m))})"
+                                        for m in TERMINAL_METRIC_NAMES]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def _campaign_label(c: CampaignInfo) -> str:
@@ -398,7 +408,7 @@ def write_report(out_dir: str | Path, store: ResultStore | None = None,
             sc = load_scenario(name)
             paper = {s: {m: sc.paper_value(s, m) for m in TERMINAL_METRIC_NAMES} for s in runs}
             if any(r.metrics for r in runs.values()):
-                md += [_single_table(sc.title, runs, paper), ""]
+                md += [format_single_run_table(sc.title, runs, paper), ""]
         for spec in FIGURES:
             runs = single_runs.get(spec.scenario)
             if not runs:

@@ -1,0 +1,110 @@
+"""The report: tables with ours (average, maximum) beside the paper's, Figures 2-12 from any
+engine's time series, atomic files."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+from _campaign_runners import closed_form
+
+from cosim.campaign.engine import CampaignSpec
+from cosim.campaign.report import (
+    FIGURES,
+    NominalSeries,
+    SingleRun,
+    campaign_stats,
+    format_mc_table,
+    write_report,
+)
+from cosim.campaign.store import ResultStore
+from cosim.scenario import load_scenario
+from zpm_models.guidance import Strategy
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def _fill(store: ResultStore, scenario: str, samples: int, fail: int | None = None) -> None:
+    spec = CampaignSpec.from_scenario(scenario, samples=samples)
+    c = store.open_campaign(
+        scenario=spec.scenario, scenario_source=spec.scenario_source,
+        scenario_text=spec.scenario_text, title=spec.title, seed=spec.seed, samples=samples,
+        engine="closed-form", engine_options={}, strategies=spec.strategies,
+        code_version="test", resume=False)
+    sc = load_scenario(scenario)
+    for s in spec.strategies:
+        for i in range(samples):
+            case, params = sc.sample_case(s, i)
+            res = {"strategy": s, "index": i, "params": params, "status": "ok",
+                   "metrics": closed_form(case).as_dict(), "wall_time": 0.25,
+                   "worker": "w", "engine": "closed-form", "nominal_version": "n"}
+            if i == fail:
+                res = {**res, "status": "failed", "metrics": None,
+                       "error": "Traceback ...\nRuntimeError: chattering"}
+                store.record(c.id, res, "test")
+            store.record(c.id, res, "test")
+
+
+def _synthetic_runs() -> tuple[dict[str, dict[Strategy, SingleRun]], NominalSeries]:
+    t = np.linspace(0.0, 6000.0, 61)
+    base = np.stack([0.01 * np.sin(t / 1000.0 + k) for k in range(3)], axis=1)
+    nominal = NominalSeries(t, base, 1000.0 * (1 + base))
+    runs = {}
+    for name in ("4.1", "4.2", "4.3"):
+        runs[name] = {
+            s: SingleRun(t=t, sigma_BO=base * (1 + 0.1 * k), h_cmg_B=1000.0 * (1 + base) + k,
+                         delta_H_O=np.full((t.size, 3), 10.0 * (3 - k)),
+                         metrics={"attitude_error_deg": 0.1 * k, "omega_error": 1e-6,
+                                  "h_cmg_error": 100.0 / (k + 1), "H_error": 50.0})
+            for k, s in enumerate(Strategy)}
+    return runs, nominal
+
+
+def test_mc_table_has_ours_average_and_maximum_beside_the_paper(tmp_path):
+    with ResultStore(tmp_path / "r.db") as store:
+        _fill(store, "table3", samples=5, fail=4)
+        (c,) = store.campaigns()
+        stats = campaign_stats(store, c)
+        sc = load_scenario("table3")
+        ok = [closed_form(sc.sample_case("rtac", i)[0]).h_cmg_error for i in range(4)]
+        assert stats.average["rtac"]["h_cmg_error"] == pytest.approx(np.mean(ok), rel=1e-15)
+        assert stats.maximum["rtac"]["h_cmg_error"] == max(ok)
+        assert stats.n_ok == {s: 4 for s in c.strategies}
+        assert stats.n_failed == {s: 1 for s in c.strategies}
+        table = format_mc_table(stats, sc.paper)
+    lines = table.splitlines()
+    cells = [re.split(r"(?<!\\)\|", line)[1:-1] for line in lines]
+    assert len(lines) == 2 + 3 and {len(c) for c in cells} == {2 + 8}
+    rtac = next(line for line in lines if "RTAC" in line)
+    assert "(1.448)" in rtac and "(11.08)" in rtac and "4 / 1" in rtac  # paper avg, max
+    assert f"{max(ok):.4g} (11.08)" in rtac
+
+
+def test_report_writes_tables_and_every_section_4_figure(tmp_path):
+    runs, nominal = _synthetic_runs()
+    with ResultStore(tmp_path / "r.db") as store:
+        _fill(store, "table4", samples=3)
+        _fill(store, "table5", samples=3, fail=1)
+        path = write_report(tmp_path / "out", store, single_runs=runs, nominal=nominal,
+                            engine_note="synthetic series",
+                            single_run_errors={("4.2", "ltac"): "RuntimeError: x"})
+    text = path.read_text()
+    for needle in ("Table 4", "Table 5", "(5808)", "(4500)",
+                   "synthetic series", "Failed samples", "RuntimeError: chattering",
+                   "4.2 ltac: RuntimeError: x"):
+        assert needle in text, needle
+    figs = sorted((tmp_path / "out" / "figures").iterdir())
+    numbered = [f for f in figs if f.name.startswith("fig")]
+    assert [int(f.name[3:5]) for f in numbered] == [f.number for f in FIGURES]
+    assert len(figs) == len(FIGURES) + 2 + 2  # + 2 distributions + dH of 4.2 and 4.3
+    for f in figs:
+        assert f.read_bytes()[:8] == PNG
+        assert f"figures/{f.name}" in text
+    assert not [p for p in (tmp_path / "out").rglob("*.tmp")]  # atomic: nothing left over
+
+
+def test_report_of_an_empty_store_and_no_single_runs(tmp_path):
+    with ResultStore(tmp_path / "r.db") as store:
+        path = write_report(tmp_path / "out", store)
+    assert "No campaign" in path.read_text()
