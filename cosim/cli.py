@@ -15,6 +15,8 @@ COMMANDS = [
     "mission",
     "plan",
     "truth",
+    "run",
+    "export_ssp",
     "build",
     "env",
     "build_c",

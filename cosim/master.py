@@ -124,6 +124,7 @@ class Master:
                  fmu_files: dict[str, Path] | None = None) -> None:
         self.system = system
         self._tmp = Path(tempfile.mkdtemp(prefix="zpm-master-"))
+        self._cleanup: list[Path] = []
         self.comps: dict[str, _Comp] = {}
         fmu_files = fmu_files or {}
         for c in system.components:
@@ -143,6 +144,28 @@ class Master:
         self._resolve_order = self._order_resolution()
         self._step_order = self._order_steps()
         self._initialized = False
+
+    @classmethod
+    def load(cls, path: str | Path) -> Master:
+        """A master for an ``.ssd`` file (FMU paths relative to it) or an ``.ssp`` archive."""
+        import zipfile
+
+        from .ssp import read_ssd
+
+        path = Path(path)
+        system = read_ssd(path)
+        if path.suffix != ".ssp":
+            return cls(system, base_dir=path.parent)
+        unpacked = Path(tempfile.mkdtemp(prefix="zpm-ssp-"))
+        try:
+            with zipfile.ZipFile(path) as z:
+                z.extractall(unpacked)
+            master = cls(system, base_dir=unpacked)
+        except BaseException:
+            shutil.rmtree(unpacked, ignore_errors=True)
+            raise
+        master._cleanup.append(unpacked)
+        return master
 
     # ------------------------------------------------------------------ checks
     def _check_parameters(self) -> None:
@@ -274,7 +297,8 @@ class Master:
                 with contextlib.suppress(Exception):
                     comp.slave.freeInstance()
                 comp.slave = None
-        shutil.rmtree(self._tmp, ignore_errors=True)
+        for d in [self._tmp, *self._cleanup]:
+            shutil.rmtree(d, ignore_errors=True)
 
     def __enter__(self) -> Master:
         return self

@@ -142,13 +142,13 @@ def to_xml(system: SystemDescription) -> bytes:
                           startConnector=cn.start_connector, endElement=cn.end_element,
                           endConnector=cn.end_connector)
         if cn.timing != "point":
-            anns = ET.SubElement(e, _q("ssc", "Annotations"))
+            anns = ET.SubElement(e, _q("ssd", "Annotations"))
             ann = ET.SubElement(anns, _q("ssc", "Annotation"), type=ANNOTATION_TYPE)
             ET.SubElement(ann, _q("zpm", "Coupling"), timing=cn.timing)
     de = ET.SubElement(root, _q("ssd", "DefaultExperiment"), startTime=repr(system.start_time),
                        stopTime=repr(system.stop_time))
     if system.step_size is not None:
-        anns = ET.SubElement(de, _q("ssc", "Annotations"))
+        anns = ET.SubElement(de, _q("ssd", "Annotations"))
         ann = ET.SubElement(anns, _q("ssc", "Annotation"), type=MASTER_ANNOTATION)
         ET.SubElement(ann, _q("zpm", "Master"), stepSize=repr(system.step_size))
     ET.indent(root)
@@ -162,7 +162,10 @@ def validate_schema(xml: bytes, where: str) -> None:
 
     xsd = Path(fmpy.ssp.__file__).parent / "schema" / "SystemStructureDescription.xsd"
     schema = etree.XMLSchema(file=str(xsd))
-    doc = etree.fromstring(xml)
+    try:
+        doc = etree.fromstring(xml)
+    except etree.XMLSyntaxError as exc:
+        raise SSPError(f"{where}: not well-formed XML: {exc}") from None
     if not schema.validate(doc):
         errs = "; ".join(f"line {e.line}: {e.message}" for e in schema.error_log)
         raise SSPError(f"{where}: not a valid SSP 1.0 system structure description: {errs}")
@@ -227,7 +230,7 @@ def from_xml(xml: bytes, where: str = "<ssd>") -> SystemDescription:
     connections = []
     for e in sysel.findall("ssd:Connections/ssd:Connection", NS):
         timing = "point"
-        ann = e.find(f"ssc:Annotations/ssc:Annotation[@type='{ANNOTATION_TYPE}']/zpm:Coupling",
+        ann = e.find(f"ssd:Annotations/ssc:Annotation[@type='{ANNOTATION_TYPE}']/zpm:Coupling",
                      NS)
         if ann is not None:
             timing = ann.get("timing", "point")
@@ -241,7 +244,7 @@ def from_xml(xml: bytes, where: str = "<ssd>") -> SystemDescription:
     if de is not None:
         start = float(de.get("startTime", 0.0))
         stop = float(de.get("stopTime", 1.0))
-        m = de.find(f"ssc:Annotations/ssc:Annotation[@type='{MASTER_ANNOTATION}']/zpm:Master",
+        m = de.find(f"ssd:Annotations/ssc:Annotation[@type='{MASTER_ANNOTATION}']/zpm:Master",
                     NS)
         if m is not None and m.get("stepSize"):
             step = float(m.get("stepSize", "0"))

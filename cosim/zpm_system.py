@@ -20,9 +20,16 @@ import numpy as np
 from zpm_models.guidance import NominalLike
 from zpm_models.truth import Case, initial_state
 
-from .ssp import Component, Connection, SystemDescription
+from .ssp import (
+    Component,
+    Connection,
+    SystemDescription,
+    connectors_from_model_description,
+    export_ssp,
+)
 
-__all__ = ["COMPONENT_FMUS", "CONNECTIONS", "RECORD", "case_parameters", "zpm_system"]
+__all__ = ["COMPONENT_FMUS", "CONNECTIONS", "RECORD", "case_parameters", "export_zpm_ssp",
+           "zpm_system"]
 
 # component name -> model identifier (the .fmu file is <identifier>.fmu)
 COMPONENT_FMUS = {"plant": "ZpmPlant", "environment": "ZpmEnvironment", "cmg": "ZpmCmg",
@@ -104,3 +111,19 @@ def zpm_system(case: Case, nominal: NominalLike, fmu_dir: str | Path = "fmus",
              for c, ident in COMPONENT_FMUS.items()]
     return SystemDescription(name, comps, list(CONNECTIONS), case.mission.t0,
                              case.mission.tf, step_size)
+
+
+def export_zpm_ssp(case: Case, nominal: NominalLike, fmu_dir: str | Path, path: str | Path,
+                   step_size: float = 1.0) -> Path:
+    """An ``.ssp`` archive of the system for ``case``: SSD (with every component's
+    connectors) and the four FMUs under ``resources/``."""
+    from fmpy import read_model_description
+
+    fmu_dir = Path(fmu_dir)
+    system = zpm_system(case, nominal, fmu_dir=fmu_dir, step_size=step_size)
+    files = {}
+    for comp in system.components:
+        f = fmu_dir / f"{COMPONENT_FMUS[comp.name]}.fmu"
+        comp.connectors = connectors_from_model_description(read_model_description(str(f)))
+        files[comp.name] = f
+    return export_ssp(system, files, path)

@@ -1,0 +1,109 @@
+"""``zpm run SCENARIO``: co-simulate a Section 4 scenario with the four FMUs."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+from pathlib import Path
+
+NAME = "run"
+HELP = "co-simulate a Section 4 scenario (4.1, 4.2, 4.3) with the four FMUs"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", help="scenario name (4.1, 4.2, 4.3) or path to a .toml file")
+    p.add_argument("--strategy", action="append", choices=["traditional", "ltac", "rtac"],
+                   help="run only this strategy (repeatable); default: the scenario's")
+    p.add_argument("--step", type=float, default=None,
+                   help="communication step [s] (default 1.0: within 1 Nms of the truth model)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output folder (default results/<scenario>)")
+    p.add_argument("--record-every", type=float, default=10.0, metavar="SECONDS",
+                   help="recording interval of the time series [s] (default 10)")
+    p.add_argument("--plot", action="store_true", help="write the paper's figures as PNGs")
+    p.add_argument("--rebuild", action="store_true", help="rebuild the FMUs first")
+
+
+def _write_json(path: Path, data: object) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with os.fdopen(fd, "w") as f:
+        json.dump(data, f, indent=2)
+    os.replace(tmp, path)
+
+
+def run(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from cosim.master import CosimError
+    from cosim.run import DEFAULT_STEP, CosimRunner, ensure_fmus
+    from cosim.scenario import load_scenario
+    from cosim.tables import format_single_table
+    from zpm_models.guidance import Strategy
+
+    console = Console(stderr=True)
+    sc = load_scenario(args.scenario)
+    if sc.dispersion is not None:
+        console.print(f"[red]{sc.name} is a Monte-Carlo scenario: use 'zpm mc {sc.name}'")
+        return 2
+    step = DEFAULT_STEP if args.step is None else args.step
+    if not step > 0:
+        console.print(f"[red]--step: must be a positive number of seconds, got {step!r}")
+        return 2
+    strategies = [Strategy.parse(s) for s in args.strategy] if args.strategy else sc.strategies
+    out = args.out or Path("results") / sc.name
+    out.mkdir(parents=True, exist_ok=True)
+    with console.status("building FMUs (if needed) ..."):
+        fmu_dir = ensure_fmus(rebuild=args.rebuild)
+    ours, paper, runs, problems = {}, {}, {}, 0
+    m = sc.mission
+    with CosimRunner(fmu_dir, step) as runner, Progress(
+            TextColumn("{task.description}"), BarColumn(), TextColumn("t = {task.completed:.0f} s"),
+            TimeRemainingColumn(), console=console) as bar:
+        for s in strategies:
+            task = bar.add_task(f"{sc.name} {s.value:<11}", total=m.tf - m.t0)
+            try:
+                res = runner.run(sc.case(s), record_every_s=args.record_every,
+                                 progress=lambda t, task=task: bar.update(
+                                     task, completed=t - m.t0))
+            except CosimError as exc:
+                console.print(f"[red]{s.value} failed: {exc}")
+                problems += 1
+                continue
+            res.result.write_csv(out / f"{s.value}.csv")
+            ours[s] = res.metrics.as_dict()
+            paper[s] = {k: sc.paper_value(s, k) for k in ours[s]}
+            runs[s] = res
+    _write_json(out / "metrics.json", {"scenario": sc.name, "step_size": step,
+                                       "metrics": {s.value: v for s, v in ours.items()}})
+    print(format_single_table(f"{sc.title} (co-simulation, h = {step:g} s)", ours, paper,
+                              [s for s in strategies if s in ours]))
+    if args.plot and runs:
+        for path in _plot(sc.name, runs, out):
+            console.print(f"wrote {path}")
+    console.print(f"results in {out}/ (time series CSV per strategy, metrics.json)")
+    return problems
+
+
+def _plot(scenario: str, runs: dict, out: Path) -> list[Path]:
+    from cosim.campaign.report import FIGURES, FigureSpec, SingleRun, default_nominal_series
+    from cosim.campaign.report import plot_figure as draw
+
+    singles = {s: SingleRun(t=r.result.time, sigma_BO=r.result.vector("plant", "sigma_BO"),
+                            h_cmg_B=r.result.vector("cmg", "h_cmg_B"),
+                            delta_H_O=r.result.vector("guidance", "delta_H_O"),
+                            metrics=r.metrics.as_dict())
+               for s, r in runs.items()}
+    nominal = default_nominal_series()
+    specs = [f for f in FIGURES if f.scenario == scenario]
+    if not any(f.quantity == "dH_norm" for f in specs):
+        specs.append(FigureSpec(0, scenario, "dH_norm", f"total momentum error ({scenario})"))
+    paths = []
+    for spec in specs:
+        name = f"fig{spec.number}_{spec.quantity}.png" if spec.number else \
+            f"{spec.quantity}.png"
+        draw(spec, singles, nominal, out / name)
+        paths.append(out / name)
+    return paths

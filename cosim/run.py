@@ -1,0 +1,125 @@
+"""Run Section 4 scenarios through the co-simulation of the four FMUs.
+
+:func:`ensure_fmus` builds the FMUs when they are missing or older than their sources;
+:class:`CosimRunner` keeps one :class:`~cosim.master.Master` (four FMU instances) and reuses
+it, reset, for every case it runs — the per-worker object of a Monte-Carlo campaign.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from zpm_models.guidance import NominalLike, Strategy
+from zpm_models.metrics import TerminalMetrics, terminal_metrics
+from zpm_models.nominal import load_default_nominal
+from zpm_models.truth import Case
+
+from .fmu_build import DEFAULT_DEST, FMUS_DIR, MODELS_DIR, build_all
+from .master import Master, MasterResult
+from .zpm_system import COMPONENT_FMUS, RECORD, case_parameters, zpm_system
+
+__all__ = ["DEFAULT_STEP", "CosimRun", "CosimRunner", "ensure_fmus", "run_case"]
+
+DEFAULT_STEP = 1.0  # [s] meets 1 Nms / 1e-3 deg against the truth model (tests/test_cosim.py)
+
+
+def _newest_source() -> float:
+    files = [*FMUS_DIR.rglob("*.py"), *FMUS_DIR.rglob("*.toml"), *MODELS_DIR.glob("*.py"),
+             *MODELS_DIR.glob("data/*")]
+    return max(f.stat().st_mtime for f in files)
+
+
+def ensure_fmus(dest: Path = DEFAULT_DEST, rebuild: bool = False) -> Path:
+    """The folder with the four built FMUs; builds them if missing, stale or ``rebuild``."""
+    dest = Path(dest)
+    wanted = [dest / f"{ident}.fmu" for ident in COMPONENT_FMUS.values()]
+    if rebuild or not all(p.is_file() for p in wanted) or \
+            min(p.stat().st_mtime for p in wanted) < _newest_source():
+        names = [f"zpm_{c}" for c in COMPONENT_FMUS]
+        build_all(dest=dest, names=names)
+    return dest
+
+
+@dataclass
+class CosimRun:
+    """One co-simulated maneuver: its recording and terminal errors."""
+
+    case: Case
+    result: MasterResult
+    metrics: TerminalMetrics
+
+    def series(self) -> dict[str, np.ndarray]:
+        """Time series by column name (``plant.sigma_BO[1]`` ...), plus ``time``."""
+        return {"time": self.result.time, **self.result.data}
+
+
+class CosimRunner:
+    """Runs cases through one reusable set of FMU instances.
+
+    Parameters
+    ----------
+    fmu_dir:
+        Folder with ZpmPlant.fmu, ZpmEnvironment.fmu, ZpmCmg.fmu, ZpmGuidance.fmu.
+    step_size:
+        Communication step [s].
+    nominal:
+        The nominal the guidance FMU carries (for initial states and metrics).
+    """
+
+    def __init__(self, fmu_dir: str | Path | None = None, step_size: float = DEFAULT_STEP,
+                 nominal: NominalLike | None = None) -> None:
+        self.fmu_dir = Path(fmu_dir) if fmu_dir is not None else ensure_fmus()
+        self.step_size = float(step_size)
+        self.nominal = nominal or load_default_nominal()
+        self._master: Master | None = None
+
+    def setup(self) -> None:
+        """Instantiate the FMUs (once per worker)."""
+        if self._master is None:
+            from cosim.scenario import load_scenario
+
+            template = load_scenario("4.1").case(Strategy.RTAC)
+            system = zpm_system(template, self.nominal, fmu_dir=self.fmu_dir.resolve(),
+                                step_size=self.step_size)
+            self._master = Master(system)
+
+    def run(self, case: Case, record: list[str] | None = None, record_every_s: float = 10.0,
+            progress: Callable[[float], None] | None = None) -> CosimRun:
+        """Co-simulate ``case`` from t0 to tf; instances are reset, not re-created."""
+        self.setup()
+        assert self._master is not None
+        params = case_parameters(case, self.nominal, max_internal_step=self.step_size)
+        m = self._master
+        m.initialize(start_time=case.mission.t0, parameters=params)
+        every = max(1, round(record_every_s / self.step_size))
+        res = m.run(stop_time=case.mission.tf, step_size=self.step_size,
+                    record=RECORD if record is None else record, record_every=every,
+                    progress=progress)
+        s = m.get("plant", "sigma_BO")
+        w = m.get("plant", "omega_BI_B")
+        h = m.get("cmg", "h_cmg_B")
+        metrics = terminal_metrics(np.asarray(s), np.asarray(w), np.asarray(h), case.J_true,
+                                   self.nominal.sample(case.mission.tf))
+        return CosimRun(case, res, metrics)
+
+    def close(self) -> None:
+        if self._master is not None:
+            self._master.close()
+            self._master = None
+
+    def __enter__(self) -> CosimRunner:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def run_case(case: Case, fmu_dir: str | Path | None = None, step_size: float = DEFAULT_STEP,
+             **kwargs: object) -> CosimRun:
+    """One case, with a runner of its own."""
+    with CosimRunner(fmu_dir, step_size) as r:
+        return r.run(case, **kwargs)  # type: ignore[arg-type]
