@@ -162,7 +162,8 @@ def test_stored_file_matches_a_fresh_default_plan(fresh, stored):
     for k in keys:
         assert stored.metadata[k] == meta[k], f"metadata[{k!r}] differs: re-run 'zpm plan'"
     assert stored.metadata["solve"]["status"] == meta["solve"]["status"]
-    assert stored.metadata["solve"]["iterations"] == meta["solve"]["iterations"]
+    # (iteration counts and the content hash are results, not settings: on another machine
+    # MUMPS/BLAS rounding may differ; sigma must still agree within 1e-6)
     np.testing.assert_allclose(stored.grid["t"], fresh.arrays["t"], rtol=0, atol=1e-9)
     np.testing.assert_allclose(stored.grid["sigma_BO"], fresh.arrays["sigma_BO"],
                                rtol=0, atol=1e-6)
