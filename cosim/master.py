@@ -118,10 +118,16 @@ class Master:
         Folder that component ``source`` paths are relative to.
     fmu_files:
         Optional component name -> .fmu overriding ``source`` (e.g. freshly built files).
+    backend:
+        ``"fmi"`` (default): through the FMI C API with fmpy. ``"python"``: PythonFMU slave
+        classes called directly, for measuring the cost of FMI (``benchmarks/``).
     """
 
     def __init__(self, system: SystemDescription, base_dir: str | Path = ".",
-                 fmu_files: dict[str, Path] | None = None) -> None:
+                 fmu_files: dict[str, Path] | None = None, backend: str = "fmi") -> None:
+        if backend not in ("fmi", "python"):
+            raise SSPError(f"backend: must be 'fmi' or 'python', got {backend!r}")
+        self.backend = backend
         self.system = system
         self._tmp = Path(tempfile.mkdtemp(prefix="zpm-master-"))
         self._cleanup: list[Path] = []
@@ -250,6 +256,12 @@ class Master:
             cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
             cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
             comp.callbacks = cb
+            if self.backend == "python":  # the slave classes without FMI (benchmark)
+                from .python_backend import PythonSlave
+
+                comp.slave = PythonSlave(unzip, comp.md.coSimulation.modelIdentifier,
+                                         comp.name, _log_callback(comp))
+                continue
             comp.slave = FMU2Slave(guid=comp.md.guid, unzipDirectory=unzip,
                                    modelIdentifier=comp.md.coSimulation.modelIdentifier,
                                    instanceName=comp.name)
@@ -380,30 +392,56 @@ class Master:
         rec = self._recorders(record or [])
         rows: list[list[float]] = []
         times: list[float] = []
-        by_target_point = {n: [t for t in self._point if t.target == n]
-                           for n in self._resolve_order}
-        by_target_after = {n: [t for t in self._after if t.target == n]
-                           for n in self._step_order}
+        resolve = [self._raw(tr) for n in self._resolve_order
+                   for tr in self._point if tr.target == n]
+        stepping = [(self.comps[n], [self._raw(tr) for tr in self._after if tr.target == n])
+                    for n in self._step_order]
+        do_steps = [(comp, comp.slave.dll.fmi2DoStep, comp.slave.component,
+                     f"doStep(h = {h:g} s)") for comp, _ in stepping]
         for k in range(n_steps + 1):
             t = t0 + k * h
-            for name in self._resolve_order:
-                self._transfer(by_target_point[name], t)
+            self._move(resolve, t)
             if k % record_every == 0 or k == n_steps:
                 times.append(t)
                 rows.append(self._read(rec, t))
             if k == n_steps:
                 break
-            for name in self._step_order:
-                comp = self.comps[name]
-                self._transfer(by_target_after[name], t)
-                self._call(comp, t, f"doStep(h = {h:g} s)",
-                           lambda s, t=t: s.doStep(currentCommunicationPoint=t,
-                                                   communicationStepSize=h))
+            for (comp, after), (_, do_step, c, what) in zip(stepping, do_steps, strict=True):
+                if after:
+                    self._move(after, t)
+                if do_step(c, t, h, 1) > 1:  # fmi2Warning = 1
+                    raise self._fail(comp, t, what, RuntimeError("status > fmi2Warning"))
             if progress is not None:
                 progress(t + h)
         self.time = t0 + n_steps * h
         data = {key: np.array([r[i] for r in rows]) for i, (key, *_) in enumerate(rec)}
         return MasterResult(np.array(times), data, h)
+
+    def _raw(self, tr: _Transfer) -> tuple[Any, ...]:
+        """A transfer as raw FMI calls on preallocated buffers (no per-step conversions)."""
+        import ctypes
+
+        src, dst = self.comps[tr.source], self.comps[tr.target]
+        n = len(tr.src_vrs)
+        ctype, fn = {"Real": (ctypes.c_double, "Real"), "Integer": (ctypes.c_int, "Integer"),
+                     "Boolean": (ctypes.c_int, "Boolean")}[tr.type]
+        return (src, dst, getattr(src.slave.dll, f"fmi2Get{fn}"), src.slave.component,
+                (ctypes.c_uint * n)(*tr.src_vrs), getattr(dst.slave.dll, f"fmi2Set{fn}"),
+                dst.slave.component, (ctypes.c_uint * n)(*tr.dst_vrs), n, (ctype * n)())
+
+    def _move(self, transfers: list[tuple[Any, ...]], t: float) -> None:
+        for src, dst, get, sc, svr, set_, dc, dvr, n, buf in transfers:
+            if get(sc, svr, n, buf) > 1:
+                raise self._fail(src, t, "reading outputs", RuntimeError("status > warning"))
+            if set_(dc, dvr, n, buf) > 1:
+                raise self._fail(dst, t, f"setting inputs from {src.name}",
+                                 RuntimeError("status > warning"))
+            if len(dst.messages) != dst.n_seen:  # the FMU logged: a rejected value?
+                new = dst.messages[dst.n_seen:]
+                dst.n_seen = len(dst.messages)
+                errors = [m for m in new if "rejected" in m]
+                if errors:
+                    raise CosimError(f"{dst.name} at t = {t:.6g} s: {errors[-1]}")
 
     def _recorders(self, names: list[str]) -> list[tuple[str, _Comp, int, str]]:
         out = []
