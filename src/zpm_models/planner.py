@@ -806,7 +806,7 @@ def plan(mission: MissionData | None = None, settings: PlannerSettings | None = 
     if progress:
         from rich.console import Console
 
-        console = Console(stderr=True)
+        console = Console(stderr=True, log_path=False)
         status_ctx = console.status("planning")
     else:
         console = None
