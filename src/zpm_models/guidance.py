@@ -24,7 +24,7 @@ import numpy as np
 from .environment import EnvironmentModel
 from .frames import omega_OI_O
 from .mission import GuidanceGains, MissionData, MissionDataError
-from .mrp import T_dot, T_inverse, T_matrix, cross, dcm, skew
+from .mrp import cross, dcm, skew
 
 __all__ = [
     "AdjustedTrajectory",
@@ -131,16 +131,30 @@ def trajectory_adjustment(nom: NominalSample, delta_H_O: np.ndarray, R: np.ndarr
     """Eq. 18-23: adjust the nominal attitude from the total-momentum error ``delta_H_O``.
 
     ``delta_sigma = -k_a C^T R dH``, ``delta_sigma_dot = -k_a (B1 dH + B2 ds)``,
-    ``delta_sigma_ddot = -k_a (B3 dH + B4 ds + B2 ds_dot)``. ``active=False`` is traditional
-    tracking (all adjustments zero).
+    ``delta_sigma_ddot = -k_a (B3 dH + B4 ds + B2 ds_dot)`` with the ``B`` of
+    :func:`adjustment_matrices`, applied as matrix-vector products (the same sums, fewer
+    operations). ``active=False`` is traditional tracking (all adjustments zero).
     """
     if not active:
         z = np.zeros(3)
         return AdjustedTrajectory(z, z, z, nom.sigma_BO, nom.sigma_dot, nom.sigma_ddot)
-    B1, B2, B3, B4 = adjustment_matrices(nom.C, nom.C_dot, nom.C_ddot, R, n)
-    ds = -k_a * (nom.C.T @ (R @ delta_H_O))
-    ds_dot = -k_a * (B1 @ delta_H_O + B2 @ ds)
-    ds_ddot = -k_a * (B3 @ delta_H_O + B4 @ ds + B2 @ ds_dot)
+    C, Cd, Cdd = nom.C, nom.C_dot, nom.C_ddot
+    Ct, Cdt = C.T, Cd.T
+
+    def W(v: np.ndarray) -> np.ndarray:  # [omega_o^o x] v with omega_o^o = [0, -n, 0]
+        return np.array([-n * v[2], 0.0, n * v[0]])
+
+    dH = delta_H_O
+    r = R @ dH
+    WdH = W(dH)
+    rW = R @ WdH
+    ds = -k_a * (Ct @ r)
+    C_ds = C @ ds
+    B2_ds = Ct @ (R @ C_ds)
+    ds_dot = -k_a * (Cdt @ r - Ct @ rW + B2_ds)
+    B3_dH = Cdd.T @ r - 2.0 * (Cdt @ rW) + Ct @ (R @ W(WdH))
+    B4_ds = 2.0 * (Cdt @ (R @ C_ds)) - Ct @ (R @ W(C_ds)) + Ct @ (R @ (Cd @ ds))
+    ds_ddot = -k_a * (B3_dH + B4_ds + Ct @ (R @ (C @ ds_dot)))
     return AdjustedTrajectory(ds, ds_dot, ds_ddot, nom.sigma_BO + ds, nom.sigma_dot + ds_dot,
                               nom.sigma_ddot + ds_ddot)
 
@@ -154,16 +168,26 @@ def tracking_command(sigma_BO: np.ndarray, omega_BI_B: np.ndarray, J: np.ndarray
     ``v = sigma_hat_ddot + k_p (sigma - sigma_hat) + k_d (sigma_dot - sigma_hat_dot)``
     (Eq. 27-29), then the inverse transformation of Eq. 30 with
     ``dR_o^b/dt omega_o^o = -(omega - omega_o) x omega_o``. ``C_BO`` may pass ``dcm(sigma)``.
+    ``T``, ``dT/dt`` and ``T^-1`` act as the vector forms of :mod:`zpm_models.mrp`.
     """
     C = dcm(sigma_BO) if C_BO is None else C_BO
-    w_o = C @ omega_OI_O(n)
+    s = sigma_BO
+    w_o = -n * C[:, 1]  # [BO] [0, -n, 0]
     w_rel = omega_BI_B - w_o
-    T = T_matrix(sigma_BO)
-    s_dot = T @ w_rel
-    v = sigma_hat_ddot + k_p * (sigma_BO - sigma_hat) + k_d * (s_dot - sigma_hat_dot)
+    ss = float(s @ s)
+
+    def T(x: np.ndarray) -> np.ndarray:  # T(sigma) x
+        return 0.25 * ((1.0 - ss) * x + 2.0 * cross(s, x) + 2.0 * float(s @ x) * s)
+
+    s_dot = T(w_rel)
+    v = sigma_hat_ddot + k_p * (s - sigma_hat) + k_d * (s_dot - sigma_hat_dot)
     Rdot_wo = -cross(w_rel, w_o)
-    inner = -T_dot(sigma_BO, s_dot) @ w_rel + T @ Rdot_wo + v
-    return tau_env_B - cross(omega_BI_B, J @ omega_BI_B) - J @ (T_inverse(sigma_BO) @ inner)
+    Tdot_w = 0.5 * (-float(s @ s_dot) * w_rel + cross(s_dot, w_rel)
+                    + float(s @ w_rel) * s_dot + float(s_dot @ w_rel) * s)
+    inner = -Tdot_w + T(Rdot_wo) + v
+    Tinv_inner = (4.0 / (1.0 + ss) ** 2) * ((1.0 - ss) * inner - 2.0 * cross(s, inner)
+                                            + 2.0 * float(s @ inner) * s)
+    return tau_env_B - cross(omega_BI_B, J @ omega_BI_B) - J @ Tinv_inner
 
 
 class GuidanceOutput(NamedTuple):
