@@ -52,7 +52,7 @@ def test_scalar_kernel_equals_the_numpy_implementation():
         u, w = RNG.normal(0, 150, 3), RNG.normal(0, 1e-3, 3)
         sat = [None, True, False][k % 3]
         ref = A.command(d, u, w, on_envelope=sat)
-        dd, r = command_kernel(p, list(d), tuple(u), tuple(w), sat)
+        dd, r = command_kernel(p, d.tolist(), tuple(u.tolist()), tuple(w.tolist()), sat)
         np.testing.assert_allclose(dd, ref.delta_dot, rtol=1e-12,
                                    atol=1e-13 * np.abs(ref.delta_dot).max())
         np.testing.assert_allclose(r[0:3], A.momentum_B(d), rtol=1e-13, atol=1e-9)
@@ -63,6 +63,8 @@ def test_scalar_kernel_equals_the_numpy_implementation():
         assert r[9] == pytest.approx(ref.singularity_measure, rel=1e-12)
         assert (r[11], r[12], r[13]) == (ref.envelope_active, ref.rate_active,
                                          ref.gimbal_rate_active)
+        # plain Python numbers: fast scalar arithmetic, and JSON-serializable FMU state
+        assert all(type(x) in (float, bool) for x in (*dd, *r))
 
 
 # ---------------------------------------------------------------------- steering law

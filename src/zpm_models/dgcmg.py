@@ -226,10 +226,10 @@ class DGCMGArray:
     # ------------------------------------------------------------------ scalar kernel
     def kernel_params(self) -> tuple[float, ...]:
         """The constants of :meth:`command_scalar`, flattened (for the FMU's hot loop)."""
-        return (tuple(self._a.ravel()) + tuple(self._b.ravel())
-                + tuple(self.outer_axes_B.ravel())
-                + (self.h_wheel, self.gimbal_rate_max, self.sr_lambda0, self.sr_mu,
-                   self.h_max, self.hdot_max))
+        axes = np.concatenate((self._a.ravel(), self._b.ravel(), self.outer_axes_B.ravel()))
+        return tuple(float(x) for x in axes) + tuple(  # Python floats: fast, JSON-able
+            float(x) for x in (self.h_wheel, self.gimbal_rate_max, self.sr_lambda0,
+                               self.sr_mu, self.h_max, self.hdot_max))
 
     def command_scalar(self, delta: list[float], u: tuple[float, float, float],
                        w: tuple[float, float, float], on_envelope: bool | None = None
