@@ -24,7 +24,7 @@ from fmpy.fmi2 import (
 from cosim.c_fmu import build_c_fmu
 from cosim.fmu_build import FMUS_DIR, build_all
 
-REFERENCE_NAMES = ("zpm_environment", "zpm_cmg")
+REFERENCE_NAMES = ("zpm_plant", "zpm_environment", "zpm_cmg", "zpm_guidance", "zpm_dgcmg")
 
 
 def _need_gcc() -> None:
@@ -39,7 +39,8 @@ def fmu_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="session")
 def ref_fmus(fmu_dir: Path) -> dict[str, Path]:
-    """zpm_environment and zpm_cmg built with PythonFMU: folder name -> .fmu."""
+    """The PythonFMU FMUs of the swap tests (the system's four and ZpmDgcmg): folder name
+    -> .fmu."""
     return build_all(dest=fmu_dir, names=REFERENCE_NAMES)
 
 
