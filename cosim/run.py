@@ -22,7 +22,7 @@ from .fmu_build import DEFAULT_DEST, FMUS_DIR, MODELS_DIR, build_all
 from .master import Master, MasterResult
 from .zpm_system import COMPONENT_FMUS, RECORD, case_parameters, zpm_system
 
-__all__ = ["DEFAULT_STEP", "CosimRun", "CosimRunner", "ensure_fmus", "run_case"]
+__all__ = ["DEFAULT_STEP", "CampaignRunner", "CosimRun", "CosimRunner", "ensure_fmus", "run_case"]
 
 DEFAULT_STEP = 1.0  # [s] meets 1 Nms / 1e-3 deg against the truth model (tests/test_cosim.py)
 
@@ -103,7 +103,8 @@ class CosimRunner:
         w = m.get("plant", "omega_BI_B")
         h = m.get("cmg", "h_cmg_B")
         metrics = terminal_metrics(np.asarray(s), np.asarray(w), np.asarray(h), case.J_true,
-                                   self.nominal.sample(case.mission.tf))
+                                   self.nominal.sample(case.mission.tf),
+                                   case.mission.inertia_B)
         return CosimRun(case, res, metrics)
 
     def close(self) -> None:
@@ -123,3 +124,44 @@ def run_case(case: Case, fmu_dir: str | Path | None = None, step_size: float = D
     """One case, with a runner of its own."""
     with CosimRunner(fmu_dir, step_size) as r:
         return r.run(case, **kwargs)  # type: ignore[arg-type]
+
+
+class CampaignRunner:
+    """The co-simulation engine of ``zpm mc`` (the :class:`cosim.campaign.runner.Runner`
+    protocol): four FMU instances per worker, reset for every sample.
+
+    Parameters
+    ----------
+    step_size:
+        Communication step [s].
+    fmu_dir:
+        Folder of the built FMUs; default ``build/fmus`` (built if missing or stale; the
+        campaign's main process builds them before the workers start).
+    """
+
+    engine = "cosim"
+
+    def __init__(self, step_size: float = DEFAULT_STEP, fmu_dir: str | None = None) -> None:
+        if not (isinstance(step_size, int | float) and 0 < step_size <= 100):
+            raise ValueError(f"engine option step_size: must be in (0, 100] s, "
+                             f"got {step_size!r}")
+        self.step_size = float(step_size)
+        self.fmu_dir = fmu_dir
+        self.nominal_version = ""
+        self._runner: CosimRunner | None = None
+
+    def setup(self) -> None:
+        nominal = load_default_nominal()
+        self._runner = CosimRunner(self.fmu_dir or ensure_fmus(), self.step_size, nominal)
+        self._runner.setup()
+        self.nominal_version = f"{nominal.metadata['content_hash']}/h={self.step_size:g}"
+
+    def run(self, case: Case) -> TerminalMetrics:
+        if self._runner is None:
+            raise RuntimeError("CampaignRunner.run before setup()")
+        return self._runner.run(case, record=[], record_every_s=1e9).metrics
+
+    def close(self) -> None:
+        if self._runner is not None:
+            self._runner.close()
+            self._runner = None

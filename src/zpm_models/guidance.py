@@ -34,6 +34,7 @@ __all__ = [
     "Strategy",
     "adjustment_matrices",
     "coupling_matrix",
+    "nominal_momentum_O",
     "tracking_command",
     "trajectory_adjustment",
 ]
@@ -190,6 +191,15 @@ def tracking_command(sigma_BO: np.ndarray, omega_BI_B: np.ndarray, J: np.ndarray
     return tau_env_B - cross(omega_BI_B, J @ omega_BI_B) - J @ Tinv_inner
 
 
+def nominal_momentum_O(nom: NominalSample, J: np.ndarray,
+                       J_nominal: np.ndarray | None) -> np.ndarray:
+    """Total momentum of the nominal motion with inertia ``J``, orbit frame:
+    ``H~^o + R(s~)^T (J - J_nominal) w~`` (= ``H~^o`` when ``J`` is the planned inertia)."""
+    if J_nominal is None or np.array_equal(J, J_nominal):
+        return nom.H_O
+    return nom.H_O + dcm(nom.sigma_BO).T @ ((J - J_nominal) @ nom.omega_BI_B)
+
+
 class GuidanceOutput(NamedTuple):
     """Everything the guidance computes at one instant."""
 
@@ -215,6 +225,12 @@ class GuidanceController:
         model and in ``H = J omega + h_c``.
     env_model:
         The controller's environment model (its ``modelled_B``: gravity gradient + aero).
+    J_nominal:
+        The inertia the nominal was planned with. The total momentum the controller steers
+        to is that of the nominal motion with the inertia it knows,
+        ``H~^o_ctrl = R(s~)^T (J_ctrl w~ + h~_c) = H~^o + R(s~)^T (J_ctrl - J_nominal) w~``,
+        so that ``dH -> 0`` with ``s -> s~, w -> w~`` gives ``h_c -> h~_c`` (Eq. 13,
+        Proposition 1) also when the inertia differs from the planned one (Section 4.3).
     """
 
     nominal: NominalLike
@@ -222,6 +238,7 @@ class GuidanceController:
     gains: GuidanceGains
     J_ctrl: np.ndarray
     env_model: EnvironmentModel
+    J_nominal: np.ndarray | None = None
 
     @classmethod
     def from_mission(cls, mission: MissionData, nominal: NominalLike,
@@ -231,7 +248,8 @@ class GuidanceController:
         """Controller for ``mission``; ``J_ctrl`` defaults to the mission's inertia."""
         J = np.array(mission.inertia_B if J_ctrl is None else J_ctrl, dtype=float)
         env = EnvironmentModel.from_mission(mission, inertia_B=J)
-        return cls(nominal, Strategy.parse(strategy), gains or mission.gains, J, env)
+        return cls(nominal, Strategy.parse(strategy), gains or mission.gains, J, env,
+                   np.array(mission.inertia_B, dtype=float))
 
     @property
     def R(self) -> np.ndarray:
@@ -245,7 +263,7 @@ class GuidanceController:
         nom = self.nominal.sample(t)
         C_BO = dcm(sigma_BO)
         H_O = C_BO.T @ (self.J_ctrl @ omega_BI_B + h_cmg_B)
-        dH = H_O - nom.H_O
+        dH = H_O - nominal_momentum_O(nom, self.J_ctrl, self.J_nominal)
         adj = trajectory_adjustment(nom, dH, self.R, self.gains.k_a, n,
                                     active=self.strategy is not Strategy.TRADITIONAL)
         tau = self.env_model.modelled_B(sigma_BO, t, C_BO)

@@ -31,16 +31,22 @@ class TerminalMetrics:
 
 
 def terminal_metrics(sigma_BO: np.ndarray, omega_BI_B: np.ndarray, h_cmg_B: np.ndarray,
-                     J_true: np.ndarray, nominal_tf: object) -> TerminalMetrics:
+                     J_true: np.ndarray, nominal_tf: object,
+                     J_nominal: np.ndarray | None = None) -> TerminalMetrics:
     """Errors of the final state against the nominal sample at tf.
 
     ``nominal_tf`` has ``sigma_BO``, ``omega_BI_B``, ``h_cmg_B`` and ``H_O``
-    (a :class:`zpm_models.nominal.NominalSample`).
+    (a :class:`zpm_models.nominal.NominalSample`). The total-momentum error compares the
+    actual momentum with that of the nominal motion with the actual inertia (see
+    :func:`zpm_models.guidance.nominal_momentum_O`); ``J_nominal`` is the planned inertia.
     """
+    from .guidance import nominal_momentum_O
+
     H_O = dcm(sigma_BO).T @ (J_true @ omega_BI_B + h_cmg_B)
+    H_nom = nominal_momentum_O(nominal_tf, J_true, J_nominal)
     return TerminalMetrics(
         attitude_error_deg=math.degrees(principal_angle_between(sigma_BO, nominal_tf.sigma_BO)),
         omega_error=float(np.linalg.norm(omega_BI_B - nominal_tf.omega_BI_B)),
         h_cmg_error=float(np.linalg.norm(h_cmg_B - nominal_tf.h_cmg_B)),
-        H_error=float(np.linalg.norm(H_O - nominal_tf.H_O)),
+        H_error=float(np.linalg.norm(H_O - H_nom)),
     )

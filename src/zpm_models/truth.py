@@ -265,15 +265,22 @@ def simulate_truth(case: Case, nominal: NominalLike,
                     raise RuntimeError(
                         f"truth model: more than {settings.max_events} limiter switches by "
                         f"t = {t:g} s (chattering)")
-                if x[0:3] @ x[0:3] > 1.0:
+                # Flip the mode whose switching surface was crossed: re-deciding from the
+                # state would see the surface value ~0 and could keep the old mode forever.
+                fired = [i for i, te in enumerate(sol.t_events) if te.size]
+                if 0 in fired:
+                    loop.envelope = not loop.envelope
+                if 1 in fired:
+                    loop.rate = not loop.rate
+                if 2 in fired or x[0:3] @ x[0:3] > 1.0:
                     x[0:3] = shadow(x[0:3])
-                loop.set_modes(t, x)
+                loop._key = None
         if t_break in wanted:
             recorded[t_break] = (x.copy(), loop.envelope, loop.rate)
     series = _record(loop, [recorded[tk] for tk in t_out.tolist()], t_out)
     final = series["x"][-1]
     metrics = terminal_metrics(final[0:3], final[3:6], final[6:9], case.J_true,
-                               nominal.sample(m.tf))
+                               nominal.sample(m.tf), m.inertia_B)
     return TruthResult(np.asarray(t_out, dtype=float), series, metrics, switches, loop.n_rhs)
 
 
