@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from cosim.campaign.runner import _scenario, resolve_runner, run_sample
+from cosim.campaign.runner import _scenario, prepare_runner, resolve_runner, run_sample
 from cosim.campaign.store import MAX_ATTEMPTS, CampaignInfo, ResultStore
 
 __all__ = ["CampaignError", "CampaignSpec", "CampaignSummary", "code_version", "run_campaign"]
@@ -150,6 +150,7 @@ class CampaignSummary:
     failed: int = 0  # failed twice in this call (given up)
     retried: int = 0  # failures that were submitted again
     wall_time: float = 0.0  # [s] from the cluster's start to the last result
+    startup_time: float = 0.0  # [s] of wall_time until the cluster was ready
     n_workers: int = 0
     sample_time: float = 0.0  # [s] sum of the runners' wall times of ok samples
 
@@ -212,7 +213,7 @@ def _client(workers: int | None, scheduler: str | None, connect_timeout: float
     with dask.config.set({"distributed.scheduler.allowed-failures": 0,
                           "distributed.worker.daemon": True}):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=None, host="127.0.0.1",
+                               dashboard_address="127.0.0.1:0", host="127.0.0.1",
                                silence_logs=40)  # logging.ERROR: a killed worker is expected
         try:
             client = Client(cluster)
@@ -288,20 +289,24 @@ def run_campaign(spec: CampaignSpec, store: ResultStore, *, resume: bool = False
         return summary
     version = code_version()
     t_start = time.perf_counter()
+    prepare_runner(spec.engine, spec.engine_options)
     with _client(workers, scheduler, connect_timeout) as client, \
             _progress(progress, f"{spec.scenario} [{spec.engine}]", len(todo)) as bar:
         summary.n_workers = len(client.scheduler_info(n_workers=-1)["workers"])
+        summary.startup_time = time.perf_counter() - t_start
         plugin = _worker_plugin()
         client.register_plugin(plugin, name=plugin.name)
         meta: dict[Any, tuple[str, int]] = {}
 
-        def submit(strategy: str, index: int) -> Any:
+        def submit(strategy: str, index: int, priority: int) -> Any:
             fut = client.submit(run_sample, spec.task(strategy, index), pure=False,
+                                priority=priority,
                                 key=f"zpm-sample-{strategy}-{index}-{uuid.uuid4().hex[:12]}")
             meta[fut] = (strategy, index)
             return fut
 
-        futures = [submit(s, i) for s, i in todo]
+        # In (strategy, index) order, retries first: an interruption leaves few holes.
+        futures = [submit(s, i, len(todo) - k) for k, (s, i) in enumerate(todo)]
         ac = as_completed(futures)
         try:
             for fut in ac:
@@ -319,7 +324,7 @@ def run_campaign(spec: CampaignSpec, store: ResultStore, *, resume: bool = False
                     bar.advance(ok=True)
                 elif attempts < MAX_ATTEMPTS:
                     summary.retried += 1
-                    ac.add(submit(strategy, index))
+                    ac.add(submit(strategy, index, len(todo) + 1))
                     bar.note_retry()
                 else:
                     summary.failed += 1

@@ -37,6 +37,7 @@ __all__ = [
     "close_runners",
     "discard_runner",
     "get_runner",
+    "prepare_runner",
     "resolve_runner",
     "run_sample",
 ]
@@ -59,6 +60,10 @@ class Runner(Protocol):
       must start every run from a clean state (reset its FMU instances);
     * ``close()`` is called once when the worker shuts down or the runner is discarded
       (after a failed run the engine discards the instance and makes a fresh one).
+
+    Optionally the class has ``prepare(**options)`` (a classmethod or staticmethod), called
+    once in the campaign's main process before any worker starts: the place for work that
+    workers must not race for, such as building the FMUs into a shared folder.
 
     Attributes
     ----------
@@ -130,9 +135,9 @@ class TruthRunner:
 
 
 #: Engines by name: a runner class, or its import path ``"module:Class"`` (imported on first
-#: use, so that registering costs no import). The co-simulation master adds
-#: ``"cosim": "cosim.master:CosimRunner"`` (or assigns the class at import time).
-RUNNERS: dict[str, type | str] = {"truth": TruthRunner}
+#: use, so that registering costs no import). ``cosim`` is the co-simulation of the four
+#: FMUs (:class:`cosim.run.CampaignRunner`, written with the master).
+RUNNERS: dict[str, type | str] = {"truth": TruthRunner, "cosim": "cosim.run:CampaignRunner"}
 
 
 def resolve_runner(engine: str) -> type:
@@ -159,6 +164,13 @@ def resolve_runner(engine: str) -> type:
     if missing:
         raise RunnerError(f"engine {engine!r}: {cls!r} lacks {missing} (see Runner)")
     return cls
+
+
+def prepare_runner(engine: str, options: Mapping[str, Any] | None = None) -> None:
+    """Call the runner class's optional ``prepare(**options)`` (main process, once)."""
+    prepare = getattr(resolve_runner(engine), "prepare", None)
+    if callable(prepare):
+        prepare(**dict(options or {}))
 
 
 # ---------------------------------------------------------------------- per-process cache

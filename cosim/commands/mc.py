@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +35,17 @@ def _option(text: str) -> tuple[str, Any]:
         return key.strip(), json.loads(value)
     except json.JSONDecodeError:
         return key.strip(), value
+
+
+def _raise_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
+def _sigterm_interrupts() -> Any:
+    """Make SIGTERM (a batch system's stop) a clean interruption like Ctrl-C; old handler."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGTERM, _raise_interrupt)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -83,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
         console.print(f"campaign {spec.scenario}: {spec.samples} samples x "
                       f"{len(spec.strategies)} strategies, seed {spec.seed}, engine "
                       f"{spec.engine!r}, results in {args.db}")
+        previous = _sigterm_interrupts()
         try:
             summary = run_campaign(spec, store, resume=args.resume, workers=args.workers,
                                    scheduler=args.scheduler, progress=not args.no_progress,
@@ -94,6 +108,9 @@ def run(args: argparse.Namespace) -> int:
             console.print(f"interrupted: {n} samples are committed in {args.db}; continue "
                           f"with the same command and --resume")
             raise
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
         info = summary.campaign
         console.print(f"{summary.submitted} to run: {summary.ok} ok, {summary.failed} failed "
                       f"twice, {summary.retried} retried; {summary.wall_time:.1f} s on "

@@ -42,7 +42,7 @@ class ClosedFormRunner:
 
     def __init__(self, sleep: float = 0.0, fail_on: float | None = None,
                  crash_on: float | None = None, marker: str | None = None,
-                 log: str | None = None) -> None:
+                 log: str | None = None, prepared: str | None = None) -> None:
         self.sleep = sleep
         self.fail_on = fail_on  # h_cmg_error_B[0] of the sample that always fails
         self.crash_on = crash_on  # ... of the sample that kills its worker once
@@ -50,6 +50,12 @@ class ClosedFormRunner:
         self.log = log  # folder: one line per setup/run/close, per process
         self.nominal_version = ""
         self.runs = 0
+
+    @classmethod
+    def prepare(cls, prepared: str | None = None, **options: object) -> None:
+        """Main-process hook: records the pid of the process that called it."""
+        if prepared:
+            Path(prepared).write_text(str(os.getpid()))
 
     def _log(self, what: str) -> None:
         if self.log:

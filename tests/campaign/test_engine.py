@@ -46,8 +46,12 @@ def _h_x(index: int) -> float:
 def test_campaign_commits_every_sample_once_with_the_runner_result(tmp_path):
     log = tmp_path / "log"
     log.mkdir()
+    prepared = tmp_path / "prepared"
     with ResultStore(tmp_path / "a.db") as store:
-        s = run_campaign(_spec(log=str(log)), store, workers=2, progress=False)
+        s = run_campaign(_spec(log=str(log), prepared=str(prepared)), store, workers=2,
+                         progress=False)
+    assert prepared.read_text() == str(os.getpid())  # prepare() ran once, here
+    with ResultStore(tmp_path / "a.db") as store:
         assert (s.submitted, s.ok, s.failed, s.retried, s.n_workers) == (3 * N, 3 * N, 0, 0, 2)
         rows = store.samples(s.campaign.id)
     assert Counter((r.strategy, r.index) for r in rows) == {
@@ -67,13 +71,14 @@ def test_campaign_commits_every_sample_once_with_the_runner_result(tmp_path):
 
 def test_same_seed_gives_bit_identical_results_and_another_seed_does_not(tmp_path):
     bits = []
-    for name, seed in (("a", None), ("b", None), ("c", 12345)):
+    for name, workers in (("a", 2), ("b", 1)):
         with ResultStore(tmp_path / f"{name}.db") as store:
-            spec = CampaignSpec.from_scenario("table3", samples=4, seed=seed, engine=CLOSED_FORM)
-            run_campaign(spec, store, workers=2, progress=False)
+            spec = CampaignSpec.from_scenario("table3", samples=4, engine=CLOSED_FORM)
+            run_campaign(spec, store, workers=workers, progress=False)
             bits.append(_bits(store))
     assert bits[0] == bits[1]
-    assert [b[3] for b in bits[0]] != [b[3] for b in bits[2]]
+    other = CampaignSpec.from_scenario("table3", samples=4, seed=12345, engine=CLOSED_FORM)
+    assert [other.params("rtac", i) for i in range(4)] != [b[2] for b in bits[0][-4:]]
 
 
 def test_interrupted_campaign_resumes_without_duplicate_or_missing_sample(tmp_path):
@@ -173,8 +178,9 @@ def test_cli_bad_input_exits_2_with_the_field(capsys, tmp_path):
     assert "db" in capsys.readouterr().err
 
 
-def test_cli_interrupted_by_sigint_then_resumed(tmp_path):
-    """`zpm mc` in its own process, SIGINT after a few commits, then `--resume`."""
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_cli_interrupted_by_a_signal_then_resumed(tmp_path, sig):
+    """`zpm mc` in its own process, SIGINT or SIGTERM after a few commits, then `--resume`."""
     db = tmp_path / "r.db"
     cmd = [sys.executable, "-m", "cosim.cli", "mc", "table4", "--samples", "6", "--workers",
            "2", "--engine", CLOSED_FORM, "--engine-option", "sleep=0.25", "--db", str(db),
@@ -196,7 +202,7 @@ def test_cli_interrupted_by_sigint_then_resumed(tmp_path):
                     break
             time.sleep(0.05)
         assert n >= 4, proc.communicate(timeout=30)
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(sig)
         _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:

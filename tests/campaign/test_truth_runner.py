@@ -9,17 +9,25 @@ from pathlib import Path
 import pytest
 
 from cosim.campaign.engine import CampaignSpec, run_campaign
-from cosim.campaign.runner import RUNNERS, Runner, TruthRunner, get_runner, run_sample
+from cosim.campaign.runner import (
+    RUNNERS,
+    Runner,
+    TruthRunner,
+    get_runner,
+    resolve_runner,
+    run_sample,
+)
 from cosim.campaign.store import ResultStore
 from cosim.cli import main
 from cosim.scenario import load_scenario
 from zpm_models.nominal import load_default_nominal
 from zpm_models.truth import simulate_truth
 
-# Table 3's dispersion on the first 300 s of the maneuver (~1.5 s per run instead of ~8).
+# A tenth of Table 3's dispersion on the first 300 s of the maneuver: ~1 s per run, and no
+# CMG limit is reached (no limiter switch), so the cost does not depend on the limiter.
 SHORT = """\
 name = "short3"
-title = "Table 3 dispersion, first 300 s"
+title = "Small dispersion, first 300 s"
 strategies = ["traditional", "rtac"]
 
 [mission]
@@ -28,9 +36,9 @@ tf = 300.0
 [dispersion]
 samples = 2
 seed = 3
-attitude_error_deg = 5.0
-omega_error_n = 0.05
-h_cmg_error = 1000.0
+attitude_error_deg = 0.5
+omega_error_n = 0.005
+h_cmg_error = 100.0
 
 [paper.rtac]
 average = { h_cmg_error = 1.4483 }
@@ -47,6 +55,8 @@ def short_scenario(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_truth_runner_is_a_registered_runner():
     assert RUNNERS["truth"] is TruthRunner
+    assert resolve_runner("truth") is TruthRunner
+    assert {"setup", "run", "close"} <= set(dir(resolve_runner("cosim")))  # the FMU engine
     r = TruthRunner()
     assert isinstance(r, Runner)
     r.setup()
@@ -89,7 +99,7 @@ def test_cli_mc_truth_then_report(tmp_path, short_scenario, capsys):
                "1", "--strategy", "traditional", "--db", str(db), "--no-progress"])
     assert rc == 0
     out = capsys.readouterr().out
-    assert "Table 3 dispersion, first 300 s" in out and "1 / 0" in out
+    assert "Small dispersion, first 300 s" in out and "1 / 0" in out
     rc = main(["report", "--db", str(db), "--out", str(tmp_path / "rep"), "--single-runs",
                "none"])
     assert rc == 0

@@ -1,0 +1,112 @@
+"""Campaign benchmark: wall time per maneuver, parallel efficiency of 2 workers against 1.
+
+Prints figures; it is not a test. The same samples run on a local cluster of 1 worker, then
+of 2 workers, in this one run; the results of the two must be bit-identical. Efficiency is
+``T1 / (2 T2)`` over the time from the first submitted sample to the last result (cluster
+start-up excluded, and shown apart). From the 2-worker time per maneuver it projects the
+whole reproduction (Tables 3-5 of 100 samples x 3 strategies, plus the 9 single runs of
+Sections 4.1-4.3); ``--full`` runs that reproduction instead of projecting it.
+
+Usage::
+
+    .venv/bin/python benchmarks/bench_campaign.py --engine truth
+    .venv/bin/python benchmarks/bench_campaign.py --engine truth --scenario table4 --samples 6
+    .venv/bin/python benchmarks/bench_campaign.py --engine truth --full
+"""
+
+from __future__ import annotations
+
+import argparse
+import struct
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from cosim.campaign.engine import CampaignSpec, CampaignSummary, run_campaign
+from cosim.campaign.store import ResultStore
+
+MC_SCENARIOS = ("table3", "table4", "table5")
+N_SINGLE_RUNS = 9  # Sections 4.1, 4.2, 4.3 x 3 strategies
+
+
+def _campaign(spec: CampaignSpec, db: Path, workers: int) -> tuple[CampaignSummary, list]:
+    with ResultStore(db) as store:
+        s = run_campaign(spec, store, workers=workers, progress=False)
+        rows = store.samples(s.campaign.id)
+    bits = [(r.strategy, r.index, r.status,
+             None if r.metrics is None else tuple(struct.pack("<d", v)
+                                                  for v in r.metrics.values())) for r in rows]
+    return s, bits
+
+
+def _line(label: str, s: CampaignSummary) -> str:
+    run = s.wall_time - s.startup_time
+    n = s.ok + s.failed
+    return (f"{label}: {s.n_workers} worker(s), {n} maneuvers ({s.ok} ok, {s.failed} failed "
+            f"twice, {s.retried} retried), start-up {s.startup_time:.1f} s, run {run:.1f} s "
+            f"= {run / max(n, 1):.2f} s per maneuver")
+
+
+def scaling(args: argparse.Namespace) -> int:
+    spec = CampaignSpec.from_scenario(args.scenario, samples=args.samples, engine=args.engine,
+                                      strategies=args.strategy)
+    n = spec.samples * len(spec.strategies)
+    print(f"engine {spec.engine!r}, scenario {spec.scenario}, {spec.samples} samples x "
+          f"{len(spec.strategies)} strategies = {n} maneuvers, each on 1 then 2 workers")
+    with tempfile.TemporaryDirectory() as tmp:
+        s1, b1 = _campaign(spec, Path(tmp) / "w1.db", 1)
+        print(_line("1 worker ", s1), flush=True)
+        s2, b2 = _campaign(spec, Path(tmp) / "w2.db", 2)
+        print(_line("2 workers", s2), flush=True)
+    t1, t2 = s1.wall_time - s1.startup_time, s2.wall_time - s2.startup_time
+    eff = t1 / (2.0 * t2)
+    eff_total = s1.wall_time / (2.0 * s2.wall_time)
+    per_runner = s1.sample_time / max(s1.ok, 1)
+    print(f"runner time per ok maneuver (inside the worker, 1-worker run): {per_runner:.2f} s")
+    print(f"parallel efficiency 2 vs 1 workers: {100 * eff:.1f} % (target >= 80 %); "
+          f"with cluster start-up: {100 * eff_total:.1f} %")
+    print(f"results of 1 and 2 workers bit-identical: {b1 == b2}")
+    total = 3 * 100 * 3 + N_SINGLE_RUNS
+    proj = total * t2 / n
+    print(f"projected whole reproduction ({total} maneuvers) on 2 workers: {proj / 60:.1f} min "
+          f"(target <= 15 min, ambition <= 5 min)")
+    return 0 if b1 == b2 else 1
+
+
+def full(args: argparse.Namespace) -> int:
+    from cosim.campaign.report import single_runs, truth_series
+
+    t0 = time.perf_counter()
+    problems = 0
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in MC_SCENARIOS:
+            spec = CampaignSpec.from_scenario(name, engine=args.engine)
+            s, _ = _campaign(spec, Path(tmp) / f"{name}.db", args.workers)
+            problems += s.failed
+            print(_line(name, s), flush=True)
+    t_mc = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    _, errors = single_runs(truth_series, processes=args.workers)
+    problems += len(errors)
+    t_single = time.perf_counter() - t1
+    print(f"single runs (truth model, {N_SINGLE_RUNS}): {t_single:.1f} s, {len(errors)} failed")
+    print(f"whole reproduction: {(t_mc + t_single) / 60:.1f} min (Tables 3-5 {t_mc / 60:.1f} "
+          f"min) on {args.workers} workers")
+    return min(problems, 100)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--engine", default="truth", help="runner (truth; cosim once registered)")
+    p.add_argument("--scenario", default="table4", help="Monte-Carlo scenario (table4)")
+    p.add_argument("--samples", type=int, default=4, help="samples per strategy (4)")
+    p.add_argument("--strategy", action="append", help="strategies (default: all three)")
+    p.add_argument("--full", action="store_true", help="run the whole reproduction")
+    p.add_argument("--workers", type=int, default=2, help="workers for --full (2)")
+    args = p.parse_args(argv)
+    return full(args) if args.full else scaling(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
