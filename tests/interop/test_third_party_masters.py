@@ -189,6 +189,18 @@ def test_nanosecond_guard():
     assert int(0.5) == 0
 
 
+def test_libcosimpy_itself_truncates_a_step_in_seconds_to_zero(ssp):
+    """Why the guard: libcosimpy passes int(0.5) = 0 ns, libcosim refuses it and libcosimpy
+    reports a misleading 'check if path is correct'."""
+    _libcosim()
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+
+    log_output_level(CosimLogLevel.ERROR)
+    with pytest.raises(AssertionError, match="Unable to create execution"):
+        CosimExecution.from_ssp_file(str(ssp[Strategy.RTAC]), step_size=0.5)
+
+
 def test_libcosim_wrapper_refuses_bad_steps_before_libcosim(ssp):
     _libcosim()
     with pytest.raises(ValueError, match=r"step_size = 4e-10 s rounds to 0 ns"):
