@@ -111,7 +111,7 @@ def fmpy_start_compensation(system: SystemDescription) -> dict[str, dict[str, fl
 
     fmpy.ssp starts every connector at 0.0, so at the plant's first ``doStep`` its input
     ``h_cmg_B`` is 0, not the CMG's initial momentum ``h0``, and the plant fixes
-    ``H_B(t0) = J omega0_BI_B + h_cmg_B = J omega0_BI_B``: 6.6e3 Nms short for Section 4.1,
+    ``H_B(t0) = J omega0_BI_B + h_cmg_B = J omega0_BI_B``: 6.5e3 Nms short for Section 4.1,
     forever (only the environment torque changes H). Passing
     ``omega0_BI_B + J^-1 h0`` instead gives ``H_B(t0) = J omega0_BI_B + h0`` exactly; during
     the first step the plant then sees ``omega = omega0 + J^-1 h0`` (the CMG momentum is
@@ -147,6 +147,16 @@ def run_fmpy_ssp(ssp_path: str | Path, stop_time: float, step_size: float,
     system = read_ssd(ssp_path)
     start = system.start_time
     n = _whole_steps(start, stop_time, step_size)
+    # fmpy advances with ``time += step_size`` while ``time < stop_time``: count its steps
+    # first (with h = 0.1 it would make one step too many)
+    t, steps = start, 0
+    while t < stop_time and steps <= n:
+        t += step_size
+        steps += 1
+    if steps != n:
+        raise ValueError(f"step_size = {step_size!r} s: fmpy.ssp's float time accumulation "
+                         f"would make {steps} steps to {stop_time!r} s, not {n}; use a step "
+                         "that is exact in binary (e.g. 0.5, 0.25, 0.125)")
     overrides = fmpy_start_compensation(system) if compensate_start else None
     pset = fmpy_parameter_set(system, overrides)
     rows = simulate_ssp(str(ssp_path), start_time=start, stop_time=stop_time,
@@ -155,7 +165,7 @@ def run_fmpy_ssp(ssp_path: str | Path, stop_time: float, step_size: float,
     # with the outputs after the step
     if rows.shape[0] != n:
         raise RuntimeError(f"fmpy.ssp made {rows.shape[0]} steps of {step_size} s, expected "
-                           f"{n} (to {stop_time} s): float accumulation of the time")
+                           f"{n} (to {stop_time} s)")
     expanded = _expand(outputs, set(rows.dtype.names or ()) - {"time"})
     time = start + step_size * np.arange(1, n + 1)
     sel = slice(None) if series else slice(-1, None)

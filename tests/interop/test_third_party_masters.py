@@ -226,6 +226,13 @@ def test_fmpy_parameter_set_carries_the_ssd_bindings(ssp):
     assert over["cmg.h0_cmg_B[1]"] == values["cmg.h0_cmg_B[1]"]
 
 
+def test_fmpy_wrapper_refuses_a_step_fmpy_would_overrun(ssp):
+    with pytest.raises(ValueError, match=r"step_size = 0\.1 s: .* 11 steps"):
+        run_fmpy_ssp(ssp[Strategy.RTAC], 1.0, 0.1, OUT)
+    with pytest.raises(ValueError, match="not a whole number of steps"):
+        run_fmpy_ssp(ssp[Strategy.RTAC], 10.0, 0.3, OUT)
+
+
 def test_fmpy_start_values_zero_need_the_momentum_compensation(ssp, nominal, fmu_dir):
     """fmpy.ssp's connectors start at 0.0, so the plant's h_cmg_B input is 0 at its first
     doStep and H_B would start |h0| (6.5e3 Nms) short; the compensation keeps the total
