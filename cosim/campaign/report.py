@@ -8,9 +8,10 @@
   distribution plot per campaign.
 
 The figure code sees only :class:`SingleRun` (a time series) and :class:`NominalSeries`; any
-engine can provide them through a :data:`SeriesProvider`. :func:`truth_series` is the one of
-the monolithic truth model. Every file is written atomically (temporary file, then rename),
-the Markdown last, so a report never points at a missing or half-written figure.
+engine can provide them through a :data:`SeriesProvider`: :func:`truth_series` (the
+monolithic truth model) or :func:`cosim_series` (the co-simulation of the FMUs). Every
+file is written atomically (temporary file, then rename), the Markdown last, so a report
+never points at a missing or half-written figure.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ __all__ = [
     "SeriesProvider",
     "SingleRun",
     "campaign_stats",
+    "cosim_series",
     "format_mc_table",
     "format_single_run_table",
     "truth_series",
@@ -103,6 +105,32 @@ def truth_series(scenario: str, strategy: Strategy) -> SingleRun:
     return SingleRun(t=np.asarray(res.t), sigma_BO=np.asarray(s["sigma_BO"]),
                      h_cmg_B=np.asarray(s["h_cmg_B"]), delta_H_O=np.asarray(s["delta_H_O"]),
                      metrics=res.metrics.as_dict())
+
+
+def cosim_series(scenario: str, strategy: Strategy, fmu_dir: str | None = None,
+                 step_size: float | None = None) -> SingleRun:
+    """A single run through the co-simulation of the four FMUs (:func:`cosim.run.run_case`).
+
+    Parameters
+    ----------
+    scenario, strategy:
+        What to run.
+    fmu_dir:
+        Folder of the built FMUs (default: built if missing or stale; build them once with
+        :func:`cosim.run.ensure_fmus` before running several of these in parallel).
+    step_size:
+        Communication step [s] (default: :data:`cosim.run.DEFAULT_STEP`).
+    """
+    from cosim.run import DEFAULT_STEP, run_case
+    from cosim.scenario import load_scenario
+
+    sc = load_scenario(scenario)
+    r = run_case(sc.case(strategy), fmu_dir=fmu_dir,
+                 step_size=DEFAULT_STEP if step_size is None else step_size)
+    res = r.result
+    return SingleRun(t=np.asarray(res.time), sigma_BO=res.vector("plant", "sigma_BO"),
+                     h_cmg_B=res.vector("cmg", "h_cmg_B"),
+                     delta_H_O=res.vector("guidance", "delta_H_O"), metrics=r.metrics.as_dict())
 
 
 def default_nominal_series(t: np.ndarray | None = None) -> NominalSeries:
