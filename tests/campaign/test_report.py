@@ -108,3 +108,34 @@ def test_report_of_an_empty_store_and_no_single_runs(tmp_path):
     with ResultStore(tmp_path / "r.db") as store:
         path = write_report(tmp_path / "out", store)
     assert "No campaign" in path.read_text()
+
+
+SHORT_41 = """\
+name = "short41"
+title = "Sec. 4.1, first 60 s"
+strategies = ["traditional", "rtac"]
+
+[mission]
+tf = 60.0
+
+[initial_error]
+h_cmg_B = [4500.0, 0.0, 0.0]
+"""
+
+
+def test_truth_and_cosim_series_are_the_same_kind_of_input_to_the_figures(tmp_path):
+    """Both engines' single runs of a 60 s maneuver: same grid, close values, one figure."""
+    from cosim.campaign.report import FigureSpec, cosim_series, plot_figure, truth_series
+
+    path = tmp_path / "short41.toml"
+    path.write_text(SHORT_41)
+    truth = truth_series(str(path), Strategy.RTAC)
+    cosim = cosim_series(str(path), Strategy.RTAC)
+    np.testing.assert_array_equal(truth.t, cosim.t)
+    assert truth.sigma_BO.shape == cosim.sigma_BO.shape == (truth.t.size, 3)
+    np.testing.assert_allclose(cosim.h_cmg_B, truth.h_cmg_B, rtol=0, atol=20.0)  # [Nms]
+    np.testing.assert_allclose(cosim.sigma_BO, truth.sigma_BO, rtol=0, atol=1e-4)
+    out = tmp_path / "fig.png"
+    plot_figure(FigureSpec(5, "4.1", "h_norm", "t"), {Strategy.RTAC: truth}, NominalSeries(
+        truth.t, truth.sigma_BO, truth.h_cmg_B), out)
+    assert out.read_bytes()[:8] == PNG
