@@ -27,8 +27,9 @@ RTAC the guidance removes that momentum error by t = 6000 s and the two masters 
 
 The tolerances are first-order bounds ``C h`` with ``C`` the measured error per second of
 step (the larger of the h = 1 s and 0.5 s values of err / h) times a margin of 1.5; the
-order itself is checked between h = 1 and 0.5 s. The 6000 s runs under fmpy.ssp take 8-25 s
-each on this machine and are marked slow; libcosim's take about 6 s.
+order itself is checked between h = 1 and 0.5 s. A 6000 s run at h = 1 s takes 5-25 s
+under fmpy.ssp on this (loaded) machine and 5-10 s under libcosim: the traditional one under
+fmpy.ssp is marked slow (its 600 s run is fast), to keep this file near a minute.
 """
 
 from __future__ import annotations
@@ -263,8 +264,8 @@ def test_fmpy_ssp_traditional_short(ssp, truth_41, ours):
            _run("fmpy", ssp[Strategy.TRADITIONAL], SHORT, 1.0), truth_41, ours)
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("strategy", [Strategy.RTAC, Strategy.TRADITIONAL])
+@pytest.mark.parametrize("strategy", [
+    Strategy.RTAC, pytest.param(Strategy.TRADITIONAL, marks=pytest.mark.slow)])
 def test_fmpy_ssp_full_maneuver_within_first_order_bound(ssp, truth_41, ours, strategy):
     res = _run("fmpy", ssp[strategy], 6000.0, 1.0)
     _check("fmpy", strategy, 6000.0, 1.0, res, truth_41, ours)
