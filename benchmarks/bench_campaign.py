@@ -9,9 +9,9 @@ Sections 4.1-4.3); ``--full`` runs that reproduction instead of projecting it.
 
 Usage::
 
-    .venv/bin/python benchmarks/bench_campaign.py --engine truth
-    .venv/bin/python benchmarks/bench_campaign.py --engine truth --scenario table4 --samples 6
-    .venv/bin/python benchmarks/bench_campaign.py --engine truth --full
+    .venv/bin/python benchmarks/bench_campaign.py                  # cosim, table4, 4 samples
+    .venv/bin/python benchmarks/bench_campaign.py --engine truth --samples 2
+    .venv/bin/python benchmarks/bench_campaign.py --full
 """
 
 from __future__ import annotations
@@ -75,7 +75,9 @@ def scaling(args: argparse.Namespace) -> int:
 
 
 def full(args: argparse.Namespace) -> int:
-    from cosim.campaign.report import single_runs, truth_series
+    import functools
+
+    from cosim.campaign.report import cosim_series, single_runs, truth_series
 
     t0 = time.perf_counter()
     problems = 0
@@ -87,10 +89,17 @@ def full(args: argparse.Namespace) -> int:
             print(_line(name, s), flush=True)
     t_mc = time.perf_counter() - t0
     t1 = time.perf_counter()
-    _, errors = single_runs(truth_series, processes=args.workers)
+    if args.engine == "truth":
+        provider = truth_series
+    else:
+        from cosim.run import ensure_fmus
+
+        provider = functools.partial(cosim_series, fmu_dir=str(ensure_fmus()))
+    _, errors = single_runs(provider, processes=args.workers)
     problems += len(errors)
     t_single = time.perf_counter() - t1
-    print(f"single runs (truth model, {N_SINGLE_RUNS}): {t_single:.1f} s, {len(errors)} failed")
+    print(f"single runs ({args.engine}, {N_SINGLE_RUNS}): {t_single:.1f} s, "
+          f"{len(errors)} failed")
     print(f"whole reproduction: {(t_mc + t_single) / 60:.1f} min (Tables 3-5 {t_mc / 60:.1f} "
           f"min) on {args.workers} workers")
     return min(problems, 100)
@@ -98,7 +107,7 @@ def full(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--engine", default="truth", help="runner (truth; cosim once registered)")
+    p.add_argument("--engine", default="cosim", help="runner: cosim (default) or truth")
     p.add_argument("--scenario", default="table4", help="Monte-Carlo scenario (table4)")
     p.add_argument("--samples", type=int, default=4, help="samples per strategy (4)")
     p.add_argument("--strategy", action="append", help="strategies (default: all three)")

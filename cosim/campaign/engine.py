@@ -33,7 +33,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from cosim.campaign.runner import _scenario, prepare_runner, resolve_runner, run_sample
+from cosim.campaign.runner import (
+    DEFAULT_ENGINE,
+    _scenario,
+    prepare_runner,
+    resolve_runner,
+    run_sample,
+)
 from cosim.campaign.store import MAX_ATTEMPTS, CampaignInfo, ResultStore
 
 __all__ = ["CampaignError", "CampaignSpec", "CampaignSummary", "code_version", "run_campaign"]
@@ -75,13 +81,14 @@ class CampaignSpec:
     samples: int
     seed: int
     strategies: tuple[str, ...]
-    engine: str = "truth"
+    engine: str = DEFAULT_ENGINE
     engine_options: Mapping[str, Any] = field(default_factory=dict)
 
     @classmethod
     def from_scenario(cls, scenario: str | Path, *, samples: int | None = None,
                       seed: int | None = None, strategies: Sequence[str] | None = None,
-                      engine: str = "truth", engine_options: Mapping[str, Any] | None = None
+                      engine: str = DEFAULT_ENGINE,
+                      engine_options: Mapping[str, Any] | None = None
                       ) -> CampaignSpec:
         """A campaign of a shipped scenario (``table3``) or a scenario file.
 
@@ -179,9 +186,12 @@ def _worker_plugin() -> Any:
 
 
 @contextlib.contextmanager
-def _client(workers: int | None, scheduler: str | None, connect_timeout: float
-            ) -> Iterator[Any]:
-    """A dask client on a fresh local cluster, or on the cluster at ``scheduler``."""
+def _client(workers: int | None, scheduler: str | None, connect_timeout: float,
+            prepare: Callable[[], None] = lambda: None) -> Iterator[Any]:
+    """A dask client on a fresh local cluster, or on the cluster at ``scheduler``.
+
+    ``prepare`` runs once: before the local cluster starts, or once ``scheduler`` answers.
+    """
     import dask
     from distributed import Client, LocalCluster
 
@@ -203,6 +213,7 @@ def _client(workers: int | None, scheduler: str | None, connect_timeout: float
             except TimeoutError:
                 raise CampaignError(f"scheduler: no worker joined {scheduler!r} within "
                                     f"{connect_timeout:g} s") from None
+            prepare()
             yield client
         finally:
             client.close()
@@ -210,6 +221,7 @@ def _client(workers: int | None, scheduler: str | None, connect_timeout: float
     n = _default_workers() if workers is None else workers
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise CampaignError(f"workers: must be an integer >= 1, got {workers!r}")
+    prepare()
     with dask.config.set({"distributed.scheduler.allowed-failures": 0,
                           "distributed.worker.daemon": True}):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
@@ -289,8 +301,8 @@ def run_campaign(spec: CampaignSpec, store: ResultStore, *, resume: bool = False
         return summary
     version = code_version()
     t_start = time.perf_counter()
-    prepare_runner(spec.engine, spec.engine_options)
-    with _client(workers, scheduler, connect_timeout) as client, \
+    prepare = functools.partial(prepare_runner, spec.engine, spec.engine_options)
+    with _client(workers, scheduler, connect_timeout, prepare) as client, \
             _progress(progress, f"{spec.scenario} [{spec.engine}]", len(todo)) as bar:
         summary.n_workers = len(client.scheduler_info(n_workers=-1)["workers"])
         summary.startup_time = time.perf_counter() - t_start

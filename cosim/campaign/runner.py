@@ -30,6 +30,7 @@ from zpm_models.metrics import TERMINAL_METRIC_NAMES, TerminalMetrics
 from zpm_models.truth import Case
 
 __all__ = [
+    "DEFAULT_ENGINE",
     "RUNNERS",
     "Runner",
     "RunnerError",
@@ -136,8 +137,15 @@ class TruthRunner:
 
 #: Engines by name: a runner class, or its import path ``"module:Class"`` (imported on first
 #: use, so that registering costs no import). ``cosim`` is the co-simulation of the four
-#: FMUs (:class:`cosim.run.CampaignRunner`, written with the master).
-RUNNERS: dict[str, type | str] = {"truth": TruthRunner, "cosim": "cosim.run:CampaignRunner"}
+#: FMUs (:class:`cosim.run.CampaignRunner`, written with the master, plus the ``prepare``
+#: hook); ``truth`` the monolithic reference.
+RUNNERS: dict[str, type | str] = {
+    "cosim": "cosim.campaign.cosim_engine:CosimCampaignRunner",
+    "truth": TruthRunner,
+}
+
+#: The engine of ``zpm mc`` when none is given: the co-simulation of the FMUs.
+DEFAULT_ENGINE = "cosim"
 
 
 def resolve_runner(engine: str) -> type:

@@ -15,15 +15,16 @@ HELP = "run a Monte-Carlo campaign (Tables 3-5) on a dask cluster into a results
 
 EPILOG = """\
 examples:
-  zpm mc table3 --engine truth                 # 100 samples x 3 strategies, all cores
+  zpm mc table3                                # 100 samples x 3 strategies, all cores
   zpm mc table4 --samples 10 --workers 2 --db runs.db
-  zpm mc table3 --engine truth --resume        # continue an interrupted campaign
-  zpm mc table5 --scheduler tcp://10.0.0.5:8786 --engine truth
+  zpm mc table3 --resume                       # continue an interrupted campaign
+  zpm mc table5 --scheduler tcp://127.0.0.1:8786
+  zpm mc table3 --engine truth --db truth.db   # the monolithic reference instead
   zpm report --db campaigns.db --out report/
 
-engines: 'truth' is the monolithic reference runner (one ODE, not a co-simulation);
-'cosim' (the FMU co-simulation) is registered by cosim.master. 'package.module:Class'
-names any class with setup()/run(case)/close().
+engines: 'cosim' (default) co-simulates the four FMUs; 'truth' is the monolithic
+reference runner (one ODE, not a co-simulation). 'package.module:Class' names any class
+with setup()/run(case)/close().
 """
 
 
@@ -55,9 +56,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "file with a [dispersion] table")
     p.add_argument("--samples", type=int, help="number of samples (default: the scenario's, 100)")
     p.add_argument("--seed", type=int, help="seed of the draw (default: the scenario's)")
-    p.add_argument("--engine", default="truth",
-                   help="runner: 'truth' (monolithic reference), 'cosim' once registered, or "
-                   "'module:Class' (default: truth)")
+    p.add_argument("--engine", default="cosim",
+                   help="runner: 'cosim' (the FMUs, default), 'truth' (monolithic reference) "
+                   "or 'module:Class'")
     p.add_argument("--engine-option", action="append", type=_option, default=[],
                    metavar="KEY=VALUE", help="keyword option of the runner (JSON value), "
                    "repeatable; part of the campaign's identity")

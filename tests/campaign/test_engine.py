@@ -172,7 +172,8 @@ def test_cli_bad_input_exits_2_with_the_field(capsys, tmp_path):
     assert main(["mc", "table9", "--db", db]) == 2
     assert "scenario" in capsys.readouterr().err
     assert main(["mc", "table3", "--samples", "1", "--scheduler", "tcp://127.0.0.1:9",
-                 "--connect-timeout", "1", "--db", db, "--no-progress"]) == 2
+                 "--engine", CLOSED_FORM, "--connect-timeout", "1", "--db", db,
+                 "--no-progress"]) == 2
     assert "scheduler" in capsys.readouterr().err
     assert main(["report", "--db", str(tmp_path / "none.db")]) == 2
     assert "db" in capsys.readouterr().err

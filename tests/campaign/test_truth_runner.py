@@ -1,5 +1,6 @@
-"""End to end with the real monolithic reference runner (``--engine truth``) on a short
-maneuver: through the workers, the metrics are bit for bit those of ``simulate_truth``."""
+"""End to end with the real runners on short maneuvers: the monolithic reference
+(``--engine truth``; through the workers, bit for bit ``simulate_truth``) and the
+co-simulation of the FMUs (``--engine cosim``, the default)."""
 
 from __future__ import annotations
 
@@ -105,3 +106,25 @@ def test_cli_mc_truth_then_report(tmp_path, short_scenario, capsys):
     assert rc == 0
     text = (tmp_path / "rep" / "report.md").read_text()
     assert "short3" in text and "engine `truth`" in text
+
+
+def test_cosim_engine_end_to_end_agrees_with_the_truth_runner(tmp_path, short_scenario):
+    """The default engine: the FMUs through a worker; close to the reference on 300 s."""
+    from cosim.campaign.runner import DEFAULT_ENGINE
+
+    assert DEFAULT_ENGINE == "cosim"
+    spec = CampaignSpec.from_scenario(short_scenario, samples=1, strategies=["rtac"])
+    assert spec.engine == "cosim"
+    with ResultStore(tmp_path / "r.db") as store:
+        s = run_campaign(spec, store, workers=1, progress=False)
+        (row,) = store.samples(s.campaign.id)
+    assert row.status == "ok" and row.engine == "cosim", row.error
+    assert row.nominal_version.endswith("/h=1")
+    case, _ = load_scenario(short_scenario).sample_case("rtac", 0)
+    ref = TruthRunner()
+    ref.setup()
+    truth = ref.run(case)
+    # The same sample and strategy (not a check of the co-simulation's accuracy, which its
+    # own tests make): the fast initial transient of this case differs by ~1 % at h = 1 s.
+    for m in ("h_cmg_error", "attitude_error_deg", "H_error"):
+        assert row.metrics[m] == pytest.approx(getattr(truth, m), rel=0.05), m
