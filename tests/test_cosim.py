@@ -91,7 +91,7 @@ def test_unconnected_input_is_an_error(nominal, fmu_dir):
 def test_type_mismatch_and_double_feed_are_errors(nominal, fmu_dir):
     system = zpm_system(SC.case("rtac"), nominal, fmu_dir=fmu_dir)
     system.connections.append(Connection("cmg", "envelope_active", "plant", "tau_env_B[1]"))
-    with pytest.raises(SSPError, match="type mismatch|already fed"):
+    with pytest.raises(SSPError, match=r"type mismatch|already fed"):
         Master(system)
 
 

@@ -1,10 +1,13 @@
 """Monolithic closed-loop truth model: plant + CMG limits + environment + guidance, one ODE.
 
-The state is ``x = [sigma_BO, omega_BI_B, h_cmg_B]`` (Eq. 2-4). The CMG limits are
-non-smooth, so the integration is split at every switch of the limiter's mode
-(envelope sliding on/off, rate limit on/off, MRP shadow switch), located by ``solve_ivp``
-events. Inside a segment the right-hand side is smooth, and the result converges as the
-tolerance tightens instead of stalling at the kinks.
+The state is ``x = [sigma_BO, omega_BI_B, h_cmg_B]`` (Eq. 2-4). The momentum-envelope
+limit is discontinuous (the outward part of the command is cut on ``|h| = h_max``), so the
+integration is split where the envelope mode switches (sliding on/off) and at MRP shadow
+switches, located by ``solve_ivp`` events; inside a segment the right-hand side is smooth in
+the envelope. The rate limit is a saturation, continuous in the state, so it needs no event:
+treating it as a mode made the integrator chatter along the surface
+``|h_dot_cmd| = hdot_max`` when the loop rides the limit. Results converge as the tolerance
+tightens (tests/test_truth.py).
 
 This is the reference every co-simulation result is compared with.
 """
@@ -128,7 +131,6 @@ class _Loop:
         self.h_max = m.cmg.h_max
         self.hdot_max = m.cmg.hdot_max
         self.envelope = False
-        self.rate = False
         self.n_rhs = 0
         self._key: tuple[float, bytes] | None = None
         self._val: tuple[np.ndarray, ...] = ()
@@ -147,8 +149,9 @@ class _Loop:
         if self.envelope:
             e = h / np.linalg.norm(h)
             hd = hd - (hd @ e) * e
-        if self.rate:
-            hd = hd * (self.hdot_max / np.linalg.norm(hd))
+        rate = float(np.linalg.norm(hd))
+        if rate > self.hdot_max:  # continuous saturation (Eq. 6)
+            hd = hd * (self.hdot_max / rate)
         u = hd + gyro
         tau = self.env.total_B(s, t)
         w_dot = self.J_inv @ (tau - u - cross(w, self.J @ w))
@@ -167,14 +170,6 @@ class _Loop:
             return float(self.evaluate(t, x)[2] @ h) / float(np.linalg.norm(h))
         return float(np.linalg.norm(x[6:9])) - self.h_max
 
-    def ev_rate(self, t: float, x: np.ndarray) -> float:
-        hd_raw = self.evaluate(t, x)[2]
-        if self.envelope:
-            h = x[6:9]
-            e = h / np.linalg.norm(h)
-            hd_raw = hd_raw - (hd_raw @ e) * e
-        return float(np.linalg.norm(hd_raw)) - self.hdot_max
-
     @staticmethod
     def ev_shadow(t: float, x: np.ndarray) -> float:
         return float(x[0:3] @ x[0:3]) - 1.0
@@ -182,14 +177,11 @@ class _Loop:
     def set_modes(self, t: float, x: np.ndarray) -> None:
         """Choose the modes that hold just after (t, x)."""
         self.envelope = False
-        self.rate = False
         self._key = None
         h = x[6:9]
         hd_raw = self.evaluate(t, x)[2]
         if np.linalg.norm(h) >= self.h_max * (1 - 1e-12) and hd_raw @ h > 0.0:
             self.envelope = True
-        self._key = None
-        self.rate = self.ev_rate(t, x) > 0.0
         self._key = None
 
     def events(self) -> list[Callable[[float, np.ndarray], float]]:
@@ -197,18 +189,14 @@ class _Loop:
         def envelope(t: float, x: np.ndarray) -> float:
             return self.ev_envelope(t, x)
 
-        def rate(t: float, x: np.ndarray) -> float:
-            return self.ev_rate(t, x)
-
         def leave_short_set(t: float, x: np.ndarray) -> float:
             return self.ev_shadow(t, x)
 
         envelope.direction = -1.0 if self.envelope else 1.0  # type: ignore[attr-defined]
-        rate.direction = -1.0 if self.rate else 1.0  # type: ignore[attr-defined]
         leave_short_set.direction = 1.0  # type: ignore[attr-defined]
-        for ev in (envelope, rate, leave_short_set):
+        for ev in (envelope, leave_short_set):
             ev.terminal = True  # type: ignore[attr-defined]
-        return [envelope, rate, leave_short_set]
+        return [envelope, leave_short_set]
 
 
 def simulate_truth(case: Case, nominal: NominalLike,
@@ -270,13 +258,11 @@ def simulate_truth(case: Case, nominal: NominalLike,
                 fired = [i for i, te in enumerate(sol.t_events) if te.size]
                 if 0 in fired:
                     loop.envelope = not loop.envelope
-                if 1 in fired:
-                    loop.rate = not loop.rate
-                if 2 in fired or x[0:3] @ x[0:3] > 1.0:
+                if 1 in fired or x[0:3] @ x[0:3] > 1.0:
                     x[0:3] = shadow(x[0:3])
                 loop._key = None
         if t_break in wanted:
-            recorded[t_break] = (x.copy(), loop.envelope, loop.rate)
+            recorded[t_break] = (x.copy(), loop.envelope)
     series = _record(loop, [recorded[tk] for tk in t_out.tolist()], t_out)
     final = series["x"][-1]
     metrics = terminal_metrics(final[0:3], final[3:6], final[6:9], case.J_true,
@@ -293,12 +279,12 @@ def _breakpoints(nominal: NominalLike, t0: float, tf: float, t_out: np.ndarray) 
     return pts.tolist()
 
 
-def _modes_at(loop: _Loop, t: float, x: np.ndarray) -> tuple[bool, bool]:
+def _modes_at(loop: _Loop, t: float, x: np.ndarray) -> tuple[bool]:
     loop.set_modes(t, x)
-    return loop.envelope, loop.rate
+    return (loop.envelope,)
 
 
-def _record(loop: _Loop, states: list[tuple[np.ndarray, bool, bool]], t_out: np.ndarray
+def _record(loop: _Loop, states: list[tuple[np.ndarray, bool]], t_out: np.ndarray
             ) -> dict[str, np.ndarray]:
     """Re-evaluate the loop at the recording times, each in its own limiter mode."""
     keys = ("sigma_BO", "omega_BI_B", "h_cmg_B", "H_O", "delta_H_O", "delta_sigma",
@@ -306,9 +292,13 @@ def _record(loop: _Loop, states: list[tuple[np.ndarray, bool, bool]], t_out: np.
     out: dict[str, list] = {k: [] for k in keys}
     out["x"] = []
     flags_env, flags_rate = [], []
-    for tk, (x, env_mode, rate_mode) in zip(t_out.tolist(), states, strict=True):
-        loop.envelope, loop.rate, loop._key = env_mode, rate_mode, None
-        _, u_cmd, _, hd, tau = loop.evaluate(tk, x)
+    for tk, (x, env_mode) in zip(t_out.tolist(), states, strict=True):
+        loop.envelope, loop._key = env_mode, None
+        _, u_cmd, hd_raw, hd, tau = loop.evaluate(tk, x)
+        if env_mode:
+            e = x[6:9] / np.linalg.norm(x[6:9])
+            hd_raw = hd_raw - (hd_raw @ e) * e
+        rate_mode = bool(np.linalg.norm(hd_raw) > loop.hdot_max)
         g = loop.guidance.command(tk, x[0:3], x[3:6], x[6:9])
         s, w, h = x[0:3], x[3:6], x[6:9]
         out["x"].append(x)

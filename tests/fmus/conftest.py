@@ -20,7 +20,6 @@ from fmpy.fmi2 import (
 )
 
 
-
 @pytest.fixture(scope="session")
 def extracted(built_fmus: dict[str, Path], tmp_path_factory: pytest.TempPathFactory
               ) -> dict[str, Path]:
