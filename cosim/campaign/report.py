@@ -329,7 +329,8 @@ def plot_distribution(stats: CampaignStats, paper: Mapping[str, Any], path: Path
             ax.grid(True, which="both", alpha=0.2)
         if axes[0].get_legend_handles_labels()[0]:
             axes[0].legend(fontsize=7)
-        fig.suptitle(f"{stats.campaign.title}: samples (dots), paper (black)", fontsize=10)
+        fig.suptitle(f"{stats.campaign.title}: samples (dots), paper (black)", fontsize=10,
+                     y=1.03)
         _atomic_savefig(fig, path)
     finally:
         plt.close(fig)
