@@ -179,6 +179,10 @@ def test_cli_bad_input_exits_2_with_the_field(capsys, tmp_path):
     assert "db" in capsys.readouterr().err
 
 
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_cli_interrupted_by_a_signal_then_resumed(tmp_path, sig):
     """`zpm mc` in its own process, SIGINT or SIGTERM after a few commits, then `--resume`."""
@@ -187,8 +191,10 @@ def test_cli_interrupted_by_a_signal_then_resumed(tmp_path, sig):
            "2", "--engine", CLOSED_FORM, "--engine-option", "sleep=0.25", "--db", str(db),
            "--no-progress"]
     env = {**os.environ}
+    # A shell without job control starts background jobs with SIGINT ignored, and Python
+    # keeps an ignored SIGINT: give the command the default, as a terminal would.
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True, preexec_fn=_default_sigint)
     try:
         deadline = time.monotonic() + 60
         n = 0
