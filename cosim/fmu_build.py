@@ -42,6 +42,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import tomllib
 import zipfile
 from collections.abc import Iterable, Sequence
@@ -77,6 +78,7 @@ DEFAULT_OPTIONS: dict[str, Any] = {
     "canHandleVariableCommunicationStepSize": True,
     "needsExecutionTool": True,  # a Python 3 interpreter with numpy (and scipy) is needed
 }
+_AST_LOCK = threading.Lock()
 THIRD_PARTY_ALLOWED = frozenset({"numpy", "scipy", "pythonfmu"})
 _FMU_KEYS = frozenset({"script", "models", "data", "extra", "documentation"})
 
@@ -202,7 +204,8 @@ def _import_time_nodes(tree: ast.AST) -> Iterable[ast.AST]:
 def _check_imports(path: Path, allowed: set[str], package_modules: set[str] | None) -> list[str]:
     """Imports of a bundled file that the FMU could not satisfy on a bare host."""
     problems = []
-    tree = ast.parse(path.read_text(), filename=str(path))
+    with _AST_LOCK:  # CPython 3.11's ast.parse is not thread-safe ("recursion depth mismatch")
+        tree = ast.parse(path.read_text(), filename=str(path))
     std = set(sys.stdlib_module_names)
     for node in _import_time_nodes(tree):
         names: list[str] = []
