@@ -1,7 +1,8 @@
 """Campaign benchmark: wall time per maneuver, parallel efficiency of 2 workers against 1.
 
-Prints figures; it is not a test. The same samples run on a local cluster of 1 worker, then
-of 2 workers, in this one run; the results of the two must be bit-identical. Efficiency is
+Prints figures; it is not a test. The same samples run on a local cluster of 1 worker and
+of 2 workers, in this one run (``--repeat`` times each, in ABBA order, the fastest counts);
+the results of all runs must be bit-identical. Efficiency is
 ``T1 / (2 T2)`` over the time from the first submitted sample to the last result (cluster
 start-up excluded, and shown apart). From the 2-worker time per maneuver it projects the
 whole reproduction (Tables 3-5 of 100 samples x 3 strategies, plus the 9 single runs of
@@ -54,24 +55,39 @@ def scaling(args: argparse.Namespace) -> int:
     n = spec.samples * len(spec.strategies)
     print(f"engine {spec.engine!r}, scenario {spec.scenario}, {spec.samples} samples x "
           f"{len(spec.strategies)} strategies = {n} maneuvers, each on 1 then 2 workers")
+    # ABBA order (1, 2, 2, 1 workers ...) and the fastest of each: a shared machine's load
+    # drifts, and the minimum is the least disturbed measurement.
+    order = [1, 2, 2, 1] * (args.repeat // 2) + [1, 2] * (args.repeat % 2)
+    runs: dict[int, list[tuple[CampaignSummary, list]]] = {1: [], 2: []}
     with tempfile.TemporaryDirectory() as tmp:
-        s1, b1 = _campaign(spec, Path(tmp) / "w1.db", 1)
-        print(_line("1 worker ", s1), flush=True)
-        s2, b2 = _campaign(spec, Path(tmp) / "w2.db", 2)
-        print(_line("2 workers", s2), flush=True)
-    t1, t2 = s1.wall_time - s1.startup_time, s2.wall_time - s2.startup_time
+        for k, w in enumerate(order):
+            s, bits = _campaign(spec, Path(tmp) / f"run{k}.db", w)
+            runs[w].append((s, bits))
+            print(_line(f"{w} worker{'s' if w > 1 else ' '}", s), flush=True)
+
+    def run_time(s: CampaignSummary) -> float:
+        return s.wall_time - s.startup_time
+
+    s1, b1 = min(runs[1], key=lambda r: run_time(r[0]))
+    s2, b2 = min(runs[2], key=lambda r: run_time(r[0]))
+    identical = all(b == b1 for _, b in runs[1] + runs[2])
+    b2 = b1 if identical else b2
+    t1, t2 = run_time(s1), run_time(s2)
     eff = t1 / (2.0 * t2)
     eff_total = s1.wall_time / (2.0 * s2.wall_time)
-    per_runner = s1.sample_time / max(s1.ok, 1)
-    print(f"runner time per ok maneuver (inside the worker, 1-worker run): {per_runner:.2f} s")
+    print(f"fastest of {len(runs[1])} and {len(runs[2])}: 1 worker {t1:.1f} s, 2 workers "
+          f"{t2:.1f} s")
+    print(f"runner time per ok maneuver (inside the worker): 1-worker run "
+          f"{s1.sample_time / max(s1.ok, 1):.2f} s, 2-worker run "
+          f"{s2.sample_time / max(s2.ok, 1):.2f} s")
     print(f"parallel efficiency 2 vs 1 workers: {100 * eff:.1f} % (target >= 80 %); "
           f"with cluster start-up: {100 * eff_total:.1f} %")
-    print(f"results of 1 and 2 workers bit-identical: {b1 == b2}")
+    print(f"results of every run bit-identical: {identical}")
     total = 3 * 100 * 3 + N_SINGLE_RUNS
     proj = total * t2 / n
     print(f"projected whole reproduction ({total} maneuvers) on 2 workers: {proj / 60:.1f} min "
           f"(target <= 15 min, ambition <= 5 min)")
-    return 0 if b1 == b2 else 1
+    return 0 if identical else 1
 
 
 def full(args: argparse.Namespace) -> int:
@@ -111,9 +127,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scenario", default="table4", help="Monte-Carlo scenario (table4)")
     p.add_argument("--samples", type=int, default=4, help="samples per strategy (4)")
     p.add_argument("--strategy", action="append", help="strategies (default: all three)")
+    p.add_argument("--repeat", type=int, default=2,
+                   help="runs of each worker count, in ABBA order; the fastest counts (2)")
     p.add_argument("--full", action="store_true", help="run the whole reproduction")
     p.add_argument("--workers", type=int, default=2, help="workers for --full (2)")
     args = p.parse_args(argv)
+    if args.repeat < 1 or args.samples < 1 or args.workers < 1:
+        p.error("--repeat, --samples and --workers must be >= 1")
     return full(args) if args.full else scaling(args)
 
 
