@@ -27,14 +27,18 @@ def fmt(x: float | None) -> str:
     """Four significant digits, as the paper prints them; '-' when absent."""
     if x is None:
         return "-"
-    return f"{x:.4g}" if 1e-3 <= abs(x) < 1e5 or x == 0 else f"{x:.4e}"
+    if x == 0 or 1e-3 <= abs(x) < 1e4:
+        return f"{x:.4g}"
+    if 1e4 <= abs(x) < 1e6:
+        return f"{x:.0f}"
+    return f"{x:.4e}"
 
 
 def format_single_table(title: str, ours: Mapping[Strategy, Mapping[str, float]],
                         paper: Mapping[Strategy, Mapping[str, float | None]],
                         strategies: Sequence[Strategy]) -> str:
     """Markdown table: one row per strategy, each metric as 'ours (paper)'."""
-    head = "| strategy | " + " | ".join(METRIC_LABELS[m] + " ours (paper)"
+    head = "| strategy | " + " | ".join(METRIC_LABELS[m].replace("|", "\\|") + " ours (paper)"
                                         for m in TERMINAL_METRIC_NAMES) + " |"
     rule = "|---" * (len(TERMINAL_METRIC_NAMES) + 1) + "|"
     rows = [f"**{title}**", "", head, rule]
