@@ -44,6 +44,7 @@ __all__ = [
     "NominalDataError",
     "NominalSample",
     "NominalTrajectory",
+    "content_hash",
     "default_nominal_path",
     "load_default_nominal",
 ]
@@ -67,11 +68,10 @@ def default_nominal_path() -> Path:
     return Path(__file__).resolve().parent / "data" / f"nominal_v{FORMAT_VERSION}.npz"
 
 
-def _content_hash(arrays: dict[str, np.ndarray]) -> str:
+def content_hash(arrays: dict[str, np.ndarray]) -> str:
     """SHA-256 of the arrays (names, dtypes, shapes, bytes; sorted by name).
 
-    Same definition as ``zpm_models.planner.content_hash`` (kept here so that this module
-    does not import the planner, which needs CasADi).
+    The planner writes it into the metadata; :meth:`NominalTrajectory.load` checks it.
     """
     hsh = hashlib.sha256()
     for name in sorted(arrays):
@@ -238,7 +238,7 @@ class NominalTrajectory:
         if version != FORMAT_VERSION:
             raise NominalDataError(
                 f"{p}: format version {version!r}, this code reads version {FORMAT_VERSION}")
-        h = _content_hash(arrays)
+        h = content_hash(arrays)
         if h != metadata.get("content_hash"):
             raise NominalDataError(
                 f"{p}: content hash {h[:12]}... does not match the metadata "

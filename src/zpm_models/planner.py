@@ -46,7 +46,6 @@ Only this module and :mod:`zpm_models.casadi_model` import CasADi.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import io
 import json
 import math
@@ -72,6 +71,7 @@ from .mrp import (
     principal_angle_between,
     quat_from_mrp,
 )
+from .nominal import content_hash
 
 __all__ = [
     "FORMAT_VERSION",
@@ -724,18 +724,6 @@ def build_nominal_data(mission: MissionData, sol: OCPSolution, settings: Planner
         "colloc_t": sol.t_nodes, "colloc_x": sol.x_nodes, "colloc_hdot": sol.hdot,
         "colloc_mesh": sol.mesh,
     }
-
-
-def content_hash(arrays: dict[str, np.ndarray]) -> str:
-    """SHA-256 of the arrays (names, dtypes, shapes, bytes; sorted by name)."""
-    hsh = hashlib.sha256()
-    for name in sorted(arrays):
-        a = np.ascontiguousarray(arrays[name])
-        hsh.update(name.encode())
-        hsh.update(str(a.dtype).encode())
-        hsh.update(str(a.shape).encode())
-        hsh.update(a.tobytes())
-    return hsh.hexdigest()
 
 
 # ---------------------------------------------------------------------------- driver
