@@ -152,7 +152,7 @@ class ZpmGuidance(ZpmSlave):
             self.error("outputs", f"u_cmd_dot_B not finite at t = {t!r} s")
             return
         self._errors.pop("outputs", None)
-        nom = _NOM.sample(t)
+        nom = out.nominal  # sampled once per evaluation (hot path)
         for vr, vec in ((self.vr_u, out.u_cmd_B), (self.vr_ud, u_dot),
                         (self.vr_dH, out.delta_H_O), (self.vr_ds, out.adjusted.delta_sigma),
                         (self.vr_sh, out.adjusted.sigma_hat), (self.vr_sn, nom.sigma_BO),

@@ -206,6 +206,7 @@ class GuidanceOutput(NamedTuple):
     u_cmd_B: np.ndarray  # [Nm] commanded CMG torque (u of Eq. 3-4)
     delta_H_O: np.ndarray  # [Nms] total-momentum error H^o - H~^o
     adjusted: AdjustedTrajectory  # delta_sigma, sigma_hat and derivatives
+    nominal: Any  # the nominal sample at this time (NominalSample)
 
 
 @dataclass(frozen=True)
@@ -273,5 +274,5 @@ class GuidanceController:
         if not np.all(np.isfinite(u)):
             raise FloatingPointError(
                 f"guidance: non-finite command at t = {t:g} s (sigma_BO = {sigma_BO.tolist()})")
-        return GuidanceOutput(u, dH, adj)
+        return GuidanceOutput(u, dH, adj, nom)
 
