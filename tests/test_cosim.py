@@ -57,14 +57,17 @@ def test_rtac_eliminates_the_error(cosim_41, nominal):
     assert np.linalg.norm(h - nominal.sample(6000.0).h_cmg_B) < 2.0
 
 
-def test_results_converge_as_the_step_shrinks(cosim_41, truth_41, nominal, fmu_dir):
+def test_results_converge_as_the_step_shrinks(truth_41, nominal, fmu_dir):
+    """Second order in the step. At h = 1 s a higher-order term of opposite sign still
+    competes (errors -0.25, +0.10, +0.026 Nms along the same direction at h = 1, 0.5,
+    0.25 s), so the order is measured where the expansion holds: h = 0.5 -> 0.25 s."""
     x = truth_41[Strategy.RTAC].series["x"][-1]
-    half = run(SC.case("rtac"), nominal, fmu_dir, STEP / 2,
-               record=["cmg.h_cmg_B", "plant.sigma_BO", "plant.omega_BI_B"], every=1000)
-    err_h = np.linalg.norm(final_state(cosim_41[Strategy.RTAC])[2] - x[6:9])
-    err_half = np.linalg.norm(final_state(half)[2] - x[6:9])
-    order = np.log2(err_h / err_half)
-    assert order > 1.4, (err_h, err_half)  # about second order, not the first of a ZOH
+    rec = ["cmg.h_cmg_B", "plant.sigma_BO", "plant.omega_BI_B"]
+    err = [np.linalg.norm(final_state(run(SC.case("rtac"), nominal, fmu_dir, h, record=rec,
+                                          every=10**6))[2] - x[6:9])
+           for h in (STEP / 2, STEP / 4)]
+    order = np.log2(err[0] / err[1])
+    assert order > 1.7, err  # about second order, not the first of a ZOH
 
 
 def test_communication_points_on_an_integer_grid(cosim_41):

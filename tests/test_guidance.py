@@ -148,3 +148,37 @@ def test_known_inertia_error_starts_with_zero_momentum_error():
     np.testing.assert_allclose(nominal_momentum_O(nt, 1.1 * J, J),
                                dcm(nt.sigma_BO).T @ (1.1 * J @ nt.omega_BI_B + nt.h_cmg_B),
                                rtol=1e-12)
+
+
+@pytest.mark.parametrize("strategy", list(Strategy))
+@pytest.mark.parametrize("t", [0.0, 37.3, 1234.5, 5999.2])
+def test_command_and_rate_is_the_command_and_its_exact_derivative(strategy, t):
+    """Complex step: the real part is the command, the rate matches a central difference
+    (error O(e^2) ~ 1e-9 relative at e = 0.01 s) far below the forward difference it replaced."""
+    from zpm_models.dynamics import sigma_dot
+    from zpm_models.guidance import GuidanceController
+    from zpm_models.nominal import load_default_nominal
+
+    nom = load_default_nominal()
+    ctrl = GuidanceController.from_mission(M, nom, strategy, J_ctrl=1.03 * M.inertia_B)
+    rng = np.random.default_rng(int(t))
+    n0 = nom.sample(t)
+    s = n0.sigma_BO + rng.normal(size=3) * 2e-3
+    w = n0.omega_BI_B + rng.normal(size=3) * 2e-5
+    h = n0.h_cmg_B + rng.normal(size=3) * 500.0
+    sd, wd, hd = sigma_dot(s, w, N), rng.normal(size=3) * 1e-7, rng.normal(size=3) * 10.0
+    ref = ctrl.command(t, s, w, h)
+    out, u_dot = ctrl.command_and_rate(t, s, w, h, sd, wd, hd)
+    assert not np.iscomplexobj(out.u_cmd_B) and not np.iscomplexobj(out.nominal.C)
+    np.testing.assert_allclose(out.u_cmd_B, ref.u_cmd_B, rtol=0, atol=1e-13 * 300)
+    np.testing.assert_allclose(out.delta_H_O, ref.delta_H_O, rtol=1e-14, atol=1e-9)
+    np.testing.assert_allclose(out.adjusted.sigma_hat, ref.adjusted.sigma_hat, atol=1e-16)
+    np.testing.assert_array_equal(out.nominal.H_O, ref.nominal.H_O)
+    e = 0.01
+    lo = max(t - e, M.t0)  # one-sided at t0 (the nominal is held outside [t0, tf])
+    up = ctrl.command(t + e, s + e * sd, w + e * wd, h + e * hd).u_cmd_B
+    um = ctrl.command(lo, s - (t - lo) * sd, w - (t - lo) * wd, h - (t - lo) * hd).u_cmd_B
+    fd = (up - um) / (t + e - lo)
+    tol = (1e-7 if lo < t else 2e-3) * np.linalg.norm(u_dot)
+    np.testing.assert_allclose(u_dot, fd, rtol=0, atol=tol)
+    assert np.linalg.norm(u_dot) > 1e-3

@@ -94,7 +94,7 @@ def test_dcm_round_trip(s):
 def test_shadow_set_is_same_attitude(s):
     np.testing.assert_allclose(dcm(shadow(s)), dcm(s), atol=1e-10)
     assert np.linalg.norm(short_set(s)) <= 1.0 + 1e-15
-    np.testing.assert_allclose(shadow(shadow(s)), s, rtol=1e-12)
+    np.testing.assert_allclose(shadow(shadow(s)), s, rtol=1e-12, atol=1e-300)  # subnormals
 
 
 def test_shadow_switch_at_180_deg():

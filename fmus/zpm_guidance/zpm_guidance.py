@@ -8,10 +8,10 @@ At the FMU's time ``t`` and the measured ``sigma_BO``, ``omega_BI_B``, ``h_cmg_B
     u    = feedback-linearising tracking of s^                          (Eq. 24-30, 32)
 
 with the nominal trajectory bundled in the FMU. The rate of the command along the motion,
-``u_cmd_dot_B``, is the forward difference of the same law at ``t + eps`` with the state
-moved by ``eps * (sigma_dot, omega_dot, h_cmg_dot)`` (``eps`` << the loop's time scales, so
-its O(eps) error is far below the O(h^2) of the coupling); a master uses it to ramp the
-command over a step. All outputs are direct feedthrough, computed on demand.
+``u_cmd_dot_B``, is exact: the same law evaluated once in complex arithmetic with the state
+moving along ``(1, sigma_dot, omega_dot, h_cmg_dot)`` (complex-step derivative,
+``GuidanceController.command_and_rate``); a master uses it to ramp the command over a
+step. All outputs are direct feedthrough, computed on demand.
 The law itself is zpm_models.guidance (bundled), so this FMU and the truth model share it.
 """
 
@@ -68,9 +68,6 @@ class ZpmGuidance(ZpmSlave):
                        f"the controller's inertia estimate, entry ({i},{j}) (symmetric)",
                        lo=(0.0 if i == j else -math.inf), lo_open=(i == j))
                      for i, j in ((1, 1), (1, 2), (1, 3), (2, 2), (2, 3), (3, 3))]
-        self.vr_eps = r("rate_epsilon", "parameter", 0.05, "s",
-                        "time increment of the forward difference that gives u_cmd_dot_B",
-                        lo=0.0, hi=10.0, lo_open=True)
         b = _M.boundary
         self.vr_sigma = v3("sigma_BO", "input", b.sigma0_BO, "1",
                            "measured MRP of b relative to o")
@@ -88,7 +85,7 @@ class ZpmGuidance(ZpmSlave):
         self.vr_u = v3("u_cmd_B", "output", (0, 0, 0), "N.m",
                        "commanded CMG torque u (Eq. 30), body frame", depends=state)
         self.vr_ud = v3("u_cmd_dot_B", "output", (0, 0, 0), "N.m/s",
-                        "rate of u_cmd_B along the motion (forward difference)",
+                        "rate of u_cmd_B along the motion (exact, complex step)",
                         depends=rates)
         self.vr_dH = v3("delta_H_O", "output", (0, 0, 0), "N.m.s",
                         "total-momentum error H^o - H~^o, orbit frame (Eq. 13)",
@@ -136,18 +133,14 @@ class ZpmGuidance(ZpmSlave):
         w = np.array(v[self.vr_omega:self.vr_omega + 3])
         h = np.array(v[self.vr_h:self.vr_h + 3])
         try:
-            out = ctrl.command(t, s, w, h)
-            eps = v[self.vr_eps]
-            sd = sigma_dot(s, w, _M.orbit_rate)
-            wd = np.array(v[self.vr_wd:self.vr_wd + 3])
-            hd = np.array(v[self.vr_hd:self.vr_hd + 3])
-            up = ctrl.command(t + eps, s + eps * sd, w + eps * wd, h + eps * hd).u_cmd_B
+            out, u_dot = ctrl.command_and_rate(
+                t, s, w, h, sigma_dot(s, w, _M.orbit_rate),
+                np.array(v[self.vr_wd:self.vr_wd + 3]), np.array(v[self.vr_hd:self.vr_hd + 3]))
         except (FloatingPointError, ValueError, ZeroDivisionError) as exc:
             self.error("outputs", f"guidance not finite at t = {t!r} s for sigma_BO = "
                                   f"{s.tolist()}, omega_BI_B = {w.tolist()}, h_cmg_B = "
                                   f"{h.tolist()}: {exc}")
             return
-        u_dot = (up - out.u_cmd_B) / eps
         if not np.all(np.isfinite(u_dot)):
             self.error("outputs", f"u_cmd_dot_B not finite at t = {t!r} s")
             return

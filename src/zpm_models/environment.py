@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import cmath
 import math
 from dataclasses import dataclass, field
 
@@ -88,9 +89,10 @@ class EnvironmentModel:
         v = np.array([self.n * r, 0.0, 0.0])
         if self.rotating_atmosphere:
             u = self.arg_latitude0 + self.n * (t - self.t0)
+            cos_u = cmath.cos(u) if isinstance(u, complex) else math.cos(u)  # complex step
             we_r = self.earth_rate * r
             v = v - we_r * np.array([math.cos(self.inclination),
-                                     math.cos(u) * math.sin(self.inclination), 0.0])
+                                     cos_u * math.sin(self.inclination), 0.0])
         return v
 
     def drag_force_B(self, sigma_BO: np.ndarray, t: float, C_BO: np.ndarray | None = None
@@ -99,7 +101,7 @@ class EnvironmentModel:
         C = dcm(sigma_BO) if C_BO is None else C_BO
         v_B = C @ self.relative_wind_O(t)
         q = 0.5 * self.density * self.drag_coefficient * self.area
-        return -q * np.linalg.norm(v_B) * v_B
+        return -q * np.sqrt(v_B @ v_B) * v_B  # not norm(): analytic for complex steps
 
     def aero_B(self, sigma_BO: np.ndarray, t: float, C_BO: np.ndarray | None = None
                ) -> np.ndarray:

@@ -40,6 +40,9 @@ __all__ = [
 ]
 
 
+_COMPLEX_STEP = 1e-20  # imaginary step of command_and_rate [s]
+
+
 class Strategy(enum.Enum):
     """Trajectory adjusting strategy."""
 
@@ -175,19 +178,19 @@ def tracking_command(sigma_BO: np.ndarray, omega_BI_B: np.ndarray, J: np.ndarray
     s = sigma_BO
     w_o = -n * C[:, 1]  # [BO] [0, -n, 0]
     w_rel = omega_BI_B - w_o
-    ss = float(s @ s)
+    ss = s @ s
 
     def T(x: np.ndarray) -> np.ndarray:  # T(sigma) x
-        return 0.25 * ((1.0 - ss) * x + 2.0 * cross(s, x) + 2.0 * float(s @ x) * s)
+        return 0.25 * ((1.0 - ss) * x + 2.0 * cross(s, x) + 2.0 * (s @ x) * s)
 
     s_dot = T(w_rel)
     v = sigma_hat_ddot + k_p * (s - sigma_hat) + k_d * (s_dot - sigma_hat_dot)
     Rdot_wo = -cross(w_rel, w_o)
-    Tdot_w = 0.5 * (-float(s @ s_dot) * w_rel + cross(s_dot, w_rel)
-                    + float(s @ w_rel) * s_dot + float(s_dot @ w_rel) * s)
+    Tdot_w = 0.5 * (-(s @ s_dot) * w_rel + cross(s_dot, w_rel)
+                    + (s @ w_rel) * s_dot + (s_dot @ w_rel) * s)
     inner = -Tdot_w + T(Rdot_wo) + v
     Tinv_inner = (4.0 / (1.0 + ss) ** 2) * ((1.0 - ss) * inner - 2.0 * cross(s, inner)
-                                            + 2.0 * float(s @ inner) * s)
+                                            + 2.0 * (s @ inner) * s)
     return tau_env_B - cross(omega_BI_B, J @ omega_BI_B) - J @ Tinv_inner
 
 
@@ -273,6 +276,29 @@ class GuidanceController:
                              self.gains.k_d, C_BO)
         if not np.all(np.isfinite(u)):
             raise FloatingPointError(
-                f"guidance: non-finite command at t = {t:g} s (sigma_BO = {sigma_BO.tolist()})")
+                f"guidance: non-finite command at t = {t} s (sigma_BO = {sigma_BO.tolist()})")
         return GuidanceOutput(u, dH, adj, nom)
+
+    def command_and_rate(self, t: float, sigma_BO: np.ndarray, omega_BI_B: np.ndarray,
+                         h_cmg_B: np.ndarray, sigma_dot_BO: np.ndarray,
+                         omega_dot_BI_B: np.ndarray, h_cmg_dot_B: np.ndarray
+                         ) -> tuple[GuidanceOutput, np.ndarray]:
+        """:meth:`command` and its exact rate along the motion ``d u_cmd / dt`` [Nm/s].
+
+        One evaluation in complex arithmetic (complex-step derivative, Squire and Trapp
+        1998): with ``x + i h x_dot`` for ``t`` and the state, ``Im u / h`` is the
+        directional derivative to round-off and ``Re u`` is the command (its error is
+        O(h^2) with ``h = 1e-20``). The law is written to stay analytic for this (no
+        ``abs``, norms as ``sqrt(v @ v)``, see tests/test_guidance_rate.py).
+        """
+        hc = _COMPLEX_STEP
+        out = self.command(complex(t, hc), sigma_BO + (1j * hc) * sigma_dot_BO,
+                           omega_BI_B + (1j * hc) * omega_dot_BI_B,
+                           h_cmg_B + (1j * hc) * h_cmg_dot_B)
+        adj, nom = out.adjusted, out.nominal
+        real = GuidanceOutput(out.u_cmd_B.real, out.delta_H_O.real,
+                              AdjustedTrajectory(*(a.real for a in adj)),
+                              type(nom)(**{k: getattr(nom, k).real
+                                           for k in nom.__dataclass_fields__}))
+        return real, out.u_cmd_B.imag / hc
 

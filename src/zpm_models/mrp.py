@@ -16,6 +16,8 @@ Convention (Schaub and Junkins 2003, used everywhere in zpm-cosim):
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 __all__ = [
@@ -38,10 +40,17 @@ __all__ = [
 ]
 
 
+def _xyz(v: Any) -> Any:
+    """The three components of a 3-vector as Python numbers (real or complex)."""
+    return v.tolist() if isinstance(v, np.ndarray) else (v[0], v[1], v[2])
+
+
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a x b`` of two 3-vectors; several times faster than ``np.cross`` on this size."""
-    a1, a2, a3 = float(a[0]), float(a[1]), float(a[2])
-    b1, b2, b3 = float(b[0]), float(b[1]), float(b[2])
+    """``a x b`` of two 3-vectors; several times faster than ``np.cross`` on this size.
+
+    Real or complex (complex-step safe, see ``GuidanceController.command_and_rate``)."""
+    a1, a2, a3 = _xyz(a)
+    b1, b2, b3 = _xyz(b)
     return np.array([a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1])
 
 
@@ -51,8 +60,9 @@ def skew(v: np.ndarray) -> np.ndarray:
 
 
 def dcm(sigma: np.ndarray) -> np.ndarray:
-    """Direction cosine matrix ``[BO] = R_o^b`` of the MRP ``sigma = sigma_BO``."""
-    s1, s2, s3 = float(sigma[0]), float(sigma[1]), float(sigma[2])
+    """Direction cosine matrix ``[BO] = R_o^b`` of the MRP ``sigma = sigma_BO`` (real or
+    complex)."""
+    s1, s2, s3 = _xyz(sigma)
     ss = s1 * s1 + s2 * s2 + s3 * s3
     d = 1.0 / (1.0 + ss) ** 2
     a = 8.0 * d  # [s x]^2 = s s^T - ss I

@@ -246,9 +246,13 @@ class NominalTrajectory:
         return cls(arrays, metadata, p)
 
     # ------------------------------------------------------------------ evaluation
-    def _locate(self, t: float) -> tuple[int, float]:
-        t = min(max(float(t), self.t0), self.tf)
-        k = bisect.bisect_right(self._tl, t) - 1
+    def _locate(self, t: float | complex) -> tuple[int, float | complex]:
+        """Interval ``k`` and offset ``t - t_k``; a complex ``t`` (complex step) keeps its
+        imaginary part inside ``[t0, tf]`` and loses it where the nominal is held."""
+        tr = t.real if isinstance(t, complex) else float(t)
+        if not self.t0 <= tr <= self.tf:
+            t = tr = min(max(tr, self.t0), self.tf)
+        k = bisect.bisect_right(self._tl, tr) - 1
         if k >= len(self._tl) - 1:
             k = len(self._tl) - 2
         return k, t - self._tl[k]
@@ -262,7 +266,7 @@ class NominalTrajectory:
         ``h_c = R H^o - J omega``.
         """
         k, s = self._locate(t)
-        v = np.array((1.0, s, s * s, s * s * s)) @ self._coef[k]
+        v = np.array((1.0, s, s * s, s * s * s)) @ self._coef[k]  # complex t: complex v
         s1, s2, s3, H1, H2, H3 = v[0:6].tolist()
         d1, d2, d3 = v[33:36].tolist()
         ss = s1 * s1 + s2 * s2 + s3 * s3

@@ -62,13 +62,13 @@ def test_rate_output_is_derivative_along_the_motion(make_slave):
     ctrl = GuidanceController.from_mission(M, NOM, Strategy.RTAC)
     from zpm_models.dynamics import sigma_dot
     sd = sigma_dot(x["sigma_BO"], x["omega_BI_B"], M.orbit_rate)
-    e = 0.5  # independent, wider difference: agrees to second order
+    e = 0.01  # independent central difference: O(e^2) ~ 1e-9 relative
     up = ctrl.command(t + e, x["sigma_BO"] + e * sd, x["omega_BI_B"] + e * wd,
                       x["h_cmg_B"] + e * hd).u_cmd_B
     um = ctrl.command(t - e, x["sigma_BO"] - e * sd, x["omega_BI_B"] - e * wd,
                       x["h_cmg_B"] - e * hd).u_cmd_B
-    np.testing.assert_allclose(u_dot, (up - um) / (2 * e), rtol=1e-3,
-                               atol=1e-4 * np.linalg.norm(u_dot))
+    np.testing.assert_allclose(u_dot, (up - um) / (2 * e), rtol=0,
+                               atol=1e-7 * np.linalg.norm(u_dot))
     assert np.linalg.norm(u_dot) > 0.0
 
 
