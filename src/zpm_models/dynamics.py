@@ -16,8 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .frames import omega_OI_B, omega_OI_O
-from .mrp import T_matrix, cross, dcm
+from .frames import omega_OI_O
+from .mrp import T_times, cross, dcm
+from .vec3 import sub, xyz
 
 __all__ = [
     "H_O_dot",
@@ -32,8 +33,10 @@ __all__ = [
 
 
 def sigma_dot(sigma_BO: np.ndarray, omega_BI_B: np.ndarray, n: float) -> np.ndarray:
-    """Eq. 2: ``sigma_dot = T(sigma) (omega - omega_o)``."""
-    return T_matrix(sigma_BO) @ (omega_BI_B - omega_OI_B(sigma_BO, n))
+    """Eq. 2: ``sigma_dot = T(sigma) (omega - omega_o)``, ``omega_o = -n [BO][:, 1]``."""
+    c1, c2, c3 = dcm(sigma_BO)[:, 1].tolist()
+    w_o = (-n * c1, -n * c2, -n * c3)
+    return np.array(T_times(xyz(sigma_BO), sub(xyz(omega_BI_B), w_o)))
 
 
 def omega_dot(omega_BI_B: np.ndarray, J: np.ndarray, tau_env_B: np.ndarray, u_B: np.ndarray,

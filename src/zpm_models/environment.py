@@ -16,11 +16,13 @@ from __future__ import annotations
 import cmath
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
 from .mission import MissionData, MissionDataError
-from .mrp import cross, dcm
+from .mrp import dcm
+from .vec3 import Mat, Vec, add, cross, dot, mv, rows, scale, xyz
 
 __all__ = ["EnvironmentModel", "disturbance_profile"]
 
@@ -76,37 +78,55 @@ class EnvironmentModel:
             orbit_radius=mission.orbit_radius, t0=mission.t0, tf=mission.tf, v_d_B=vd)
 
     # ------------------------------------------------------------------ pieces
+    @cached_property
+    def _J_rows(self) -> Mat:
+        return rows(self.J_B)
+
+    @cached_property
+    def _r_cp(self) -> Vec:
+        return xyz(self.r_cp_B)
+
+    def _gg(self, C: Mat) -> Vec:
+        z = (C[0][2], C[1][2], C[2][2])
+        return scale(3.0 * self.n**2, cross(z, mv(self._J_rows, z)))
+
+    def _wind_O(self, t: float) -> Vec:
+        r = self.orbit_radius
+        if not self.rotating_atmosphere:
+            return self.n * r, 0.0, 0.0
+        u = self.arg_latitude0 + self.n * (t - self.t0)
+        cos_u = cmath.cos(u) if isinstance(u, complex) else math.cos(u)  # complex step
+        we_r = self.earth_rate * r
+        return (self.n * r - we_r * math.cos(self.inclination),
+                -we_r * cos_u * math.sin(self.inclination), 0.0)
+
+    def _drag(self, C: Mat, t: float) -> Vec:
+        v_B = mv(C, self._wind_O(t))
+        q = 0.5 * self.density * self.drag_coefficient * self.area
+        return scale(-q * dot(v_B, v_B) ** 0.5, v_B)  # not abs(): analytic for complex steps
+
+    def _modelled(self, C: Mat, t: float) -> Vec:
+        return add(self._gg(C), cross(self._r_cp, self._drag(C, t)))
+
     def gravity_gradient_B(self, sigma_BO: np.ndarray, C_BO: np.ndarray | None = None
                            ) -> np.ndarray:
         """``tau_gg = 3 n^2 z x (J z)`` [Nm], body frame."""
-        C = dcm(sigma_BO) if C_BO is None else C_BO
-        z = C[:, 2]
-        return 3.0 * self.n**2 * cross(z, self.J_B @ z)
+        return np.array(self._gg(rows(dcm(sigma_BO) if C_BO is None else C_BO)))
 
     def relative_wind_O(self, t: float) -> np.ndarray:
         """Velocity of the station relative to the air [m/s], orbit frame."""
-        r = self.orbit_radius
-        v = np.array([self.n * r, 0.0, 0.0])
-        if self.rotating_atmosphere:
-            u = self.arg_latitude0 + self.n * (t - self.t0)
-            cos_u = cmath.cos(u) if isinstance(u, complex) else math.cos(u)  # complex step
-            we_r = self.earth_rate * r
-            v = v - we_r * np.array([math.cos(self.inclination),
-                                     cos_u * math.sin(self.inclination), 0.0])
-        return v
+        return np.array(self._wind_O(t))
 
     def drag_force_B(self, sigma_BO: np.ndarray, t: float, C_BO: np.ndarray | None = None
                      ) -> np.ndarray:
         """Drag force [N] in body components."""
-        C = dcm(sigma_BO) if C_BO is None else C_BO
-        v_B = C @ self.relative_wind_O(t)
-        q = 0.5 * self.density * self.drag_coefficient * self.area
-        return -q * np.sqrt(v_B @ v_B) * v_B  # not norm(): analytic for complex steps
+        return np.array(self._drag(rows(dcm(sigma_BO) if C_BO is None else C_BO), t))
 
     def aero_B(self, sigma_BO: np.ndarray, t: float, C_BO: np.ndarray | None = None
                ) -> np.ndarray:
         """Aerodynamic torque ``r_cp x F`` [Nm], body frame."""
-        return cross(self.r_cp_B, self.drag_force_B(sigma_BO, t, C_BO))
+        C = rows(dcm(sigma_BO) if C_BO is None else C_BO)
+        return np.array(cross(self._r_cp, self._drag(C, t)))
 
     def disturbance_B(self, t: float) -> np.ndarray:
         """Eq. 33 disturbance [Nm], body frame."""
@@ -116,8 +136,7 @@ class EnvironmentModel:
     def modelled_B(self, sigma_BO: np.ndarray, t: float, C_BO: np.ndarray | None = None
                    ) -> np.ndarray:
         """Gravity gradient + aerodynamic torque: the model of planner and guidance."""
-        C = dcm(sigma_BO) if C_BO is None else C_BO
-        return self.gravity_gradient_B(sigma_BO, C) + self.aero_B(sigma_BO, t, C)
+        return np.array(self._modelled(rows(dcm(sigma_BO) if C_BO is None else C_BO), t))
 
     def total_B(self, sigma_BO: np.ndarray, t: float, C_BO: np.ndarray | None = None
                 ) -> np.ndarray:

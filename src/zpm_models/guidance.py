@@ -15,8 +15,10 @@ transpose; the feedforward of Eq. 29 is the adjusted ``sigma_hat_ddot`` (Eq. 23)
 
 from __future__ import annotations
 
+import cmath
 import enum
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any, NamedTuple, Protocol
 
 import numpy as np
@@ -24,7 +26,8 @@ import numpy as np
 from .environment import EnvironmentModel
 from .frames import omega_OI_O
 from .mission import GuidanceGains, MissionData, MissionDataError
-from .mrp import cross, dcm, skew
+from .mrp import T_inverse_times, T_times, dcm, skew
+from .vec3 import Vec, add, cross, dot, lin, mtv, mv, rows, scale, sub, xyz
 
 __all__ = [
     "AdjustedTrajectory",
@@ -142,25 +145,28 @@ def trajectory_adjustment(nom: NominalSample, delta_H_O: np.ndarray, R: np.ndarr
     if not active:
         z = np.zeros(3)
         return AdjustedTrajectory(z, z, z, nom.sigma_BO, nom.sigma_dot, nom.sigma_ddot)
-    C, Cd, Cdd = nom.C, nom.C_dot, nom.C_ddot
-    Ct, Cdt = C.T, Cd.T
+    C, Cd, Cdd, Rm = rows(nom.C), rows(nom.C_dot), rows(nom.C_ddot), rows(R)
+    k = -k_a
 
-    def W(v: np.ndarray) -> np.ndarray:  # [omega_o^o x] v with omega_o^o = [0, -n, 0]
-        return np.array([-n * v[2], 0.0, n * v[0]])
+    def W(v: Vec) -> Vec:  # [omega_o^o x] v with omega_o^o = [0, -n, 0]
+        return -n * v[2], 0.0, n * v[0]
 
-    dH = delta_H_O
-    r = R @ dH
+    dH = xyz(delta_H_O)
     WdH = W(dH)
-    rW = R @ WdH
-    ds = -k_a * (Ct @ r)
-    C_ds = C @ ds
-    B2_ds = Ct @ (R @ C_ds)
-    ds_dot = -k_a * (Cdt @ r - Ct @ rW + B2_ds)
-    B3_dH = Cdd.T @ r - 2.0 * (Cdt @ rW) + Ct @ (R @ W(WdH))
-    B4_ds = 2.0 * (Cdt @ (R @ C_ds)) - Ct @ (R @ W(C_ds)) + Ct @ (R @ (Cd @ ds))
-    ds_ddot = -k_a * (B3_dH + B4_ds + Ct @ (R @ (C @ ds_dot)))
-    return AdjustedTrajectory(ds, ds_dot, ds_ddot, nom.sigma_BO + ds, nom.sigma_dot + ds_dot,
-                              nom.sigma_ddot + ds_ddot)
+    r, rW = mv(Rm, dH), mv(Rm, WdH)
+    ds = scale(k, mtv(C, r))
+    C_ds = mv(C, ds)
+    RC_ds = mv(Rm, C_ds)
+    # B1 dH + B2 ds = Cd^T r + C^T (R C ds - R W dH)
+    ds_dot = scale(k, add(mtv(Cd, r), mtv(C, sub(RC_ds, rW))))
+    # B3 dH + B4 ds + B2 ds_dot
+    #   = Cdd^T r + 2 Cd^T (R C ds - R W dH) + C^T R (W W dH - W C ds + Cd ds + C ds_dot)
+    inner = add(add(W(sub(WdH, C_ds)), mv(Cd, ds)), mv(C, ds_dot))
+    ds_ddot = scale(k, add(add(mtv(Cdd, r), scale(2.0, mtv(Cd, sub(RC_ds, rW)))),
+                           mtv(C, mv(Rm, inner))))
+    ds_a, dsd_a, dsdd_a = np.array(ds), np.array(ds_dot), np.array(ds_ddot)
+    return AdjustedTrajectory(ds_a, dsd_a, dsdd_a, nom.sigma_BO + ds_a, nom.sigma_dot + dsd_a,
+                              nom.sigma_ddot + dsdd_a)
 
 
 def tracking_command(sigma_BO: np.ndarray, omega_BI_B: np.ndarray, J: np.ndarray,
@@ -174,24 +180,19 @@ def tracking_command(sigma_BO: np.ndarray, omega_BI_B: np.ndarray, J: np.ndarray
     ``dR_o^b/dt omega_o^o = -(omega - omega_o) x omega_o``. ``C_BO`` may pass ``dcm(sigma)``.
     ``T``, ``dT/dt`` and ``T^-1`` act as the vector forms of :mod:`zpm_models.mrp`.
     """
-    C = dcm(sigma_BO) if C_BO is None else C_BO
-    s = sigma_BO
-    w_o = -n * C[:, 1]  # [BO] [0, -n, 0]
-    w_rel = omega_BI_B - w_o
-    ss = s @ s
-
-    def T(x: np.ndarray) -> np.ndarray:  # T(sigma) x
-        return 0.25 * ((1.0 - ss) * x + 2.0 * cross(s, x) + 2.0 * (s @ x) * s)
-
-    s_dot = T(w_rel)
-    v = sigma_hat_ddot + k_p * (s - sigma_hat) + k_d * (s_dot - sigma_hat_dot)
-    Rdot_wo = -cross(w_rel, w_o)
-    Tdot_w = 0.5 * (-(s @ s_dot) * w_rel + cross(s_dot, w_rel)
-                    + (s @ w_rel) * s_dot + (s_dot @ w_rel) * s)
-    inner = -Tdot_w + T(Rdot_wo) + v
-    Tinv_inner = (4.0 / (1.0 + ss) ** 2) * ((1.0 - ss) * inner - 2.0 * cross(s, inner)
-                                            + 2.0 * (s @ inner) * s)
-    return tau_env_B - cross(omega_BI_B, J @ omega_BI_B) - J @ Tinv_inner
+    C = rows(dcm(sigma_BO) if C_BO is None else C_BO)
+    s, w, Jm = xyz(sigma_BO), xyz(omega_BI_B), rows(J)
+    w_o = (-n * C[0][1], -n * C[1][1], -n * C[2][1])  # [BO] [0, -n, 0]
+    w_rel = sub(w, w_o)
+    s_dot = T_times(s, w_rel)
+    sh, shd, shdd = xyz(sigma_hat), xyz(sigma_hat_dot), xyz(sigma_hat_ddot)
+    v = add(shdd, lin(k_p, sub(s, sh), k_d, sub(s_dot, shd)))
+    Rdot_wo = cross(w_o, w_rel)  # -(w_rel x w_o)
+    Tdot_w = scale(0.5, add(add(lin(-dot(s, s_dot), w_rel, dot(s, w_rel), s_dot),
+                                cross(s_dot, w_rel)), scale(dot(s_dot, w_rel), s)))
+    Tinv_inner = T_inverse_times(s, add(sub(T_times(s, Rdot_wo), Tdot_w), v))
+    u = sub(sub(xyz(tau_env_B), cross(w, mv(Jm, w))), mv(Jm, Tinv_inner))
+    return np.array(u)
 
 
 def nominal_momentum_O(nom: NominalSample, J: np.ndarray,
@@ -255,10 +256,16 @@ class GuidanceController:
         return cls(nominal, Strategy.parse(strategy), gains or mission.gains, J, env,
                    np.array(mission.inertia_B, dtype=float))
 
-    @property
+    @cached_property
     def R(self) -> np.ndarray:
         """Coupling matrix of Eq. 18 for this strategy."""
         return coupling_matrix(self.strategy, self.gains.k_r1, self.gains.k_r2)
+
+    @cached_property
+    def _J_known(self) -> np.ndarray | None:
+        """``J_nominal``, or None when it equals ``J_ctrl`` (then the target is ``H~^o``)."""
+        same = self.J_nominal is None or np.array_equal(self.J_ctrl, self.J_nominal)
+        return None if same else self.J_nominal
 
     def command(self, t: float, sigma_BO: np.ndarray, omega_BI_B: np.ndarray,
                 h_cmg_B: np.ndarray) -> GuidanceOutput:
@@ -266,15 +273,16 @@ class GuidanceController:
         n = self.env_model.n
         nom = self.nominal.sample(t)
         C_BO = dcm(sigma_BO)
-        H_O = C_BO.T @ (self.J_ctrl @ omega_BI_B + h_cmg_B)
-        dH = H_O - nominal_momentum_O(nom, self.J_ctrl, self.J_nominal)
+        H_O = np.array(mtv(rows(C_BO), add(mv(rows(self.J_ctrl), xyz(omega_BI_B)),
+                                           xyz(h_cmg_B))))
+        dH = H_O - nominal_momentum_O(nom, self.J_ctrl, self._J_known)
         adj = trajectory_adjustment(nom, dH, self.R, self.gains.k_a, n,
                                     active=self.strategy is not Strategy.TRADITIONAL)
         tau = self.env_model.modelled_B(sigma_BO, t, C_BO)
         u = tracking_command(sigma_BO, omega_BI_B, self.J_ctrl, tau, n, adj.sigma_hat,
                              adj.sigma_hat_dot, adj.sigma_hat_ddot, self.gains.k_p,
                              self.gains.k_d, C_BO)
-        if not np.all(np.isfinite(u)):
+        if not all(map(cmath.isfinite, u.tolist())):
             raise FloatingPointError(
                 f"guidance: non-finite command at t = {t} s (sigma_BO = {sigma_BO.tolist()})")
         return GuidanceOutput(u, dH, adj, nom)
@@ -292,9 +300,13 @@ class GuidanceController:
         ``abs``, norms as ``sqrt(v @ v)``, see tests/test_guidance_rate.py).
         """
         hc = _COMPLEX_STEP
-        out = self.command(complex(t, hc), sigma_BO + (1j * hc) * sigma_dot_BO,
-                           omega_BI_B + (1j * hc) * omega_dot_BI_B,
-                           h_cmg_B + (1j * hc) * h_cmg_dot_B)
+
+        def step(x: np.ndarray, x_dot: np.ndarray) -> np.ndarray:
+            (a, b, c), (d, e, f) = xyz(x), xyz(x_dot)
+            return np.array((complex(a, hc * d), complex(b, hc * e), complex(c, hc * f)))
+
+        out = self.command(complex(t, hc), step(sigma_BO, sigma_dot_BO),
+                           step(omega_BI_B, omega_dot_BI_B), step(h_cmg_B, h_cmg_dot_B))
         adj, nom = out.adjusted, out.nominal
         real = GuidanceOutput(out.u_cmd_B.real, out.delta_H_O.real,
                               AdjustedTrajectory(*(a.real for a in adj)),

@@ -20,10 +20,15 @@ from typing import Any
 
 import numpy as np
 
+from .vec3 import Vec, add, dot, lin, scale
+from .vec3 import cross as cross3
+
 __all__ = [
     "T_dot",
     "T_inverse",
+    "T_inverse_times",
     "T_matrix",
+    "T_times",
     "cross",
     "dcm",
     "mrp_compose",
@@ -143,6 +148,19 @@ def T_matrix(sigma: np.ndarray) -> np.ndarray:
         [2.0 * (s2 * s1 + s3), c + 2.0 * s2 * s2, 2.0 * (s2 * s3 - s1)],
         [2.0 * (s3 * s1 - s2), 2.0 * (s3 * s2 + s1), c + 2.0 * s3 * s3],
     ])
+
+
+def T_times(s: Vec, x: Vec) -> Vec:
+    """``T(s) x = 1/4 [(1 - s^2) x + 2 s x x + 2 (s . x) s]`` on 3-tuples (vec3 hot path)."""
+    ss = dot(s, s)
+    return scale(0.25, add(lin(1.0 - ss, x, 2.0, cross3(s, x)), scale(2.0 * dot(s, x), s)))
+
+
+def T_inverse_times(s: Vec, x: Vec) -> Vec:
+    """``T(s)^-1 x = 4 / (1 + s^2)^2 [(1 - s^2) x - 2 s x x + 2 (s . x) s]`` on 3-tuples."""
+    ss = dot(s, s)
+    return scale(4.0 / (1.0 + ss) ** 2,
+                 add(lin(1.0 - ss, x, -2.0, cross3(s, x)), scale(2.0 * dot(s, x), s)))
 
 
 def T_inverse(sigma: np.ndarray) -> np.ndarray:
