@@ -79,11 +79,6 @@ def _libcosim() -> None:
 
 
 @pytest.fixture(scope="module")
-def fmu_dir(built_fmus: dict[str, Path]) -> Path:
-    return built_fmus["zpm_plant"].parent
-
-
-@pytest.fixture(scope="module")
 def ssp(tmp_path_factory: pytest.TempPathFactory, nominal, fmu_dir: Path
         ) -> dict[Strategy, Path]:
     """The exported .ssp of Section 4.1, unchanged from `zpm export-ssp`."""
