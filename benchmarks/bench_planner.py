@@ -45,9 +45,9 @@ def main() -> None:
           f"{s['max_hdot_over_plan_limit']:.4f}, |h_c(tf) - Table 1| {s['hf_error']:.2e} Nms")
 
     tic = time.perf_counter()
-    rp = plan(m, PlannerSettings(objective="min_peak"))
-    print(f"min_peak plan: {time.perf_counter() - tic:.2f} s, peak |h_c| "
-          f"{rp.summary()['peak_h']:.1f} Nms (integral: {s['peak_h']:.1f} Nms)")
+    rp = plan(m, PlannerSettings(objective="integral"))
+    print(f"integral plan: {time.perf_counter() - tic:.2f} s, peak |h_c| "
+          f"{rp.summary()['peak_h']:.1f} Nms (min_peak, the default: {s['peak_h']:.1f} Nms)")
 
     nom = load_default_nominal()
     ts = np.random.default_rng(0).uniform(nom.t0, nom.tf, 20000).tolist()

@@ -50,7 +50,7 @@ def test_shipped_file_is_the_mission_of_section_4(nom):
     assert nom.t0 == M.t0 and nom.tf == M.tf
     assert nom.metadata["mission_fingerprint"] == M.fingerprint()
     assert nom.metadata["version"] == 1
-    assert nom.metadata["planner"]["settings"]["objective"] == "integral"
+    assert nom.metadata["planner"]["settings"]["objective"] == "min_peak"
     assert default_nominal_path().stat().st_size < 4e6
 
 

@@ -151,7 +151,7 @@ def test_reference_is_close_to_the_collocation_solution(fresh):
     a = fresh.arrays
     x = fresh.solution.evaluate(a["t"])
     np.testing.assert_allclose(a["sigma_BO"], x[:, 0:3], rtol=0, atol=1e-9)
-    assert np.abs(a["omega_BI_B"] - x[:, 3:6]).max() < 1e-7  # [rad/s]
+    assert np.abs(a["omega_BI_B"] - x[:, 3:6]).max() < 2e-7  # [rad/s], 2e-4 of n
     assert np.abs(a["h_cmg_B"] - x[:, 6:9]).max() < 5.0  # [Nms]
 
 
@@ -192,7 +192,7 @@ def test_write_is_atomic_and_round_trips(fresh, tmp_path):
 
 # ---------------------------------------------------------------- objectives
 def test_min_peak_objective_gives_lower_peak_than_integral():
-    r_int = plan(M, COARSE)
+    r_int = plan(M, COARSE.replace(objective="integral"))
     r_pk = plan(M, COARSE.replace(objective="min_peak"))
     p_int = r_int.summary()["peak_h"]
     p_pk = r_pk.summary()["peak_h"]
@@ -228,7 +228,7 @@ def test_unreachable_boundary_values_end_in_ipopt_status():
     m = M.replace(cmg=CMGLimits(h_max=5400.0, hdot_max=271.16))
     check_mission(m)  # passes the necessary conditions
     with pytest.raises(PlannerError, match="Infeasible_Problem_Detected") as exc:
-        plan(m, COARSE.replace(max_iter=400))
+        plan(m, COARSE.replace(objective="integral", max_iter=400))  # min_peak: iterates on
     assert exc.value.status == "Infeasible_Problem_Detected"
 
 
@@ -313,13 +313,14 @@ def test_stored_nominal_is_converged_in_the_mesh(stored):
     assert np.abs(d["sigma_BO"] - r.arrays["sigma_BO"]).max() < 1e-6
     assert np.abs(d["omega_BI_B"] - r.arrays["omega_BI_B"]).max() < 2e-7
     assert np.abs(d["h_cmg_B"] - r.arrays["h_cmg_B"]).max() < 5.0
-    assert r.summary()["peak_h"] == pytest.approx(stored.metadata["summary"]["peak_h"], abs=1.0)
+    # the min-peak objective is a maximum over the nodes: resolved to 0.05 %
+    assert r.summary()["peak_h"] == pytest.approx(stored.metadata["summary"]["peak_h"], abs=5.0)
 
 
 def test_cli_refuses_to_overwrite_the_shipped_file_with_other_settings(capsys):
     from cosim.cli import main
 
     before = default_data_path().read_bytes()
-    assert main(["plan", "-q", "--objective", "min_peak"]) == 2
+    assert main(["plan", "-q", "--objective", "integral"]) == 2
     assert "--output" in capsys.readouterr().err
     assert default_data_path().read_bytes() == before

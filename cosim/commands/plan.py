@@ -18,8 +18,8 @@ HELP = "plan the momentum-optimal nominal trajectory (CasADi/IPOPT) and write it
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mission", metavar="FILE",
                    help="mission file (.json or .toml); default: the paper's (Section 4)")
-    p.add_argument("--objective", choices=("integral", "min_peak"), default="integral",
-                   help="integral of |h_c|^2 (default) or minimum peak |h_c|")
+    p.add_argument("--objective", choices=("integral", "min_peak"), default="min_peak",
+                   help="minimum peak |h_c| (default) or integral of |h_c|^2")
     p.add_argument("--intervals", type=int, default=None,
                    help="collocation intervals between the end windows")
     p.add_argument("--degree", type=int, default=None, help="Radau collocation degree")

@@ -14,9 +14,10 @@ momentum rate ``hdot = dh_c/dt`` of Eq. 4 (body frame), so that the torque of Eq
 * every Table 1 boundary value is a hard constraint (18 equalities);
 * path constraints ``|h_c| <= h_max`` (Eq. 5) and ``|hdot| <= plan_rate_factor * hdot_max``
   (Eq. 6 tightened to 0.8 hdot_max), in square-norm form;
-* objective ``integral`` (default): ``int h_c^T h_c dt``; or ``min_peak``: minimise an
-  auxiliary bound ``p >= |h_c|^2`` (plus a small multiple of the integral so that the
-  solution is unique).
+* objective ``min_peak`` (default): minimise an auxiliary bound ``p >= |h_c|^2`` (plus a
+  small multiple of the integral so that the solution is unique): the largest CMG momentum
+  margin, "the largest CMGs angular momentum redundancy" the paper asks of the
+  momentum-optimal trajectory (Section 1); or ``integral``: ``int h_c^T h_c dt``.
 
 A small control regularisation ``control_weight * int |hdot|^2 dt`` (scaled units) removes
 singular arcs; it is recorded in the metadata.
@@ -120,7 +121,7 @@ class PlannerSettings:
     Parameters
     ----------
     objective:
-        ``"integral"`` (int h_c^T h_c dt, default) or ``"min_peak"`` (min max |h_c|).
+        ``"min_peak"`` (min max |h_c|, default) or ``"integral"`` (int h_c^T h_c dt).
     n_intervals, degree:
         Collocation mesh: number of intervals between the end windows, and Radau degree.
     end_window, end_interval:
@@ -145,13 +146,13 @@ class PlannerSettings:
         result as the initial guess (0 or None: slerp initial guess only).
     """
 
-    objective: str = "integral"
+    objective: str = "min_peak"
     n_intervals: int = 60
     degree: int = 3
     end_window: float = 150.0
     end_interval: float = 1.0
     end_clustering: float = 0.9
-    control_weight: float = 1e-2
+    control_weight: float = 0.1
     peak_integral_weight: float = 1e-2
     tol: float = 1e-9
     max_iter: int = 3000
@@ -770,7 +771,7 @@ def plan(mission: MissionData | None = None, settings: PlannerSettings | None = 
     mission:
         Mission data; default :func:`zpm_models.mission.paper_mission`.
     settings:
-        Planner settings; default :class:`PlannerSettings` (integral objective).
+        Planner settings; default :class:`PlannerSettings` (min-peak objective).
     verbose:
         Show IPOPT's iteration output.
     progress:

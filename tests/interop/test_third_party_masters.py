@@ -9,17 +9,17 @@ order: the terminal errors halve with the step. Measured against the truth model
 4.1, docs/interop.md "Third-party masters"), terminal |h_c - h_c,truth| [Nms] and attitude
 [deg]:
 
-    master    strategy     T      h = 1 s          h = 0.5 s        h = 0.25 s
-    libcosim  RTAC         6000   90.6  / 0.0125   41.5 / 0.0064    20.0 / 0.0033
-    fmpy.ssp  RTAC         6000   90.6  / 0.0125   41.5 / 0.0064    20.0 / 0.0033
-    libcosim  RTAC          600   13.7  / 0.035     6.2 / 0.018      3.0 / 0.0093
-    fmpy.ssp  RTAC          600  101    / 0.042    47.8 / 0.022     23.3 / 0.011
-    libcosim  traditional  6000   95.8  / 0.0080
-    fmpy.ssp  traditional  6000  100.3  / 0.0080
-    libcosim  traditional   600   13.7  / 0.0074    6.9 / 0.0037
-    fmpy.ssp  traditional   600   20.6  / 0.0092   10.3 / 0.0046
+    master    strategy     T      h = 1 s          h = 0.5 s
+    libcosim  RTAC         6000  129.7  / 0.0143   65.8 / 0.0070
+    fmpy.ssp  RTAC         6000  129.7  / 0.0143
+    libcosim  RTAC          600   26.8  / 0.038    12.1 / 0.020
+    fmpy.ssp  RTAC          600  119.8  / 0.045    55.6 / 0.024
+    libcosim  traditional  6000  153.0  / 0.0098
+    fmpy.ssp  traditional  6000  150.1  / 0.0098
+    libcosim  traditional   600   22.6  / 0.0109   11.4 / 0.0055
+    fmpy.ssp  traditional   600   21.7  / 0.0126   10.9 / 0.0063
 
-(our master: 0.29 Nms / 5e-5 deg at h = 1 s, second order). fmpy.ssp is worse early on
+(our master: 0.09-0.15 Nms / 2.4e-4 deg at h = 1 s, second order). fmpy.ssp is worse early on
 because every connector starts at 0.0: for one step the environment and the guidance see
 sigma = omega = 0 and the plant no torque (with the start compensation of
 ``fmpy_start_compensation``; without it the total momentum starts 6.5e3 Nms short). Under
@@ -61,14 +61,14 @@ MARGIN = 1.5
 # Measured terminal error per second of communication step (first order: err = C h):
 # (master, strategy, horizon) -> (C for |h_c error| [Nms/s], C for the attitude [deg/s]).
 C = {
-    ("libcosim", Strategy.RTAC, 6000.0): (90.6, 0.0129),
-    ("fmpy", Strategy.RTAC, 6000.0): (90.6, 0.0129),
-    ("libcosim", Strategy.RTAC, SHORT): (13.7, 0.0365),
-    ("fmpy", Strategy.RTAC, SHORT): (101.3, 0.0442),
-    ("libcosim", Strategy.TRADITIONAL, 6000.0): (95.8, 0.0080),
-    ("fmpy", Strategy.TRADITIONAL, 6000.0): (100.3, 0.0080),
-    ("libcosim", Strategy.TRADITIONAL, SHORT): (13.7, 0.0074),
-    ("fmpy", Strategy.TRADITIONAL, SHORT): (20.6, 0.0092),
+    ("libcosim", Strategy.RTAC, 6000.0): (131.6, 0.0143),
+    ("fmpy", Strategy.RTAC, 6000.0): (131.6, 0.0143),
+    ("libcosim", Strategy.RTAC, SHORT): (26.8, 0.0404),
+    ("fmpy", Strategy.RTAC, SHORT): (119.8, 0.0480),
+    ("libcosim", Strategy.TRADITIONAL, 6000.0): (153.0, 0.0098),
+    ("fmpy", Strategy.TRADITIONAL, 6000.0): (150.1, 0.0098),
+    ("libcosim", Strategy.TRADITIONAL, SHORT): (22.8, 0.0109),
+    ("fmpy", Strategy.TRADITIONAL, SHORT): (21.8, 0.0126),
 }
 OURS_TOL = (1.0, 1e-3)  # our master at h = 1 s against the truth (tests/test_cosim.py)
 
