@@ -252,6 +252,21 @@ _LOST_ERRORS: tuple[type[BaseException], ...] = (
     Exception, asyncio.CancelledError, concurrent.futures.CancelledError)
 
 
+def _check_nominal(result: dict[str, Any], nominals: set[str], spec: CampaignSpec,
+                   store: ResultStore) -> None:
+    """Refuse an ``ok`` result of another nominal than the campaign's (and learn the first)."""
+    nv = str(result.get("nominal_version") or "")
+    if result.get("status") != "ok" or not nv:
+        return
+    if nominals and nv not in nominals:
+        raise CampaignError(
+            f"nominal_version: campaign {spec.scenario!r} (seed {spec.seed}, engine "
+            f"{spec.engine!r}) in {store.path} holds results of nominal {sorted(nominals)}, "
+            f"but this run computes {nv!r} (the nominal trajectory or step changed since); "
+            f"use --db another file for a new campaign")
+    nominals.add(nv)
+
+
 def run_campaign(spec: CampaignSpec, store: ResultStore, *, resume: bool = False,
                  workers: int | None = None, scheduler: str | None = None,
                  progress: bool = True, connect_timeout: float = 20.0,
@@ -286,7 +301,10 @@ def run_campaign(spec: CampaignSpec, store: ResultStore, *, resume: bool = False
     Raises
     ------
     CampaignError, StoreError
-        Bad input or an unreachable cluster; the message names the field.
+        Bad input or an unreachable cluster; the message names the field. A result computed
+        with another nominal trajectory than the campaign's earlier results (a resume after
+        the shipped nominal changed, or workers running other code) stops the campaign
+        before it is stored: one campaign never mixes nominals.
     """
     from distributed import as_completed
 
@@ -300,6 +318,7 @@ def run_campaign(spec: CampaignSpec, store: ResultStore, *, resume: bool = False
     if not todo:
         return summary
     version = code_version()
+    nominals = store.nominal_versions(info.id)
     t_start = time.perf_counter()
     prepare = functools.partial(prepare_runner, spec.engine, spec.engine_options)
     with _client(workers, scheduler, connect_timeout, prepare) as client, \
@@ -328,6 +347,7 @@ def run_campaign(spec: CampaignSpec, store: ResultStore, *, resume: bool = False
                 except _LOST_ERRORS as exc:
                     result = _lost(spec, strategy, index, exc)
                 fut.release()
+                _check_nominal(result, nominals, spec, store)
                 status, attempts = store.record(info.id, result, version)
                 if status == "ok":
                     if result["status"] == "ok":

@@ -362,6 +362,13 @@ class ResultStore:
                     out.append((s, i))
         return out
 
+    def nominal_versions(self, campaign_id: int) -> set[str]:
+        """The distinct, non-empty ``nominal_version`` of the campaign's ``ok`` samples."""
+        rows = self._conn.execute(
+            "SELECT DISTINCT nominal_version FROM sample WHERE campaign_id = ? "
+            "AND status = 'ok' AND nominal_version != ''", (campaign_id,)).fetchall()
+        return {r[0] for r in rows}
+
     def samples(self, campaign_id: int, status: str | None = None) -> list[SampleRow]:
         """The campaign's sample rows ordered by (strategy, index), optionally one status."""
         q = ("SELECT campaign_id, strategy, sample_index, params, attitude_error_deg, "

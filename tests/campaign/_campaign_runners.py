@@ -64,7 +64,7 @@ class ClosedFormRunner:
 
     def setup(self) -> None:
         type(self).setups += 1
-        self.nominal_version = "closed-form-v1"
+        self.nominal_version = os.environ.get("ZPM_TEST_NOMINAL_VERSION", "closed-form-v1")
         self._log("setup")
 
     def run(self, case: Case) -> TerminalMetrics:

@@ -109,6 +109,32 @@ def test_interrupted_campaign_resumes_without_duplicate_or_missing_sample(tmp_pa
         assert run_campaign(spec, store, resume=True, progress=False).submitted == 0
 
 
+def test_resume_with_another_nominal_is_refused_and_stores_nothing(tmp_path, monkeypatch):
+    """A campaign never mixes nominal trajectories: resuming after the nominal changed stops
+    at the first result, which is not stored, and names the versions and the remedy."""
+    spec = _spec(samples=4)
+    seen = []
+
+    def stop_after_three(result, status):
+        seen.append(result)
+        if len(seen) == 3:
+            raise KeyboardInterrupt
+
+    with ResultStore(tmp_path / "r.db") as store:
+        with pytest.raises(KeyboardInterrupt):
+            run_campaign(spec, store, workers=1, progress=False, on_result=stop_after_three)
+        assert store.nominal_versions(1) == {"closed-form-v1"}
+        monkeypatch.setenv("ZPM_TEST_NOMINAL_VERSION", "closed-form-v2")
+        with pytest.raises(CampaignError, match=r"nominal_version: .*closed-form-v1.*"
+                                                r"closed-form-v2.*--db"):
+            run_campaign(spec, store, resume=True, workers=1, progress=False)
+        assert len(store.samples(1)) == 3
+        assert store.nominal_versions(1) == {"closed-form-v1"}
+        monkeypatch.setenv("ZPM_TEST_NOMINAL_VERSION", "closed-form-v1")
+        s = run_campaign(spec, store, resume=True, workers=1, progress=False)
+        assert s.ok == 3 * 4 - 3 and len(store.samples(1)) == 12
+
+
 def test_deterministic_failure_is_recorded_retried_once_and_the_campaign_completes(tmp_path):
     spec = _spec(fail_on=_h_x(3))
     with ResultStore(tmp_path / "r.db") as store:
