@@ -7,6 +7,7 @@ A folder ``fmus/<name>/`` with an ``fmu.toml`` is an FMU::
     models = ["mission"]           # zpm_models modules to bundle
     data = []                      # glob patterns of files in src/zpm_models/data/ to bundle
     extra = []                     # further files of the folder (.py names must start with stem_)
+    shared = []                    # modules of fmus/_common/ shared by some FMUs (by name)
     documentation = ["readme.md"]  # copied to documentation/ in the .fmu
 
     [options]                      # optional: PythonFMU model options (CoSimulation attributes)
@@ -16,12 +17,14 @@ Bundling. PythonFMU imports the slave module by name once per process, and so do
 with everything the slave imports: two FMUs whose modules share a name silently run the
 first one's code. So every module inside an FMU carries the FMU's stem:
 
-* ``fmus/_common/fmu_common.py`` becomes ``<stem>_common.py``;
+* ``fmus/_common/fmu_common.py`` becomes ``<stem>_common.py``, and a module listed in
+  ``shared`` (``fmus/_common/<name>.py``, e.g. the CMG-array interface of ZpmCmg and
+  ZpmDgcmg) becomes ``<stem>_<name>.py``;
 * the listed ``zpm_models`` modules become the package ``<stem>_models`` (with an empty
   ``__init__``; relative imports between them keep working; the listed data files go to
   ``<stem>_models/data/``);
-* in all bundled sources the whole words ``zpm_models`` and ``fmu_common`` are rewritten to
-  those names.
+* in all bundled sources the whole words ``zpm_models``, ``fmu_common`` and the shared
+  modules' names are rewritten to those names.
 
 The build then checks that every import in the bundle is the standard library, numpy, scipy,
 pythonfmu or a bundled module (the FMU needs no installed project), runs PythonFMU's builder in
@@ -80,7 +83,7 @@ DEFAULT_OPTIONS: dict[str, Any] = {
 }
 _AST_LOCK = threading.Lock()
 THIRD_PARTY_ALLOWED = frozenset({"numpy", "scipy", "pythonfmu"})
-_FMU_KEYS = frozenset({"script", "models", "data", "extra", "documentation"})
+_FMU_KEYS = frozenset({"script", "models", "data", "extra", "shared", "documentation"})
 
 
 class BuildError(RuntimeError):
@@ -98,6 +101,7 @@ class FmuSpec:
     extra: tuple[str, ...] = ()
     documentation: tuple[str, ...] = ()
     options: dict[str, Any] = field(default_factory=dict)
+    shared: tuple[str, ...] = ()
 
     @property
     def stem(self) -> str:
@@ -117,7 +121,12 @@ class FmuSpec:
         if self.models:
             names.add(self.models_package)
         names |= {Path(e).stem for e in self.extra if e.endswith(".py")}
+        names |= {self.shared_module(m) for m in self.shared}
         return names
+
+    def shared_module(self, name: str) -> str:
+        """Bundled name of the shared module ``fmus/_common/<name>.py``."""
+        return f"{self.stem}_{name}"
 
 
 def load_spec(folder: Path) -> FmuSpec:
@@ -142,7 +151,8 @@ def load_spec(folder: Path) -> FmuSpec:
                    models=tuple(fmu.get("models", ())), data=tuple(fmu.get("data", ())),
                    extra=tuple(fmu.get("extra", ())),
                    documentation=tuple(fmu.get("documentation", ())),
-                   options={**DEFAULT_OPTIONS, **data.get("options", {})})
+                   options={**DEFAULT_OPTIONS, **data.get("options", {})},
+                   shared=tuple(fmu.get("shared", ())))
     if not re.fullmatch(r"[a-z][a-z0-9_]*\.py", spec.script):
         raise BuildError(f"{path}: script must be a lower-case Python file name, "
                          f"got {spec.script!r}")
@@ -154,6 +164,13 @@ def load_spec(folder: Path) -> FmuSpec:
         if e.endswith(".py") and not Path(e).stem.startswith(spec.stem + "_"):
             raise BuildError(f"{path}: extra module {e!r} must be named {spec.stem}_*.py "
                              "(module names must be unique per FMU)")
+    for m in spec.shared:
+        if not re.fullmatch(r"[a-z][a-z0-9_]*", m) or m == "fmu_common":
+            raise BuildError(f"{path}: shared module {m!r} must be a module name of "
+                             f"{folder.parent / '_common'} other than fmu_common")
+        if not (folder.parent / "_common" / f"{m}.py").is_file():
+            raise BuildError(f"{path}: shared module {m!r} not found in "
+                             f"{folder.parent / '_common'}")
     for d in spec.documentation:
         if not (folder / d).is_file():
             raise BuildError(f"{path}: documentation file {d!r} not found in {folder}")
@@ -186,6 +203,8 @@ def check_unique(specs: Sequence[FmuSpec]) -> None:
 # ---------------------------------------------------------------------- staging
 def _rewrite(text: str, spec: FmuSpec) -> str:
     text = re.sub(r"\bzpm_models\b", spec.models_package, text)
+    for m in spec.shared:
+        text = re.sub(rf"\b{m}\b", spec.shared_module(m), text)
     return re.sub(r"\bfmu_common\b", spec.common_module, text)
 
 
@@ -241,6 +260,10 @@ def stage(spec: FmuSpec, stage_dir: Path, models_dir: Path = MODELS_DIR
     common = stage_dir / f"{spec.common_module}.py"
     common.write_text(_rewrite(COMMON.read_text(), spec))
     project: list[Path] = [common]
+    for m in spec.shared:
+        dst = stage_dir / f"{spec.shared_module(m)}.py"
+        dst.write_text(_rewrite((spec.folder.parent / "_common" / f"{m}.py").read_text(), spec))
+        project.append(dst)
     pkg_modules: set[str] = set()
     if spec.models:
         pkg = stage_dir / spec.models_package

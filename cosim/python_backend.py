@@ -25,8 +25,7 @@ class PythonSlave:
     def __init__(self, unzip_dir: str | Path, model_identifier: str, instance_name: str,
                  logger: Any = None) -> None:
         resources = Path(unzip_dir) / "resources"
-        script = next(p.stem for p in resources.glob("*.py")
-                      if not p.stem.endswith("_common"))
+        script = (resources / "slavemodule.txt").read_text().strip()  # PythonFMU's record
         if str(resources) not in sys.path:
             sys.path.insert(0, str(resources))
         module = importlib.import_module(script)

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 from typing import Any, ClassVar
 
+from cmg_interface import declare_cmg_array
 from fmu_common import ZpmSlave
 from pythonfmu.default_experiment import DefaultExperiment
 
@@ -44,48 +45,7 @@ class ZpmCmg(ZpmSlave):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
-        r, v3 = self.real, self.vec3
-        self.vr_hmax = r("h_max", "parameter", _M.cmg.h_max, "N.m.s",
-                         "momentum envelope radius (Eq. 5)", lo=0.0, lo_open=True)
-        self.vr_hdmax = r("hdot_max", "parameter", _M.cmg.hdot_max, "N.m",
-                          "bound on |h_dot| (Eq. 6)", lo=0.0, lo_open=True)
-        self.vr_h0 = v3("h0_cmg_B", "parameter", _M.boundary.h0_cmg_B, "N.m.s",
-                        "initial CMG momentum, body frame (Table 1)")
-        self.vr_dtmax = r("max_internal_step", "parameter", 1.0, "s",
-                          "largest internal RK4 step", lo=0.0, hi=1e4, lo_open=True)
-        self.vr_order = self.integer("extrapolation_order", "parameter", 2,
-                                     "order of the input extrapolation over a step: 1 linear "
-                                     "(value and rate), 2 quadratic (curvature from the rates "
-                                     "of the previous step)", lo=1, hi=2)
-        self.vr_u = v3("u_cmd_B", "input", (0.0, 0.0, 0.0), "N.m",
-                       "commanded torque at the step start, body frame (the u of Eq. 3-4)")
-        self.vr_ud = v3("u_cmd_dot_B", "input", (0.0, 0.0, 0.0), "N.m/s",
-                        "rate of u_cmd_B for its linear extrapolation over the step")
-        self.vr_w = v3("omega_BI_B", "input", _M.boundary.omega0_BI_B, "rad/s",
-                       "inertial angular velocity of the station at the step start, body "
-                       "frame (gyroscopic term of Eq. 4)")
-        self.vr_wd = v3("omega_dot_BI_B", "input", (0.0, 0.0, 0.0), "rad/s2",
-                        "rate of omega_BI_B for its linear extrapolation over the step")
-        none: tuple[str, ...] = ()
-        self.vr_h = v3("h_cmg_B", "output", _M.boundary.h0_cmg_B, "N.m.s",
-                       "CMG momentum, body frame", depends=none)
-        self.vr_hd = v3("h_cmg_dot_B", "output", (0, 0, 0), "N.m",
-                        "limited body-frame rate of h_cmg_B at the communication point "
-                        "(from the extrapolated inputs at the step end)", depends=none)
-        self.vr_hdm = v3("h_cmg_dot_mean_B", "output", (0, 0, 0), "N.m",
-                         "mean rate over the last step, (h(t_k+1) - h(t_k)) / h: ramping "
-                         "h_cmg_B(t_k) with it reproduces h_cmg_B(t_k+1) exactly",
-                         depends=none)
-        self.vr_uB = v3("u_B", "output", (0, 0, 0), "N.m",
-                        "delivered torque h_dot + omega x h at the communication point",
-                        depends=none)
-        self.vr_env = self.boolean("envelope_active", "output", False,
-                                   "the envelope limit removed an outward component at the "
-                                   "communication point", depends=none)
-        self.vr_rate = self.boolean("rate_active", "output", False,
-                                    "the rate limit scaled h_dot at the communication point",
-                                    depends=none)
-        self.vr_hn = r("h_cmg_norm", "output", 0.0, "N.m.s", "|h_cmg_B|", depends=none)
+        declare_cmg_array(self, _M)  # the interface shared with ZpmDgcmg
         self._h: list[float] = [0.0, 0.0, 0.0]
         self._hmax = _M.cmg.h_max
         self._hdmax = _M.cmg.hdot_max

@@ -24,6 +24,7 @@ import math
 from typing import Any, ClassVar
 
 import numpy as np
+from cmg_interface import declare_cmg_array
 from fmu_common import ZpmSlave
 from pythonfmu.default_experiment import DefaultExperiment
 
@@ -52,50 +53,20 @@ class ZpmDgcmg(ZpmSlave):
         super().__init__(**kwargs)
         r, v3 = self.real, self.vec3
         # ---- the variables of ZpmCmg, same order (same value references)
-        self.vr_hmax = r("h_max", "parameter", _M.cmg.h_max, "N.m.s",
-                         "momentum envelope radius (Eq. 5), applied to the command",
-                         lo=0.0, lo_open=True)
-        self.vr_hdmax = r("hdot_max", "parameter", _M.cmg.hdot_max, "N.m",
-                          "bound on |h_dot| of the command (Eq. 6)", lo=0.0, lo_open=True)
-        self.vr_h0 = v3("h0_cmg_B", "parameter", _M.boundary.h0_cmg_B, "N.m.s",
-                        "initial CMG momentum, body frame (Table 1); the initial gimbal "
-                        "angles realise it")
-        self.vr_dtmax = r("max_internal_step", "parameter", 1.0, "s",
-                          "largest internal RK4 step", lo=0.0, hi=1e4, lo_open=True)
-        self.vr_order = self.integer("extrapolation_order", "parameter", 2,
-                                     "order of the input extrapolation over a step: 1 linear "
-                                     "(value and rate), 2 quadratic (curvature from the rates "
-                                     "of the previous step)", lo=1, hi=2)
-        self.vr_u = v3("u_cmd_B", "input", (0.0, 0.0, 0.0), "N.m",
-                       "commanded torque at the step start, body frame (the u of Eq. 3-4)")
-        self.vr_ud = v3("u_cmd_dot_B", "input", (0.0, 0.0, 0.0), "N.m/s",
-                        "rate of u_cmd_B for its linear extrapolation over the step")
-        self.vr_w = v3("omega_BI_B", "input", _M.boundary.omega0_BI_B, "rad/s",
-                       "inertial angular velocity of the station at the step start, body "
-                       "frame (gyroscopic term of Eq. 4)")
-        self.vr_wd = v3("omega_dot_BI_B", "input", (0.0, 0.0, 0.0), "rad/s2",
-                        "rate of omega_BI_B for its linear extrapolation over the step")
+        declare_cmg_array(self, _M, describe={
+            "h_max": "momentum envelope radius (Eq. 5), applied to the command",
+            "hdot_max": "bound on |h_dot| of the command (Eq. 6)",
+            "h0_cmg_B": "initial CMG momentum, body frame (Table 1); the initial gimbal "
+                        "angles realise it",
+            "h_cmg_B": "CMG array momentum h_w sum s_i, body frame",
+            "h_cmg_dot_B": "delivered body-frame rate A delta_dot of h_cmg_B at the "
+                           "communication point (from the extrapolated inputs at the step end)",
+            "envelope_active": "the envelope limit removed an outward component of the "
+                               "command at the communication point",
+            "rate_active": "the Eq. 6 rate limit scaled the command at the communication "
+                           "point"})
+        r, v3 = self.real, self.vec3
         none: tuple[str, ...] = ()
-        self.vr_h = v3("h_cmg_B", "output", _M.boundary.h0_cmg_B, "N.m.s",
-                       "CMG array momentum h_w sum s_i, body frame", depends=none)
-        self.vr_hd = v3("h_cmg_dot_B", "output", (0, 0, 0), "N.m",
-                        "delivered body-frame rate A delta_dot of h_cmg_B at the "
-                        "communication point (from the extrapolated inputs at the step end)",
-                        depends=none)
-        self.vr_hdm = v3("h_cmg_dot_mean_B", "output", (0, 0, 0), "N.m",
-                         "mean rate over the last step, (h(t_k+1) - h(t_k)) / h: ramping "
-                         "h_cmg_B(t_k) with it reproduces h_cmg_B(t_k+1) exactly",
-                         depends=none)
-        self.vr_uB = v3("u_B", "output", (0, 0, 0), "N.m",
-                        "delivered torque h_dot + omega x h at the communication point",
-                        depends=none)
-        self.vr_env = self.boolean("envelope_active", "output", False,
-                                   "the envelope limit removed an outward component of the "
-                                   "command at the communication point", depends=none)
-        self.vr_rate = self.boolean("rate_active", "output", False,
-                                    "the Eq. 6 rate limit scaled the command at the "
-                                    "communication point", depends=none)
-        self.vr_hn = r("h_cmg_norm", "output", 0.0, "N.m.s", "|h_cmg_B|", depends=none)
         # ---- extras of the double-gimbal model
         self.vr_hw = r("h_wheel", "parameter", _D.h_wheel, "N.m.s",
                        "wheel momentum of each of the four CMGs (4 h_wheel = saturation)",

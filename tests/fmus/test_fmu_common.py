@@ -372,6 +372,24 @@ def test_bundled_fmus_hold_only_their_own_module_names(built_fmus):
             assert not tops[x] & tops[y]
 
 
+def test_shared_interface_module_is_bundled_under_each_fmus_name(built_fmus, tmp_path):
+    """ZpmCmg and ZpmDgcmg declare their common variables from fmus/_common/cmg_interface.py,
+    each from its own renamed copy; a missing or misnamed shared module is refused."""
+    for name in ("zpm_cmg", "zpm_dgcmg"):
+        with zipfile.ZipFile(built_fmus[name]) as zf:
+            src = zf.read(f"resources/{name}.py").decode()
+            assert f"from {name}_cmg_interface import declare_cmg_array" in src
+            assert f"resources/{name}_cmg_interface.py" in zf.namelist()
+    folder = tmp_path / "fmus" / "zpm_x"
+    folder.mkdir(parents=True)
+    (folder / "zpm_x.py").write_text("")
+    for shared, what in (("nope", "not found"), ("Bad-Name", "must be a module name"),
+                         ("fmu_common", "other than fmu_common")):
+        (folder / "fmu.toml").write_text(f'[fmu]\nscript = "zpm_x.py"\nshared = ["{shared}"]\n')
+        with pytest.raises(BuildError, match=f"shared module .*{what}"):
+            load_spec(folder)
+
+
 def _fake_fmu(tmp_path: Path, models: list[str], data: list[str]) -> tuple[FmuSpec, Path]:
     """A tiny FMU that reads a bundled data file and uses a bundled model module."""
     mdir = tmp_path / "models"
