@@ -156,14 +156,12 @@ def trajectory_adjustment(nom: NominalSample, delta_H_O: np.ndarray, R: np.ndarr
     r, rW = mv(Rm, dH), mv(Rm, WdH)
     ds = scale(k, mtv(C, r))
     C_ds = mv(C, ds)
-    RC_ds = mv(Rm, C_ds)
-    # B1 dH + B2 ds = Cd^T r + C^T (R C ds - R W dH)
-    ds_dot = scale(k, add(mtv(Cd, r), mtv(C, sub(RC_ds, rW))))
-    # B3 dH + B4 ds + B2 ds_dot
-    #   = Cdd^T r + 2 Cd^T (R C ds - R W dH) + C^T R (W W dH - W C ds + Cd ds + C ds_dot)
+    e = sub(mv(Rm, C_ds), rW)  # R C ds - R W dH
+    # B1 dH + B2 ds = Cd^T r + C^T e
+    ds_dot = scale(k, add(mtv(Cd, r), mtv(C, e)))
+    # B3 dH + B4 ds + B2 ds_dot = Cdd^T r + 2 Cd^T e + C^T R (W W dH - W C ds + Cd ds + C ds_dot)
     inner = add(add(W(sub(WdH, C_ds)), mv(Cd, ds)), mv(C, ds_dot))
-    ds_ddot = scale(k, add(add(mtv(Cdd, r), scale(2.0, mtv(Cd, sub(RC_ds, rW)))),
-                           mtv(C, mv(Rm, inner))))
+    ds_ddot = scale(k, add(add(mtv(Cdd, r), scale(2.0, mtv(Cd, e))), mtv(C, mv(Rm, inner))))
     ds_a, dsd_a, dsdd_a = np.array(ds), np.array(ds_dot), np.array(ds_ddot)
     return AdjustedTrajectory(ds_a, dsd_a, dsdd_a, nom.sigma_BO + ds_a, nom.sigma_dot + dsd_a,
                               nom.sigma_ddot + dsdd_a)

@@ -16,11 +16,9 @@ Convention (Schaub and Junkins 2003, used everywhere in zpm-cosim):
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
-from .vec3 import Vec, add, dot, lin, scale
+from .vec3 import Vec, add, dot, lin, scale, xyz
 from .vec3 import cross as cross3
 
 __all__ = [
@@ -45,18 +43,11 @@ __all__ = [
 ]
 
 
-def _xyz(v: Any) -> Any:
-    """The three components of a 3-vector as Python numbers (real or complex)."""
-    return v.tolist() if isinstance(v, np.ndarray) else (v[0], v[1], v[2])
-
-
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``a x b`` of two 3-vectors; several times faster than ``np.cross`` on this size.
 
     Real or complex (complex-step safe, see ``GuidanceController.command_and_rate``)."""
-    a1, a2, a3 = _xyz(a)
-    b1, b2, b3 = _xyz(b)
-    return np.array([a2 * b3 - a3 * b2, a3 * b1 - a1 * b3, a1 * b2 - a2 * b1])
+    return np.array(cross3(xyz(a), xyz(b)))
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -67,7 +58,7 @@ def skew(v: np.ndarray) -> np.ndarray:
 def dcm(sigma: np.ndarray) -> np.ndarray:
     """Direction cosine matrix ``[BO] = R_o^b`` of the MRP ``sigma = sigma_BO`` (real or
     complex)."""
-    s1, s2, s3 = _xyz(sigma)
+    s1, s2, s3 = xyz(sigma)
     ss = s1 * s1 + s2 * s2 + s3 * s3
     d = 1.0 / (1.0 + ss) ** 2
     a = 8.0 * d  # [s x]^2 = s s^T - ss I
