@@ -1,4 +1,5 @@
-"""The interface of a CMG-array FMU (ZpmCmg, and ZpmDgcmg which replaces it), declared once.
+"""What every CMG-array FMU shares (ZpmCmg, and ZpmDgcmg which replaces it): its interface,
+declared once, and the extrapolation of its inputs over a step.
 
 Bundled into the FMUs that list it under ``shared`` in their ``fmu.toml`` (as
 ``<stem>_cmg_interface``). Declaring the variables here, in this order, gives every CMG FMU
@@ -8,7 +9,7 @@ replace the other in a system description; only the descriptions may differ (``d
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 # attribute of the slave -> variable name, in declaration (value reference) order
@@ -81,3 +82,17 @@ def declare_cmg_array(slave: Any, mission: Any, describe: Mapping[str, str] | No
     slave.vr_rate = slave.boolean("rate_active", "output", False, d["rate_active"],
                                   depends=none)
     slave.vr_hn = r("h_cmg_norm", "output", 0.0, "N.m.s", d["h_cmg_norm"], depends=none)
+
+
+def input_curvature(rates: Sequence[float], prev: Sequence[float], order: int) -> list[float]:
+    """Half curvatures of ``u_cmd_B`` and ``omega_BI_B`` over the coming step (6 numbers).
+
+    The inputs are extrapolated as ``x + s x_dot + s^2 q``. With ``order == 2``,
+    ``q = (x_dot - x_dot_prev) / (2 h_prev)`` from ``rates`` (``u_cmd_dot_B``,
+    ``omega_dot_BI_B``) and ``prev = [h_prev, rates of the previous step]``, so the input
+    error over a step is O(h^3); zeros for order 1 or before the first step.
+    """
+    if order != 2 or not prev:
+        return [0.0] * 6
+    hp = prev[0]
+    return [0.5 * (r - p) / hp for r, p in zip(rates, prev[1:], strict=True)]

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from typing import Any, ClassVar
 
-from cmg_interface import declare_cmg_array
+from cmg_interface import declare_cmg_array, input_curvature
 from fmu_common import ZpmSlave
 from pythonfmu.default_experiment import DefaultExperiment
 
@@ -79,14 +79,7 @@ class ZpmCmg(ZpmSlave):
         ud1, ud2, ud3 = v[self.vr_ud:self.vr_ud + 3]
         w1, w2, w3 = v[self.vr_w:self.vr_w + 3]
         wd1, wd2, wd3 = v[self.vr_wd:self.vr_wd + 3]
-        # Quadratic extrapolation: half the curvature from the change of the rates since
-        # the previous step (order 2), so the input error over a step is O(h^3).
-        if self._order == 2 and self._prev:
-            hp = self._prev[0]
-            q = [0.5 * (r - p) / hp for r, p in zip((ud1, ud2, ud3, wd1, wd2, wd3),
-                                                     self._prev[1:], strict=True)]
-        else:
-            q = [0.0] * 6
+        q = input_curvature((ud1, ud2, ud3, wd1, wd2, wd3), self._prev, self._order)
         self._curv = q
         uq1, uq2, uq3, wq1, wq2, wq3 = q
         hmax = self._hmax
