@@ -19,6 +19,9 @@ from zpm_models.truth import Case
 
 MODULE = "_campaign_runners"
 
+#: The closed-form test runner, as an engine import path (what workers import).
+CLOSED_FORM = f"{MODULE}:ClosedFormRunner"
+
 _FACTOR = {"traditional": 1.0, "ltac": 0.1, "rtac": 0.01}
 
 

@@ -12,9 +12,6 @@ HERE = Path(__file__).resolve().parent
 if str(HERE) not in sys.path:
     sys.path.insert(0, str(HERE))
 
-#: The closed-form test runner, as an engine import path.
-CLOSED_FORM = "_campaign_runners:ClosedFormRunner"
-
 
 @pytest.fixture(autouse=True)
 def _workers_import_the_test_runners(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -12,8 +12,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from _campaign_runners import closed_form
-from conftest import CLOSED_FORM
+from _campaign_runners import CLOSED_FORM, closed_form
 
 from cosim.campaign.engine import CampaignSpec, run_campaign
 from cosim.campaign.store import ResultStore

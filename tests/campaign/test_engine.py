@@ -14,8 +14,7 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
-from _campaign_runners import closed_form
-from conftest import CLOSED_FORM
+from _campaign_runners import CLOSED_FORM, closed_form
 
 from cosim.campaign.engine import CampaignError, CampaignSpec, run_campaign
 from cosim.campaign.runner import RunnerError
