@@ -8,6 +8,7 @@ dispersions and the paper's values to print beside ours. Unknown keys are errors
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -22,10 +23,18 @@ from zpm_models.mission import MissionData, MissionDataError
 from zpm_models.mrp import mrp_from_axis_angle
 from zpm_models.truth import Case
 
-__all__ = ["SCENARIO_DIR", "Dispersion", "Scenario", "ScenarioError", "list_scenarios",
-           "load_scenario"]
+__all__ = ["MAX_SAMPLES", "SCENARIO_DIR", "Dispersion", "Scenario", "ScenarioError",
+           "list_scenarios", "load_scenario"]
 
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
+
+#: Upper bound of ``dispersion.samples`` and ``zpm mc --samples`` (per strategy): 10^6
+#: co-simulated maneuvers are about a week on two cores; more is a typo.
+MAX_SAMPLES = 1_000_000
+
+#: A scenario ``name`` becomes an output folder (``results/<name>``): one plain path
+#: component, no separators, no ``..``.
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
 
 
 class ScenarioError(MissionDataError):
@@ -143,6 +152,10 @@ class Scenario:
         for key in ("name", "title"):
             if not isinstance(data.get(key), str):
                 raise ScenarioError(f"{source}: '{key}' must be a string")
+        if not _NAME.fullmatch(data["name"]) or ".." in data["name"]:
+            raise ScenarioError(f"{source}: 'name' must be 1-64 letters, digits, '.', '_' or "
+                                f"'-', starting with a letter or digit, without '..' (it "
+                                f"names the output folder), got {data['name']!r}")
         strategies = data.get("strategies", [s.value for s in Strategy])
         if not isinstance(strategies, list) or not strategies:
             raise ScenarioError(f"{source}: 'strategies' must be a non-empty list")
@@ -188,8 +201,10 @@ class Scenario:
                 pms = (float(pms[0]), float(pms[1]))
             samples = dd.get("samples", 100)
             seed = dd.get("seed", 0)
-            if not isinstance(samples, int) or samples < 1:
-                raise ScenarioError(f"{source}: dispersion.samples must be an integer >= 1")
+            if isinstance(samples, bool) or not isinstance(samples, int) or \
+                    not 1 <= samples <= MAX_SAMPLES:
+                raise ScenarioError(f"{source}: dispersion.samples must be an integer in "
+                                    f"[1, {MAX_SAMPLES}], got {samples!r}")
             if not isinstance(seed, int) or seed < 0:
                 raise ScenarioError(f"{source}: dispersion.seed must be an integer >= 0")
             disp = Dispersion(
@@ -225,10 +240,14 @@ class Scenario:
     @classmethod
     def load(cls, path: str | Path) -> Scenario:
         path = Path(path)
+        if path.is_dir():
+            raise ScenarioError(f"scenario: {path} is a directory, expected a .toml file")
         try:
             data = tomllib.loads(path.read_text())
         except tomllib.TOMLDecodeError as exc:
             raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ScenarioError(f"scenario: cannot read {path}: {exc}") from None
         return cls.from_dict(data, source=str(path))
 
 
@@ -240,6 +259,9 @@ def list_scenarios() -> list[str]:
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """A shipped scenario by name (``4.1``, ``table3``) or any scenario file by path."""
     p = Path(name_or_path)
+    if p.is_dir():
+        raise ScenarioError(f"scenario: {p} is a directory, expected a scenario name "
+                            f"{list_scenarios()} or a .toml file")
     if p.suffix == ".toml" and p.exists():
         return Scenario.load(p)
     candidate = SCENARIO_DIR / f"{name_or_path}.toml"

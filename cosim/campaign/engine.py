@@ -8,11 +8,17 @@
   scenario text (so remote workers need no scenario file), runs it with its cached runner
   (:mod:`cosim.campaign.runner`) and returns the metrics. The main process commits every
   result to the :class:`~cosim.campaign.store.ResultStore` as it arrives.
-* A sample whose run raises, or whose worker dies (``KilledWorker``, a lost connection or a
-  cancelled future), is recorded as failed with the error and submitted once more; the
-  campaign completes either way. On the local cluster the scheduler's
-  ``allowed-failures`` is 0, so the death of a worker reaches the store instead of being
-  retried silently by dask.
+* A sample whose run raises (its own error) is recorded as ``failed`` and submitted once
+  more; after :data:`~cosim.campaign.store.MAX_ATTEMPTS` such runs it stays failed.
+* A run lost with its worker (``KilledWorker``, a lost connection, a cancelled future) is
+  not the sample's failure: it is recorded as ``lost`` (not charged) and run again, up to
+  :data:`MAX_LOST_PER_CALL` times per call; ``resume=True`` reruns whatever is still lost.
+  On the local cluster the scheduler's ``allowed-failures`` is 0, so the death of a worker
+  reaches the store instead of being retried silently by dask.
+* One driver per campaign: the driver holds the campaign's lease in the store
+  (:meth:`~cosim.campaign.store.ResultStore.held_lease`) and commits only while it does.
+* The to-do list is streamed from the store and at most a few tasks per worker are in
+  flight, so the memory does not grow with the number of samples.
 * An interrupted campaign loses only the samples that were running; ``resume=True``
   continues with the samples that are not ``ok`` and have not failed twice.
 """
@@ -24,6 +30,9 @@ import concurrent.futures
 import contextlib
 import dataclasses
 import functools
+import inspect
+import json
+import math
 import os
 import subprocess
 import time
@@ -41,8 +50,20 @@ from cosim.campaign.runner import (
     run_sample,
 )
 from cosim.campaign.store import MAX_ATTEMPTS, CampaignInfo, ResultStore
+from cosim.scenario import MAX_SAMPLES
 
-__all__ = ["CampaignError", "CampaignSpec", "CampaignSummary", "code_version", "run_campaign"]
+#: A sample whose run is lost with its worker this often in one call is left ``lost`` (for
+#: ``--resume``) instead of being submitted again: a run that kills every worker it gets
+#: must not loop forever.
+MAX_LOST_PER_CALL = 3
+
+#: Tasks in flight per worker thread (the rest of the to-do list stays in the store). One:
+#: a task queued behind a run that kills its worker would die with it, and a sample must
+#: not be left lost for another's crash; the cost is one round trip per sample (ms).
+_IN_FLIGHT_PER_THREAD = 1
+
+__all__ = ["MAX_LOST_PER_CALL", "CampaignError", "CampaignSpec", "CampaignSummary",
+           "check_engine_options", "code_version", "run_campaign"]
 
 
 class CampaignError(ValueError):
@@ -117,8 +138,7 @@ class CampaignSpec:
             raise CampaignError(f"scenario: {sc.name!r} ({sc.source}) has no [dispersion] "
                                 f"table; Monte-Carlo scenarios are table3, table4, table5")
         n = sc.dispersion.samples if samples is None else samples
-        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-            raise CampaignError(f"samples: must be an integer >= 1, got {samples!r}")
+        _check_samples(n)
         s = sc.dispersion.seed if seed is None else seed
         if isinstance(s, bool) or not isinstance(s, int) or s < 0:
             raise CampaignError(f"seed: must be an integer >= 0, got {seed!r}")
@@ -128,8 +148,7 @@ class CampaignSpec:
         if bad:
             raise CampaignError(f"strategy: {bad} not in the scenario's strategies {allowed}")
         chosen = list(dict.fromkeys(chosen))
-        resolve_runner(engine)
-        opts = dict(engine_options or {})
+        opts = check_engine_options(engine, engine_options)
         return cls(scenario=sc.name, scenario_source=sc.source,
                    scenario_text=Path(sc.source).read_text(), title=sc.title, samples=n,
                    seed=s, strategies=tuple(chosen), engine=engine, engine_options=opts)
@@ -147,15 +166,58 @@ class CampaignSpec:
         return sc.sample_case(strategy, index)[1]
 
 
+def _check_samples(n: object) -> None:
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_SAMPLES:
+        raise CampaignError(f"samples: must be an integer in [1, {MAX_SAMPLES}], got {n!r}")
+
+
+def check_engine_options(engine: str, options: Mapping[str, Any] | None) -> dict[str, Any]:
+    """Validate ``--engine-option`` keys and values here, before any task is submitted.
+
+    The keys must be keyword parameters of the runner class, the values JSON with finite
+    numbers (they are part of the campaign's identity), and the class must accept them: it
+    is constructed once, never set up, so that its own checks run in the main process.
+
+    Raises
+    ------
+    CampaignError, RunnerError
+        The message names the option.
+    """
+    cls = resolve_runner(engine)
+    opts = dict(options or {})
+    bad = [k for k in opts if not isinstance(k, str) or not k.isidentifier()]
+    if bad:
+        raise CampaignError(f"engine_option: keys must be identifiers, got {bad}")
+    try:
+        json.dumps(opts, allow_nan=False, sort_keys=True)
+    except (TypeError, ValueError) as exc:
+        raise CampaignError(f"engine_option: values must be JSON with finite numbers, got "
+                            f"{opts!r} ({exc})") from None
+    params = inspect.signature(cls).parameters
+    if not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values()):
+        unknown = sorted(set(opts) - set(params))
+        if unknown:
+            raise CampaignError(f"engine_option: {engine!r} takes {sorted(params)}, got "
+                                f"unknown {unknown}")
+    try:
+        cls(**opts)
+    except (TypeError, ValueError) as exc:
+        raise CampaignError(f"engine_option: {exc}") from None
+    return opts
+
+
 @dataclass
 class CampaignSummary:
     """What one call of :func:`run_campaign` did."""
 
     campaign: CampaignInfo
     submitted: int = 0  # samples to run at the start of this call
+    lost_before: int = 0  # of those, lost with their worker in an earlier call
     ok: int = 0  # finished ok in this call
-    failed: int = 0  # failed twice in this call (given up)
-    retried: int = 0  # failures that were submitted again
+    failed: int = 0  # failed MAX_ATTEMPTS times with their own error in this call (given up)
+    retried: int = 0  # own failures that were submitted again
+    rerun: int = 0  # runs lost with their worker that were submitted again
+    lost: int = 0  # samples left lost at the end of this call (for --resume)
     wall_time: float = 0.0  # [s] from the cluster's start to the last result
     startup_time: float = 0.0  # [s] of wall_time until the cluster was ready
     n_workers: int = 0
@@ -195,6 +257,10 @@ def _client(workers: int | None, scheduler: str | None, connect_timeout: float,
     import dask
     from distributed import Client, LocalCluster
 
+    if isinstance(connect_timeout, bool) or not isinstance(connect_timeout, int | float) or \
+            not (math.isfinite(connect_timeout) and connect_timeout > 0):
+        raise CampaignError(f"connect_timeout: must be a positive finite number of seconds, "
+                            f"got {connect_timeout!r}")
     if scheduler is not None:
         if workers is not None:
             raise CampaignError("workers: --workers sizes the local cluster; it cannot be "
@@ -244,7 +310,7 @@ def _lost(spec: CampaignSpec, strategy: str, index: int, exc: BaseException) -> 
     except Exception:  # the draw itself is recorded by the worker when it can
         params = None
     return {"strategy": strategy, "index": index, "params": params, "metrics": None,
-            "status": "failed", "error": f"worker lost: {type(exc).__name__}: {exc}",
+            "status": "lost", "error": f"worker lost: {type(exc).__name__}: {exc}",
             "wall_time": None, "worker": None, "engine": spec.engine, "nominal_version": ""}
 
 
@@ -308,37 +374,71 @@ def run_campaign(spec: CampaignSpec, store: ResultStore, *, resume: bool = False
     """
     from distributed import as_completed
 
+    token = store.new_token()
     info = store.open_campaign(
         scenario=spec.scenario, scenario_source=spec.scenario_source,
         scenario_text=spec.scenario_text, title=spec.title, seed=spec.seed,
         samples=spec.samples, engine=spec.engine, engine_options=spec.engine_options,
-        strategies=spec.strategies, code_version=code_version(), resume=resume)
-    todo = store.todo(info.id, spec.strategies, spec.samples)
-    summary = CampaignSummary(campaign=info, submitted=len(todo))
-    if not todo:
-        return summary
+        strategies=spec.strategies, code_version=code_version(), resume=resume,
+        lease_token=token)
+    with store.held_lease(info.id, token) as lease_lost:
+        n_todo, n_lost = store.count_todo(info.id, spec.strategies, spec.samples)
+        summary = CampaignSummary(campaign=info, submitted=n_todo, lost_before=n_lost)
+        if n_todo:
+            try:
+                _run(spec, store, info, token, lease_lost, summary, workers=workers,
+                     scheduler=scheduler, progress=progress, connect_timeout=connect_timeout,
+                     on_result=on_result, as_completed=as_completed)
+            except CampaignError:
+                store.drop_if_empty(info.id)  # e.g. no cluster: nothing blocks the rerun
+                raise
+    summary.campaign = store.find_campaign(spec.scenario, spec.seed, spec.engine,
+                                           spec.engine_options) or info
+    return summary
+
+
+def _run(spec: CampaignSpec, store: ResultStore, info: CampaignInfo, token: str,
+         lease_lost: Any, summary: CampaignSummary, *, workers: int | None,
+         scheduler: str | None, progress: bool, connect_timeout: float,
+         on_result: Callable[[dict[str, Any], str], None] | None, as_completed: Any) -> None:
+    """The body of :func:`run_campaign` once the campaign and its lease are held."""
     version = code_version()
     nominals = store.nominal_versions(info.id)
     t_start = time.perf_counter()
     prepare = functools.partial(prepare_runner, spec.engine, spec.engine_options)
     with _client(workers, scheduler, connect_timeout, prepare) as client, \
-            _progress(progress, f"{spec.scenario} [{spec.engine}]", len(todo)) as bar:
-        summary.n_workers = len(client.scheduler_info(n_workers=-1)["workers"])
+            _progress(progress, f"{spec.scenario} [{spec.engine}]", summary.submitted) as bar:
+        workers_info = client.scheduler_info(n_workers=-1)["workers"]
+        summary.n_workers = len(workers_info)
+        threads = sum(int(w.get("nthreads", 1)) for w in workers_info.values())
         summary.startup_time = time.perf_counter() - t_start
         plugin = _worker_plugin()
         client.register_plugin(plugin, name=plugin.name)
         meta: dict[Any, tuple[str, int]] = {}
+        lost_here: dict[tuple[str, int], int] = {}
+        todo = store.iter_todo(info.id, spec.strategies, spec.samples)
+        window = _IN_FLIGHT_PER_THREAD * max(1, threads)
+        seq = 0
 
-        def submit(strategy: str, index: int, priority: int) -> Any:
+        def submit(strategy: str, index: int, first: bool = False) -> Any:
+            nonlocal seq
+            seq += 1  # earlier samples first; a rerun goes before new samples
             fut = client.submit(run_sample, spec.task(strategy, index), pure=False,
-                                priority=priority,
+                                priority=-seq if first else 1,
                                 key=f"zpm-sample-{strategy}-{index}-{uuid.uuid4().hex[:12]}")
             meta[fut] = (strategy, index)
             return fut
 
-        # In (strategy, index) order, retries first: an interruption leaves few holes.
-        futures = [submit(s, i, len(todo) - k) for k, (s, i) in enumerate(todo)]
-        ac = as_completed(futures)
+        def refill() -> None:
+            while len(meta) < window:
+                nxt = next(todo, None)
+                if nxt is None:
+                    return
+                ac.add(submit(*nxt, first=True))
+
+        ac = as_completed([])
+        refill()
+        consecutive_lost = 0
         try:
             for fut in ac:
                 strategy, index = meta.pop(fut)
@@ -347,22 +447,45 @@ def run_campaign(spec: CampaignSpec, store: ResultStore, *, resume: bool = False
                 except _LOST_ERRORS as exc:
                     result = _lost(spec, strategy, index, exc)
                 fut.release()
+                if lease_lost.is_set():
+                    raise CampaignError(f"lease: this runner lost campaign {info.id} in "
+                                        f"{store.path} to another (stalled for more than "
+                                        f"{store.lease_ttl:g} s); stopped")
                 _check_nominal(result, nominals, spec, store)
-                status, attempts = store.record(info.id, result, version)
+                status, attempts = store.record(info.id, result, version, lease_token=token)
                 if status == "ok":
+                    consecutive_lost = 0
                     if result["status"] == "ok":
                         summary.ok += 1
                         summary.sample_time += float(result.get("wall_time") or 0.0)
                     bar.advance(ok=True)
+                elif status == "lost":
+                    consecutive_lost += 1
+                    if consecutive_lost > MAX_LOST_PER_CALL * (window + 2):
+                        raise CampaignError(
+                            f"scheduler: {consecutive_lost} runs in a row were lost with "
+                            f"their workers (last: {result['error']}); the cluster is gone? "
+                            f"The results so far are committed: rerun with --resume")
+                    n = lost_here[(strategy, index)] = lost_here.get((strategy, index), 0) + 1
+                    if n < MAX_LOST_PER_CALL:
+                        summary.rerun += 1
+                        ac.add(submit(strategy, index))
+                        bar.note_retry()
+                    else:
+                        summary.lost += 1
+                        bar.advance(ok=False)
                 elif attempts < MAX_ATTEMPTS:
+                    consecutive_lost = 0
                     summary.retried += 1
-                    ac.add(submit(strategy, index, len(todo) + 1))
+                    ac.add(submit(strategy, index))
                     bar.note_retry()
                 else:
+                    consecutive_lost = 0
                     summary.failed += 1
                     bar.advance(ok=False)
                 if on_result is not None:
                     on_result(result, status)
+                refill()
         finally:
             pending = list(meta)
             if pending:
@@ -370,9 +493,6 @@ def run_campaign(spec: CampaignSpec, store: ResultStore, *, resume: bool = False
             with contextlib.suppress(Exception):
                 client.unregister_worker_plugin(plugin.name)
             summary.wall_time = time.perf_counter() - t_start
-    summary.campaign = store.find_campaign(spec.scenario, spec.seed, spec.engine,
-                                           spec.engine_options) or info
-    return summary
 
 
 class _Bar:
@@ -432,6 +552,5 @@ def _progress(enabled: bool, label: str, total: int) -> Iterator[_Bar]:
 
 def replace_samples(spec: CampaignSpec, samples: int) -> CampaignSpec:
     """The same campaign with another sample count (validated)."""
-    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
-        raise CampaignError(f"samples: must be an integer >= 1, got {samples!r}")
+    _check_samples(samples)
     return dataclasses.replace(spec, samples=samples)

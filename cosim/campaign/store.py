@@ -10,21 +10,34 @@ Tables
 ``sample``
     One row per ``(campaign, strategy, sample index)`` (a UNIQUE key): the drawn parameters
     (JSON), the four terminal metrics (REAL: IEEE doubles, stored exactly), wall time,
-    worker, status ``ok``/``failed``, the error text of the last failure, attempt count,
-    engine, code and nominal version, finish time.
+    worker, status ``ok``/``failed``/``lost``, the error text of the last failure, the
+    attempt count (runs that ended on a worker: ok or the sample's own error) and the lost
+    count (runs lost with their worker or connection, not charged to the sample), engine,
+    code and nominal version, finish time.
+``lease``
+    At most one row per campaign: the driver that runs it (host, pid, heartbeat). A second
+    driver is refused while the lease is live; a lease whose process is gone (same host)
+    or whose heartbeat is older than the lease's time to live is taken over.
 
 Every finished sample is committed in its own transaction as soon as it arrives, so an
 interruption loses at most the samples that were still running. An ``ok`` row is never
-overwritten: a second result for the same key is ignored (no duplicates).
+overwritten: a second result for the same key is ignored (no duplicates). A file that is not
+a campaign store (another application's SQLite file, other tables or columns) is refused
+before anything is written to it.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import math
+import os
+import socket
 import sqlite3
+import threading
 import time
+import uuid
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -33,13 +46,20 @@ from typing import Any
 
 from zpm_models.metrics import TERMINAL_METRIC_NAMES
 
-__all__ = ["MAX_ATTEMPTS", "CampaignInfo", "ResultStore", "SampleRow", "StoreError",
-           "scenario_hash"]
+__all__ = ["LEASE_TTL", "MAX_ATTEMPTS", "CampaignInfo", "Lease", "LeaseError", "ResultStore",
+           "SampleRow", "StoreError", "scenario_hash"]
 
-#: A sample is tried at most this often (the first run and one retry).
+#: A sample whose run ends with its own error is tried at most this often (the first run and
+#: one retry). Runs lost with their worker are not counted.
 MAX_ATTEMPTS = 2
 
-SCHEMA_VERSION = 1
+#: [s] a driver's lease is taken over when its heartbeat is older than this (the driver
+#: renews it every LEASE_TTL / 6 s); on the same host a dead pid frees it at once.
+LEASE_TTL = 60.0
+
+#: Version 2 added ``lost``, the status ``lost`` and the ``lease`` table; version 1 files are
+#: migrated in place when opened.
+SCHEMA_VERSION = 2
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (
@@ -75,22 +95,151 @@ CREATE TABLE IF NOT EXISTS sample (
     H_error REAL,
     wall_time REAL,
     worker TEXT,
-    status TEXT NOT NULL CHECK (status IN ('ok', 'failed')),
+    status TEXT NOT NULL CHECK (status IN ('ok', 'failed', 'lost')),
     error TEXT,
-    attempts INTEGER NOT NULL CHECK (attempts >= 1),
+    attempts INTEGER NOT NULL CHECK (attempts >= 0),
+    lost INTEGER NOT NULL DEFAULT 0 CHECK (lost >= 0),
     engine TEXT NOT NULL,
     code_version TEXT NOT NULL,
     nominal_version TEXT NOT NULL,
     finished REAL NOT NULL,
     UNIQUE (campaign_id, strategy, sample_index),
-    CHECK (status = 'failed' OR (attitude_error_deg IS NOT NULL AND omega_error IS NOT NULL
+    CHECK (attempts + lost >= 1),
+    CHECK (status != 'ok' OR (attitude_error_deg IS NOT NULL AND omega_error IS NOT NULL
            AND h_cmg_error IS NOT NULL AND H_error IS NOT NULL))
 );
+CREATE TABLE IF NOT EXISTS lease (
+    campaign_id INTEGER PRIMARY KEY REFERENCES campaign(id) ON DELETE CASCADE,
+    token TEXT NOT NULL,
+    host TEXT NOT NULL,
+    pid INTEGER NOT NULL,
+    acquired REAL NOT NULL,
+    heartbeat REAL NOT NULL
+);
 """
+
+#: The tables of a campaign store (and of nothing else).
+_TABLES = ("meta", "campaign", "sample", "lease")
+
+
+def _expected_columns() -> dict[str, list[str]]:
+    """Columns of each table, read from :data:`_SCHEMA` itself (one source)."""
+    con = sqlite3.connect(":memory:")
+    try:
+        con.executescript(_SCHEMA)
+        return {t: [r[1] for r in con.execute(f"PRAGMA table_info({t})")] for t in _TABLES}
+    finally:
+        con.close()
+
+
+def _v1_columns() -> dict[str, list[str]]:
+    cols = _expected_columns()
+    del cols["lease"]
+    cols["sample"] = [c for c in cols["sample"] if c != "lost"]
+    return cols
+
 
 
 class StoreError(ValueError):
     """The results file is not a campaign store, or a request contradicts what it holds."""
+
+
+class LeaseError(StoreError):
+    """Another driver runs the campaign (its lease is live)."""
+
+
+@dataclass(frozen=True)
+class Lease:
+    """The driver that holds a campaign."""
+
+    campaign_id: int
+    token: str
+    host: str
+    pid: int
+    acquired: float
+    heartbeat: float
+
+    def describe(self) -> str:
+        return (f"pid {self.pid} on {self.host}, since "
+                f"{time.strftime('%Y-%m-%d %H:%M:%S', time.localtime(self.acquired))}, "
+                f"heartbeat {max(0.0, time.time() - self.heartbeat):.0f} s ago")
+
+
+def _pid_alive(pid: int) -> bool:
+    """Whether a process of this host runs ``pid`` (a zombie counts as dead)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return True
+    return stat.rpartition(")")[2].split()[0] != "Z"
+
+
+def _inspect(path: Path) -> int | None:
+    """The schema version of an existing campaign store, ``None`` for a new (empty) file.
+
+    Opened read-only: a file that is not a campaign store is refused untouched.
+    """
+    if not path.exists() or path.stat().st_size == 0:
+        return None
+    try:
+        con = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True, timeout=30.0)
+    except sqlite3.Error as exc:
+        raise StoreError(f"db: cannot open {path}: {exc}") from None
+    try:
+        tables = sorted(r[0] for r in con.execute(
+            "SELECT name FROM sqlite_master WHERE type = 'table' "
+            "AND name NOT LIKE 'sqlite_%'"))
+        if not tables:
+            return None
+        if "meta" not in tables:
+            raise StoreError(f"db: {path} is an SQLite file of something else (tables "
+                             f"{tables}), not a campaign store; nothing was changed, give "
+                             f"--db a new file")
+        row = con.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
+        if row is None or not str(row[0]).isdigit():
+            raise StoreError(f"db: {path} has a 'meta' table without a schema_version: not a "
+                             f"campaign store; nothing was changed")
+        version = int(row[0])
+        if version not in (1, SCHEMA_VERSION):
+            raise StoreError(f"db: {path}: schema version {version}, this code reads "
+                             f"versions 1 and {SCHEMA_VERSION}")
+        expected = _v1_columns() if version == 1 else _expected_columns()
+        for table, cols in expected.items():
+            have = [r[1] for r in con.execute(f"PRAGMA table_info({table})")]
+            if have != cols:
+                raise StoreError(f"db: {path}: table {table!r} has columns {have}, a campaign "
+                                 f"store (schema {version}) has {cols}; nothing was changed")
+        return version
+    except sqlite3.DatabaseError as exc:
+        raise StoreError(f"db: {path} is not a campaign results file: {exc}") from None
+    finally:
+        con.close()
+
+
+#: v1 -> v2: a failed row whose last error was the loss of its worker becomes ``lost`` (its
+#: attempts, which v1 charged, become losses: it is rerun on ``--resume``).
+_MIGRATE_V1 = """
+ALTER TABLE sample RENAME TO sample_v1;
+{create_sample};
+INSERT INTO sample (id, campaign_id, strategy, sample_index, params, attitude_error_deg,
+    omega_error, h_cmg_error, H_error, wall_time, worker, status, error, attempts, lost,
+    engine, code_version, nominal_version, finished)
+SELECT id, campaign_id, strategy, sample_index, params, attitude_error_deg, omega_error,
+    h_cmg_error, H_error, wall_time, worker,
+    CASE WHEN status = 'failed' AND error LIKE 'worker lost:%' THEN 'lost' ELSE status END,
+    error,
+    CASE WHEN status = 'failed' AND error LIKE 'worker lost:%' THEN 0 ELSE attempts END,
+    CASE WHEN status = 'failed' AND error LIKE 'worker lost:%' THEN attempts ELSE 0 END,
+    engine, code_version, nominal_version, finished FROM sample_v1;
+DROP TABLE sample_v1;
+UPDATE meta SET value = '2' WHERE key = 'schema_version'
+"""
 
 
 def scenario_hash(text: str) -> str:
@@ -132,6 +281,7 @@ class SampleRow:
     status: str
     error: str | None
     attempts: int
+    lost: int
     engine: str
     code_version: str
     nominal_version: str
@@ -153,12 +303,22 @@ class ResultStore:
         Seconds to wait for a lock held by another connection.
     """
 
-    def __init__(self, path: str | Path, timeout: float = 30.0) -> None:
+    def __init__(self, path: str | Path, timeout: float = 30.0,
+                 lease_ttl: float = LEASE_TTL) -> None:
         self.path = Path(path)
+        if not (isinstance(lease_ttl, int | float) and math.isfinite(lease_ttl)
+                and lease_ttl > 0):
+            raise StoreError(f"lease_ttl: must be a positive number of seconds, got "
+                             f"{lease_ttl!r}")
+        self.lease_ttl = float(lease_ttl)
+        self._timeout = timeout
         if self.path.exists() and self.path.is_dir():
             raise StoreError(f"db: {self.path} is a directory, expected a results file")
-        if not self.path.parent.exists():
+        if not self.path.parent.is_dir():
             raise StoreError(f"db: folder {self.path.parent} does not exist")
+        if self.path.exists() and not os.access(self.path, os.R_OK | os.W_OK):
+            raise StoreError(f"db: {self.path} is not readable and writable")
+        version = _inspect(self.path)  # refuses a foreign file before anything is written
         try:
             self._conn = sqlite3.connect(self.path, timeout=timeout, isolation_level=None)
             self._conn.execute("PRAGMA foreign_keys = ON")
@@ -167,6 +327,8 @@ class ResultStore:
                 raise StoreError(f"db: {self.path}: cannot switch to WAL mode (got {mode!r})")
             self._conn.execute("PRAGMA synchronous = NORMAL")
             with self.transaction() as c:
+                if version == 1:
+                    self._migrate_v1(c)
                 for stmt in _SCHEMA.split(";"):
                     if stmt.strip():
                         c.execute(stmt)
@@ -179,6 +341,15 @@ class ResultStore:
                                      f"reads version {SCHEMA_VERSION}")
         except sqlite3.DatabaseError as exc:
             raise StoreError(f"db: {self.path} is not a campaign results file: {exc}") from None
+        except sqlite3.Error as exc:  # e.g. a read-only folder
+            raise StoreError(f"db: cannot write {self.path}: {exc}") from None
+
+    @staticmethod
+    def _migrate_v1(c: sqlite3.Connection) -> None:
+        create = next(s for s in _SCHEMA.split(";") if "TABLE IF NOT EXISTS sample" in s)
+        for stmt in _MIGRATE_V1.format(create_sample=create.strip()).split(";"):
+            if stmt.strip():
+                c.execute(stmt)
 
     # ------------------------------------------------------------------ plumbing
     @contextmanager
@@ -210,14 +381,20 @@ class ResultStore:
     def open_campaign(self, *, scenario: str, scenario_source: str, scenario_text: str,
                       title: str, seed: int, samples: int, engine: str,
                       engine_options: Mapping[str, Any] | None, strategies: Sequence[str],
-                      code_version: str, resume: bool) -> CampaignInfo:
+                      code_version: str, resume: bool, lease_token: str | None = None
+                      ) -> CampaignInfo:
         """Create the campaign, or (``resume``) continue the existing one.
+
+        With ``lease_token`` the campaign's lease is taken in the same transaction (see
+        :meth:`acquire_lease`): nothing changes if another driver holds it.
 
         Raises
         ------
         StoreError
-            The campaign exists and ``resume`` is false; or it exists with another scenario
-            text (the file changed since the campaign started).
+            The campaign exists and ``resume`` is false; ``resume`` and it does not exist;
+            or it exists with another scenario text (the file changed since it started).
+        LeaseError
+            Another live driver holds the campaign.
         """
         if samples < 1:
             raise StoreError(f"samples: must be >= 1, got {samples}")
@@ -229,35 +406,156 @@ class ResultStore:
                             "WHERE scenario = ? AND seed = ? AND engine = ? "
                             "AND engine_options = ?", (scenario, seed, engine, opts)).fetchone()
             if row is None:
-                c.execute(
+                if resume:
+                    raise StoreError(
+                        f"resume: {self.path} holds no campaign {scenario!r} (seed {seed}, "
+                        f"engine {engine!r}, options {opts}); run without --resume to start "
+                        f"it{self._others(c, scenario)}")
+                cur = c.execute(
                     "INSERT INTO campaign (scenario, scenario_source, scenario_hash, "
                     "scenario_text, title, seed, samples, engine, engine_options, strategies, "
                     "code_version, created, updated) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?)",
                     (scenario, scenario_source, digest, scenario_text, title, seed, samples,
                      engine, opts, json.dumps(list(strategies)), code_version, now, now))
+                if lease_token is not None:
+                    self._take_lease(c, int(cur.lastrowid or 0), lease_token)
             else:
                 cid, old_hash, old_samples, old_strats = row
-                if not resume:
-                    n = c.execute("SELECT COUNT(*) FROM sample WHERE campaign_id = ?",
-                                  (cid,)).fetchone()[0]
-                    raise StoreError(
-                        f"resume: campaign {scenario!r} (seed {seed}, engine {engine!r}) already "
-                        f"exists in {self.path} with {n} results; pass --resume to continue "
-                        f"it, or --db another file")
-                if old_hash != digest:
-                    raise StoreError(
-                        f"scenario: the file of {scenario!r} changed since the campaign started "
-                        f"(hash {old_hash[:12]}..., now {digest[:12]}...); use another --db "
-                        f"to start a new campaign")
-                strats = list(json.loads(old_strats))
-                strats += [s for s in strategies if s not in strats]
-                c.execute("UPDATE campaign SET samples = ?, strategies = ?, updated = ?, "
-                          "code_version = ? WHERE id = ?",
-                          (max(samples, int(old_samples)), json.dumps(strats), now,
-                           code_version, cid))
+                if lease_token is not None:  # first: a running campaign is refused as such
+                    self._take_lease(c, cid, lease_token)
+                n = c.execute("SELECT COUNT(*) FROM sample WHERE campaign_id = ?",
+                              (cid,)).fetchone()[0]
+                if n == 0 and not resume:
+                    # A campaign without a result (its start failed, e.g. no cluster) is
+                    # started afresh: it must not block the rerun.
+                    c.execute("UPDATE campaign SET scenario_source = ?, scenario_hash = ?, "
+                              "scenario_text = ?, title = ?, samples = ?, strategies = ?, "
+                              "code_version = ?, updated = ? WHERE id = ?",
+                              (scenario_source, digest, scenario_text, title, samples,
+                               json.dumps(list(strategies)), code_version, now, cid))
+                else:
+                    if not resume:
+                        raise StoreError(
+                            f"resume: campaign {scenario!r} (seed {seed}, engine {engine!r}) "
+                            f"already exists in {self.path} with {n} results; pass --resume "
+                            f"to continue it, or --db another file")
+                    if old_hash != digest:
+                        raise StoreError(
+                            f"scenario: the file of {scenario!r} changed since the campaign "
+                            f"started (hash {old_hash[:12]}..., now {digest[:12]}...); use "
+                            f"another --db to start a new campaign")
+                    strats = list(json.loads(old_strats))
+                    strats += [s for s in strategies if s not in strats]
+                    c.execute("UPDATE campaign SET samples = ?, strategies = ?, updated = ?, "
+                              "code_version = ? WHERE id = ?",
+                              (max(samples, int(old_samples)), json.dumps(strats), now,
+                               code_version, cid))
         info = self.find_campaign(scenario, seed, engine, engine_options)
         assert info is not None
         return info
+
+    def drop_if_empty(self, campaign_id: int) -> bool:
+        """Delete a campaign that has no sample row (a start that failed); whether it did."""
+        with self.transaction() as c:
+            n = c.execute("SELECT COUNT(*) FROM sample WHERE campaign_id = ?",
+                          (campaign_id,)).fetchone()[0]
+            if n:
+                return False
+            c.execute("DELETE FROM campaign WHERE id = ?", (campaign_id,))
+            return True
+
+    @staticmethod
+    def _others(c: sqlite3.Connection, scenario: str) -> str:
+        rows = c.execute("SELECT seed, engine, engine_options FROM campaign WHERE scenario = ?",
+                         (scenario,)).fetchall()
+        if not rows:
+            return ""
+        return "; it holds " + ", ".join(f"(seed {s}, engine {e!r}, options {o})"
+                                         for s, e, o in rows)
+
+    # ------------------------------------------------------------------ the lease
+    def lease(self, campaign_id: int) -> Lease | None:
+        """The campaign's lease row (live or stale), or ``None``."""
+        row = self._conn.execute("SELECT * FROM lease WHERE campaign_id = ?",
+                                 (campaign_id,)).fetchone()
+        return None if row is None else Lease(*row)
+
+    def lease_is_live(self, lease: Lease) -> bool:
+        """Heartbeat younger than ``lease_ttl`` and, on this host, its process alive."""
+        if time.time() - lease.heartbeat > self.lease_ttl:
+            return False
+        return lease.host != socket.gethostname() or _pid_alive(lease.pid)
+
+    def _take_lease(self, c: sqlite3.Connection, campaign_id: int, token: str) -> None:
+        row = c.execute("SELECT * FROM lease WHERE campaign_id = ?", (campaign_id,)).fetchone()
+        if row is not None:
+            held = Lease(*row)
+            if held.token != token and self.lease_is_live(held):
+                raise LeaseError(
+                    f"lease: campaign {campaign_id} in {self.path} is being run by another "
+                    f"'zpm mc' ({held.describe()}); one campaign has one runner at a time: "
+                    f"wait for it to finish or stop it (a killed runner's lease is freed "
+                    f"at once on its host, elsewhere after {self.lease_ttl:g} s)")
+        now = time.time()
+        c.execute("INSERT OR REPLACE INTO lease VALUES (?, ?, ?, ?, ?, ?)",
+                  (campaign_id, token, socket.gethostname(), os.getpid(), now, now))
+
+    def acquire_lease(self, campaign_id: int, token: str) -> None:
+        """Take the campaign's lease for the driver ``token``; :class:`LeaseError` if live."""
+        with self.transaction() as c:
+            self._take_lease(c, campaign_id, token)
+
+    def renew_lease(self, campaign_id: int, token: str) -> bool:
+        """Refresh the heartbeat; ``False`` if the lease is no longer ours."""
+        with self.transaction() as c:
+            cur = c.execute("UPDATE lease SET heartbeat = ? WHERE campaign_id = ? AND token = ?",
+                            (time.time(), campaign_id, token))
+            return cur.rowcount == 1
+
+    def release_lease(self, campaign_id: int, token: str) -> None:
+        """Give the lease up (no-op if it is not ours)."""
+        with self.transaction() as c:
+            c.execute("DELETE FROM lease WHERE campaign_id = ? AND token = ?",
+                      (campaign_id, token))
+
+    @contextmanager
+    def held_lease(self, campaign_id: int, token: str) -> Iterator[threading.Event]:
+        """Keep the (acquired) lease alive from a thread; released at exit.
+
+        Yields an event that is set if the lease was lost (taken over after a stall).
+        """
+        lost, stop = threading.Event(), threading.Event()
+
+        def beat() -> None:
+            other = ResultStore.__new__(ResultStore)  # a connection of this thread
+            other.path = self.path
+            other._conn = sqlite3.connect(self.path, timeout=self._timeout,
+                                          isolation_level=None)
+            try:
+                while not stop.wait(self.lease_ttl / 6.0):
+                    try:
+                        if not other.renew_lease(campaign_id, token):
+                            lost.set()
+                            return
+                    except sqlite3.Error:  # busy for long: try again at the next beat
+                        continue
+            finally:
+                other._conn.close()
+
+        thread = threading.Thread(target=beat, name="zpm-campaign-lease", daemon=True)
+        thread.start()
+        try:
+            yield lost
+        finally:
+            stop.set()
+            thread.join()
+            with contextlib.suppress(sqlite3.Error):
+                self.release_lease(campaign_id, token)
+
+    @staticmethod
+    def new_token() -> str:
+        """A driver's lease token."""
+        return uuid.uuid4().hex
 
     def find_campaign(self, scenario: str, seed: int, engine: str,
                       engine_options: Mapping[str, Any] | None = None) -> CampaignInfo | None:
@@ -282,8 +580,8 @@ class ResultStore:
             code_version=row[11], created=row[12], updated=row[13])
 
     # ------------------------------------------------------------------ samples
-    def record(self, campaign_id: int, result: Mapping[str, Any], code_version: str
-               ) -> tuple[str, int]:
+    def record(self, campaign_id: int, result: Mapping[str, Any], code_version: str,
+               lease_token: str | None = None) -> tuple[str, int]:
         """Commit one finished attempt of a sample, at once, in one transaction.
 
         Parameters
@@ -291,46 +589,61 @@ class ResultStore:
         campaign_id:
             The campaign.
         result:
-            ``strategy``, ``index``, ``status`` (ok/failed), ``params``, ``metrics`` (dict or
-            None), ``error``, ``wall_time``, ``worker``, ``engine``, ``nominal_version``.
+            ``strategy``, ``index``, ``status`` (``ok``; ``failed``: the sample's own error;
+            ``lost``: the run was lost with its worker or connection), ``params``,
+            ``metrics`` (dict or None), ``error``, ``wall_time``, ``worker``, ``engine``,
+            ``nominal_version``.
         code_version:
             Version of the code that produced it.
+        lease_token:
+            When given, the commit happens only while this driver holds the campaign's
+            lease (:class:`LeaseError` otherwise): a driver that lost its lease stores
+            nothing more.
 
         Returns
         -------
         tuple of (str, int)
             The sample's status and attempt count after the commit. An ``ok`` row is never
-            changed, so a duplicate result is ignored; every other result adds one to the
-            attempt count, and the error text of a failure is kept even if a later attempt
-            succeeds.
+            changed, so a duplicate result is ignored; ``ok`` and ``failed`` add one to the
+            attempts, ``lost`` to the losses only, and the error text of a failure is kept
+            even if a later attempt succeeds.
         """
         status = result["status"]
-        if status not in ("ok", "failed"):
-            raise StoreError(f"status: must be 'ok' or 'failed', got {status!r}")
+        if status not in ("ok", "failed", "lost"):
+            raise StoreError(f"status: must be 'ok', 'failed' or 'lost', got {status!r}")
         metrics = result.get("metrics") or {}
         values = [metrics.get(m) for m in TERMINAL_METRIC_NAMES]
         if status == "ok" and any(v is None or not math.isfinite(float(v)) for v in values):
             raise StoreError(f"metrics: an ok result needs four finite metrics, got {metrics}")
         values = [None if v is None else float(v) for v in values]
         params = result.get("params")
+        charged = 0 if status == "lost" else 1
         row = (campaign_id, str(result["strategy"]), int(result["index"]),
                None if params is None else json.dumps(params), *values,
                result.get("wall_time"), result.get("worker"), status, result.get("error"),
-               str(result.get("engine", "")), code_version,
+               charged, 1 - charged, str(result.get("engine", "")), code_version,
                str(result.get("nominal_version", "")), time.time())
         with self.transaction() as c:
+            if lease_token is not None:
+                held = c.execute("SELECT token FROM lease WHERE campaign_id = ?",
+                                 (campaign_id,)).fetchone()
+                if held is None or held[0] != lease_token:
+                    raise LeaseError(f"lease: this runner no longer holds campaign "
+                                     f"{campaign_id} in {self.path} (taken over after a "
+                                     f"stall of more than {self.lease_ttl:g} s); stopped")
             c.execute(
                 "INSERT INTO sample (campaign_id, strategy, sample_index, params, "
                 "attitude_error_deg, omega_error, h_cmg_error, H_error, wall_time, worker, "
-                "status, error, attempts, engine, code_version, nominal_version, finished) "
-                "VALUES (?,?,?,?,?,?,?,?,?,?,?,?,1,?,?,?,?) "
+                "status, error, attempts, lost, engine, code_version, nominal_version, "
+                "finished) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?) "
                 "ON CONFLICT (campaign_id, strategy, sample_index) DO UPDATE SET "
                 "params = coalesce(excluded.params, params), "
                 "attitude_error_deg = excluded.attitude_error_deg, "
                 "omega_error = excluded.omega_error, h_cmg_error = excluded.h_cmg_error, "
                 "H_error = excluded.H_error, wall_time = excluded.wall_time, "
                 "worker = excluded.worker, status = excluded.status, "
-                "error = coalesce(excluded.error, error), attempts = attempts + 1, "
+                "error = coalesce(excluded.error, error), "
+                "attempts = attempts + excluded.attempts, lost = lost + excluded.lost, "
                 "engine = excluded.engine, code_version = excluded.code_version, "
                 "nominal_version = excluded.nominal_version, finished = excluded.finished "
                 "WHERE status != 'ok'", row)
@@ -346,21 +659,48 @@ class ResultStore:
             (campaign_id,)).fetchall()
         return {(s, i): (st, a) for s, i, st, a in rows}
 
-    def todo(self, campaign_id: int, strategies: Iterable[str], samples: int
-             ) -> list[tuple[str, int]]:
-        """What a (resumed) campaign still has to run, in (strategy, index) order.
+    #: SQL of a row that needs no further run: ok, or failed with its own error too often.
+    _SETTLED = f"(status = 'ok' OR (status = 'failed' AND attempts >= {MAX_ATTEMPTS}))"
+
+    def iter_todo(self, campaign_id: int, strategies: Iterable[str], samples: int,
+                  chunk: int = 4096) -> Iterator[tuple[str, int]]:
+        """What a (resumed) campaign still has to run, in (strategy, index) order, streamed.
 
         Every ``(strategy, index)`` with ``index < samples`` that is not ``ok``, minus those
-        that already failed :data:`MAX_ATTEMPTS` times.
+        whose own error ended :data:`MAX_ATTEMPTS` runs; runs lost with their worker do not
+        count. Reads the store ``chunk`` indices at a time (memory independent of
+        ``samples``); no statement stays open between items.
         """
-        done = self.attempts(campaign_id)
-        out = []
-        for s in strategies:
-            for i in range(samples):
-                st, att = done.get((s, i), ("", 0))
-                if st != "ok" and att < MAX_ATTEMPTS:
-                    out.append((s, i))
-        return out
+        for s in list(strategies):
+            for lo in range(0, samples, chunk):
+                hi = min(samples, lo + chunk)
+                settled = {r[0] for r in self._conn.execute(
+                    f"SELECT sample_index FROM sample WHERE campaign_id = ? AND strategy = ? "
+                    f"AND sample_index >= ? AND sample_index < ? AND {self._SETTLED}",
+                    (campaign_id, s, lo, hi))}
+                for i in range(lo, hi):
+                    if i not in settled:
+                        yield s, i
+
+    def todo(self, campaign_id: int, strategies: Iterable[str], samples: int
+             ) -> list[tuple[str, int]]:
+        """:meth:`iter_todo` as a list (for small campaigns and tests)."""
+        return list(self.iter_todo(campaign_id, strategies, samples))
+
+    def count_todo(self, campaign_id: int, strategies: Sequence[str], samples: int
+                   ) -> tuple[int, int]:
+        """``(to run, of which lost with their worker before)``, without listing them."""
+        strategies = list(strategies)
+        if not strategies:
+            return 0, 0
+        marks = ",".join("?" * len(strategies))
+        args = (campaign_id, *strategies, samples)
+        where = (f"campaign_id = ? AND strategy IN ({marks}) AND sample_index < ?")
+        settled = self._conn.execute(f"SELECT COUNT(*) FROM sample WHERE {where} AND "
+                                     f"{self._SETTLED}", args).fetchone()[0]
+        lost = self._conn.execute(f"SELECT COUNT(*) FROM sample WHERE {where} AND "
+                                  f"status = 'lost'", args).fetchone()[0]
+        return len(strategies) * samples - int(settled), int(lost)
 
     def nominal_versions(self, campaign_id: int) -> set[str]:
         """The distinct, non-empty ``nominal_version`` of the campaign's ``ok`` samples."""
@@ -373,7 +713,8 @@ class ResultStore:
         """The campaign's sample rows ordered by (strategy, index), optionally one status."""
         q = ("SELECT campaign_id, strategy, sample_index, params, attitude_error_deg, "
              "omega_error, h_cmg_error, H_error, wall_time, worker, status, error, attempts, "
-             "engine, code_version, nominal_version, finished FROM sample WHERE campaign_id = ?")
+             "lost, engine, code_version, nominal_version, finished FROM sample "
+             "WHERE campaign_id = ?")
         args: tuple[Any, ...] = (campaign_id,)
         if status is not None:
             q += " AND status = ?"
@@ -387,5 +728,6 @@ class ResultStore:
                 campaign_id=r[0], strategy=r[1], index=r[2],
                 params=None if r[3] is None else json.loads(r[3]), metrics=metrics,
                 wall_time=r[8], worker=r[9], status=r[10], error=r[11], attempts=r[12],
-                engine=r[13], code_version=r[14], nominal_version=r[15], finished=r[16]))
+                lost=r[13], engine=r[14], code_version=r[15], nominal_version=r[16],
+                finished=r[17]))
         return out

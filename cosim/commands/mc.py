@@ -54,7 +54,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.formatter_class = argparse.RawDescriptionHelpFormatter
     p.add_argument("scenario", help="Monte-Carlo scenario (table3, table4, table5) or a .toml "
                    "file with a [dispersion] table")
-    p.add_argument("--samples", type=int, help="number of samples (default: the scenario's, 100)")
+    p.add_argument("--samples", type=int,
+                   help="number of samples per strategy (default: the scenario's, 100)")
     p.add_argument("--seed", type=int, help="seed of the draw (default: the scenario's)")
     p.add_argument("--engine", default="cosim",
                    help="runner: 'cosim' (the FMUs, default), 'truth' (monolithic reference) "
@@ -80,14 +81,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
-    from cosim.campaign.engine import CampaignError, CampaignSpec, run_campaign
+    from cosim.campaign.engine import (
+        MAX_LOST_PER_CALL,
+        CampaignError,
+        CampaignSpec,
+        run_campaign,
+    )
     from cosim.campaign.report import campaign_stats, format_mc_table
     from cosim.campaign.store import ResultStore
     from cosim.scenario import load_scenario
 
     console = Console(stderr=True)
-    if args.samples is not None and args.samples < 1:
-        raise CampaignError(f"samples: --samples must be >= 1, got {args.samples}")
     if args.workers is not None and args.workers < 1:
         raise CampaignError(f"workers: --workers must be >= 1, got {args.workers}")
     spec = CampaignSpec.from_scenario(
@@ -113,9 +117,14 @@ def run(args: argparse.Namespace) -> int:
             if previous is not None:
                 signal.signal(signal.SIGTERM, previous)
         info = summary.campaign
-        console.print(f"{summary.submitted} to run: {summary.ok} ok, {summary.failed} failed "
-                      f"twice, {summary.retried} retried; {summary.wall_time:.1f} s on "
-                      f"{summary.n_workers} worker(s)")
+        console.print(f"{summary.submitted} to run ({summary.lost_before} lost with their "
+                      f"worker before): {summary.ok} ok, {summary.failed} failed twice with "
+                      f"their own error, {summary.retried} retried, {summary.rerun} rerun "
+                      f"after a lost worker, {summary.lost} still lost; "
+                      f"{summary.wall_time:.1f} s on {summary.n_workers} worker(s)")
+        if summary.lost:
+            console.print(f"[red]{summary.lost} sample(s) lost their worker "
+                          f"{MAX_LOST_PER_CALL} times: rerun them with --resume")
         stats = campaign_stats(store, info)
         sc = load_scenario(spec.scenario_source)
         print(f"**{info.title}** (engine {info.engine}, seed {info.seed}, "

@@ -45,11 +45,13 @@ class ClosedFormRunner:
 
     def __init__(self, sleep: float = 0.0, fail_on: float | None = None,
                  crash_on: float | None = None, marker: str | None = None,
-                 log: str | None = None, prepared: str | None = None) -> None:
+                 log: str | None = None, prepared: str | None = None,
+                 crashes: int = 1) -> None:
         self.sleep = sleep
         self.fail_on = fail_on  # h_cmg_error_B[0] of the sample that always fails
         self.crash_on = crash_on  # ... of the sample that kills its worker once
-        self.marker = marker  # file that records that the crash happened
+        self.marker = marker  # file that records the crashes, one line each
+        self.crashes = crashes  # ... and the sample kills its worker this many times
         self.log = log  # folder: one line per setup/run/close, per process
         self.nominal_version = ""
         self.runs = 0
@@ -80,8 +82,10 @@ class ClosedFormRunner:
             raise RuntimeError("deterministic failure of this sample (test)")
         if self.crash_on is not None and hx == self.crash_on:
             marker = Path(self.marker or "")
-            if not marker.exists():
-                marker.write_text(str(os.getpid()))
+            done = marker.read_text().splitlines() if marker.is_file() else []
+            if len(done) < self.crashes:
+                with open(marker, "a") as f:
+                    f.write(f"{os.getpid()}\n")
                 os._exit(17)  # the worker process dies mid-task
         return closed_form(case)
 

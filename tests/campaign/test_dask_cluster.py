@@ -85,15 +85,19 @@ def test_campaign_on_an_external_scheduler_and_worker(tmp_path, dask_cluster):
         s = run_campaign(spec, store, scheduler=address, progress=False, connect_timeout=60)
         rows = store.samples(s.campaign.id)
     assert marker.exists()  # the worker process died once, its nanny started a new one
-    assert s.n_workers == 1 and s.failed == 0 and s.retried >= 2  # ltac #1 and rtac #1
+    # The lost runs (the crashing sample and whatever was queued with it) are reruns, not
+    # failures of their samples: nothing retried, nothing charged.
+    assert s.n_workers == 1 and s.failed == 0 and s.lost == 0 and s.retried == 0
+    assert s.rerun >= 1
     assert sorted((r.strategy, r.index) for r in rows) == sorted(
         (st, i) for st in ("ltac", "rtac") for i in range(4))
     for r in rows:
         assert r.status == "ok"
         assert r.metrics == closed_form(sc.sample_case(r.strategy, r.index)[0]).as_dict()
         assert "test-worker" in r.worker or "127.0.0.1" in r.worker
-    assert {r.attempts for r in rows if r.index == 1} == {2}
-    assert all("KilledWorker" in r.error for r in rows if r.index == 1)
+    assert {r.attempts for r in rows} == {1}
+    assert sum(r.lost for r in rows) == s.rerun
+    assert any(r.lost and "KilledWorker" in r.error for r in rows if r.index == 1)
 
     # Clean shutdown: the client asks scheduler and worker to stop; both exit by themselves.
     from distributed import Client

@@ -3,8 +3,10 @@ an interruption, retry-once of failures, the death of a worker mid-campaign, run
 
 from __future__ import annotations
 
+import math
 import os
 import signal
+import socket
 import sqlite3
 import struct
 import subprocess
@@ -18,7 +20,7 @@ from _campaign_runners import CLOSED_FORM, closed_form
 
 from cosim.campaign.engine import CampaignError, CampaignSpec, run_campaign
 from cosim.campaign.runner import RunnerError
-from cosim.campaign.store import ResultStore
+from cosim.campaign.store import LeaseError, ResultStore, StoreError
 from cosim.cli import main
 from cosim.scenario import load_scenario
 
@@ -147,7 +149,7 @@ def test_deterministic_failure_is_recorded_retried_once_and_the_campaign_complet
         assert run_campaign(spec, store, resume=True, progress=False).submitted == 0
 
 
-def test_worker_killed_mid_campaign_the_sample_is_recorded_retried_and_completes(tmp_path):
+def test_worker_killed_mid_campaign_is_a_rerun_not_a_failure_of_the_sample(tmp_path):
     marker = tmp_path / "crashed"
     spec = _spec(crash_on=_h_x(2), marker=str(marker), sleep=0.05)
     with ResultStore(tmp_path / "r.db") as store:
@@ -156,13 +158,139 @@ def test_worker_killed_mid_campaign_the_sample_is_recorded_retried_and_completes
             engine_options=spec.engine_options), store, workers=2, progress=False)
         rows = store.samples(s.campaign.id)
     assert marker.exists()  # a worker process really died (os._exit in the runner)
-    assert [r.index for r in rows] == list(range(N)) and s.failed == 0
+    assert [r.index for r in rows] == list(range(N)) and s.failed == 0 and s.lost == 0
     assert all(r.status == "ok" for r in rows)
+    # No sample is charged for the death: not the crashing one, not those queued with it.
+    assert {r.attempts for r in rows} == {1} and s.retried == 0
     by_index = {r.index: r for r in rows}
-    assert by_index[2].attempts == 2
+    assert by_index[2].lost == 1
     assert "worker lost" in by_index[2].error and "KilledWorker" in by_index[2].error
-    # Samples that were queued on the dying worker may share its fate; none is lost.
-    assert s.retried >= 1
+    assert sum(r.lost for r in rows) == s.rerun >= 1
+
+
+def test_a_run_that_kills_every_worker_is_left_lost_and_resume_reruns_it(tmp_path):
+    """Bounded: after MAX_LOST_PER_CALL deaths the sample stays 'lost' (not 'failed'); the
+    summary counts it and --resume runs it again (here it then succeeds)."""
+    from cosim.campaign.engine import MAX_LOST_PER_CALL
+
+    marker = tmp_path / "crashes"
+    spec = CampaignSpec.from_scenario(
+        "table5", samples=3, strategies=["rtac"], engine=CLOSED_FORM,
+        engine_options={"crash_on": _h_x(1), "marker": str(marker),
+                        "crashes": MAX_LOST_PER_CALL})
+    with ResultStore(tmp_path / "r.db") as store:
+        s = run_campaign(spec, store, workers=1, progress=False)
+        assert len(marker.read_text().split()) == MAX_LOST_PER_CALL  # three real deaths
+        assert (s.ok, s.failed, s.lost, s.rerun) == (2, 0, 1, MAX_LOST_PER_CALL - 1)
+        (row,) = store.samples(s.campaign.id, status="lost")
+        assert (row.index, row.attempts, row.lost) == (1, 0, MAX_LOST_PER_CALL)
+        s2 = run_campaign(spec, store, resume=True, workers=1, progress=False)
+        assert (s2.submitted, s2.lost_before, s2.ok, s2.lost) == (1, 1, 1, 0)
+        assert {r.status for r in store.samples(s.campaign.id)} == {"ok"}
+
+
+def test_a_store_from_before_the_fix_reruns_its_killed_samples_on_resume(tmp_path):
+    """Schema 1 charged a worker death as an attempt: two deaths left a sample 'failed'
+    for good (issue 15, item 1). The migration turns them into 'lost', and resume reruns."""
+    db = tmp_path / "v1.db"
+    spec = _spec(samples=2)
+    with ResultStore(db) as store:
+        run_campaign(spec, store, workers=1, progress=False)
+    con = sqlite3.connect(db)
+    con.executescript("""
+        ALTER TABLE sample RENAME TO s2; DROP TABLE lease;
+        CREATE TABLE sample AS SELECT id, campaign_id, strategy, sample_index, params,
+            attitude_error_deg, omega_error, h_cmg_error, H_error, wall_time, worker, status,
+            error, attempts, engine, code_version, nominal_version, finished FROM s2;
+        DROP TABLE s2;
+        UPDATE sample SET status = 'failed', attempts = 2, attitude_error_deg = NULL,
+            error = 'worker lost: KilledWorker: boom' WHERE sample_index = 1;
+        UPDATE meta SET value = '1' WHERE key = 'schema_version';""")
+    con.close()
+    with ResultStore(db) as store:
+        assert {(r.index, r.status, r.attempts, r.lost) for r in store.samples(1)
+                if r.strategy == "rtac"} == {(0, "ok", 1, 0), (1, "lost", 0, 2)}
+        s = run_campaign(spec, store, resume=True, workers=1, progress=False)
+        assert (s.submitted, s.lost_before, s.ok) == (3, 3, 3)
+        assert {r.status for r in store.samples(1)} == {"ok"}
+
+
+def test_engine_options_are_checked_before_anything_is_submitted(tmp_path):
+    for opts, match in (({"step_size": 0}, "step_size"), ({"step_size": math.nan}, "finite"),
+                        ({"step_size": "nan"}, "step_size"), ({"stepsize": 1.0}, "unknown"),
+                        ({"step_size": math.inf}, "finite")):
+        with pytest.raises(CampaignError, match=f"engine_option: .*{match}"):
+            CampaignSpec.from_scenario("table3", samples=1, engine_options=opts)
+    with pytest.raises(CampaignError, match=r"engine_option: .*rtol"):
+        CampaignSpec.from_scenario("table3", samples=1, engine="truth",
+                                   engine_options={"rtol": 2.0})
+    with pytest.raises(CampaignError, match="unknown"):
+        _spec(sleeep=1)
+
+
+def test_samples_are_bounded_and_the_todo_list_is_streamed(tmp_path):
+    from cosim.scenario import MAX_SAMPLES
+
+    with pytest.raises(CampaignError, match=f"samples: .*{MAX_SAMPLES}"):
+        CampaignSpec.from_scenario("table3", samples=100_000_000_000)
+    spec = CampaignSpec.from_scenario("table3", samples=MAX_SAMPLES, engine=CLOSED_FORM)
+    with ResultStore(tmp_path / "r.db") as store:
+        c = store.open_campaign(
+            scenario=spec.scenario, scenario_source=spec.scenario_source,
+            scenario_text=spec.scenario_text, title=spec.title, seed=spec.seed,
+            samples=spec.samples, engine=spec.engine, engine_options={},
+            strategies=spec.strategies, code_version="t", resume=False)
+        assert store.count_todo(c.id, spec.strategies, spec.samples) == (3 * MAX_SAMPLES, 0)
+        todo = store.iter_todo(c.id, spec.strategies, spec.samples)
+        assert next(todo) == ("traditional", 0)  # a generator, not a list of 3e6 items
+        assert not isinstance(todo, list)
+
+
+def test_resume_of_a_campaign_the_store_lacks_is_refused(tmp_path):
+    with ResultStore(tmp_path / "r.db") as store:
+        run_campaign(_spec(samples=1), store, workers=1, progress=False)
+        with pytest.raises(StoreError, match=r"resume: .*no campaign.*seed 7.*without --resume"):
+            run_campaign(CampaignSpec.from_scenario("table5", samples=1, seed=7,
+                                                    engine=CLOSED_FORM), store,
+                         resume=True, workers=1, progress=False)
+        assert len(store.campaigns()) == 1
+
+
+def test_a_failed_scheduler_connection_leaves_nothing_that_blocks_the_rerun(tmp_path):
+    spec = _spec(samples=1)
+    with ResultStore(tmp_path / "r.db") as store:
+        for timeout in (1.0, math.nan):
+            with pytest.raises(CampaignError, match=r"scheduler|connect_timeout"):
+                run_campaign(spec, store, scheduler="tcp://127.0.0.1:9",
+                             connect_timeout=timeout, progress=False)
+            assert store.campaigns() == [] and store.lease(1) is None
+        s = run_campaign(spec, store, workers=1, progress=False)  # no --resume needed
+        assert s.ok == 3
+
+
+def test_a_second_runner_of_the_same_campaign_is_refused(tmp_path):
+    """Two drivers on one store: the second is refused while the first holds the lease;
+    the lease of a dead driver (same host) is taken over at once."""
+    db = tmp_path / "r.db"
+    spec = _spec(samples=2)
+    refused = []
+
+    def second_driver(result, status):
+        if not refused:
+            with ResultStore(db) as other, pytest.raises(
+                    LeaseError, match=rf"lease: .*another 'zpm mc' \(pid {os.getpid()}"):
+                run_campaign(spec, other, resume=True, workers=1, progress=False)
+            refused.append(True)
+
+    with ResultStore(db) as store:
+        run_campaign(spec, store, workers=1, progress=False, on_result=second_driver)
+        assert refused and store.lease(1) is None  # released at the end
+        assert len(store.samples(1)) == 6
+        dead = subprocess.Popen([sys.executable, "-c", "pass"])
+        dead.wait()
+        store._conn.execute("INSERT INTO lease VALUES (1, 'x', ?, ?, 0, ?)",
+                            (socket.gethostname(), dead.pid, time.time()))
+        assert run_campaign(spec, store, resume=True, progress=False).submitted == 0
 
 
 def test_bad_input_names_the_field(tmp_path):
@@ -182,12 +310,12 @@ def test_bad_input_names_the_field(tmp_path):
     with ResultStore(tmp_path / "r.db") as store:
         with pytest.raises(CampaignError, match="scheduler: cannot connect"):
             run_campaign(spec, store, scheduler="tcp://127.0.0.1:9", connect_timeout=1.0,
-                         progress=False, resume=True)
+                         progress=False)
         with pytest.raises(CampaignError, match="workers"):
             run_campaign(spec, store, scheduler="tcp://127.0.0.1:9", workers=2,
-                         progress=False, resume=True)
+                         progress=False)
         with pytest.raises(CampaignError, match="workers"):
-            run_campaign(spec, store, workers=0, progress=False, resume=True)
+            run_campaign(spec, store, workers=0, progress=False)
 
 
 def test_cli_bad_input_exits_2_with_the_field(capsys, tmp_path):
