@@ -19,7 +19,7 @@ from __future__ import annotations
 import os
 import tempfile
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -154,10 +154,11 @@ class CampaignStats:
     average: dict[str, dict[str, float]]  # strategy -> metric -> value
     maximum: dict[str, dict[str, float]]
     n_ok: dict[str, int]
-    n_failed: dict[str, int]
-    n_missing: dict[str, int]
+    n_failed: dict[str, int]  # ended with the sample's own error
+    n_missing: dict[str, int]  # not run yet, or lost with their worker (n_lost of them)
     wall_time: float  # [s] sum of the ok samples' run times
     values: dict[str, dict[str, np.ndarray]]  # strategy -> metric -> values of ok samples
+    n_lost: dict[str, int] = field(default_factory=dict)  # last run lost with its worker
 
 
 def campaign_stats(store: ResultStore, campaign: CampaignInfo) -> CampaignStats:
@@ -168,19 +169,21 @@ def campaign_stats(store: ResultStore, campaign: CampaignInfo) -> CampaignStats:
     n_ok: dict[str, int] = {}
     n_failed: dict[str, int] = {}
     n_missing: dict[str, int] = {}
+    n_lost: dict[str, int] = {}
     values: dict[str, dict[str, np.ndarray]] = {}
     wall = 0.0
     for s in campaign.strategies:
         ok = [r for r in rows if r.strategy == s and r.status == "ok"]
         n_ok[s] = len(ok)
         n_failed[s] = sum(1 for r in rows if r.strategy == s and r.status == "failed")
+        n_lost[s] = sum(1 for r in rows if r.strategy == s and r.status == "lost")
         n_missing[s] = campaign.samples - n_ok[s] - n_failed[s]
         wall += sum(r.wall_time or 0.0 for r in ok)
         values[s] = {m: np.array([r.metrics[m] for r in ok if r.metrics]) for m in
                      TERMINAL_METRIC_NAMES}
         avg[s] = {m: float(np.mean(v)) for m, v in values[s].items() if v.size}
         mx[s] = {m: float(np.max(v)) for m, v in values[s].items() if v.size}
-    return CampaignStats(campaign, avg, mx, n_ok, n_failed, n_missing, wall, values)
+    return CampaignStats(campaign, avg, mx, n_ok, n_failed, n_missing, wall, values, n_lost)
 
 
 def _label(metric: str) -> str:
@@ -403,13 +406,17 @@ def write_report(out_dir: str | Path, store: ResultStore | None = None,
             missing = {s: n for s, n in stats.n_missing.items() if n}
             if missing:
                 md += [f"Not yet run (resume the campaign): {missing}.", ""]
+            lost = {s: n for s, n in stats.n_lost.items() if n}
+            if lost:
+                md += [f"Of those, lost with their worker (not a failure of the sample; "
+                       f"`zpm mc --resume` reruns them): {lost}.", ""]
             if any(stats.n_failed.values()):
                 failed = [r for r in store.samples(c.id, status="failed")
                           if r.index < c.samples]
-                md += ["Failed samples (tried twice):", ""]
+                md += ["Failed samples (their own error; the last line of it):", ""]
                 for r in failed[:20]:
                     last = (r.error or "").strip().splitlines()[-1:] or [""]
-                    md.append(f"* {r.strategy} #{r.index}: {last[0]}")
+                    md.append(f"* {r.strategy} #{r.index} (tried {r.attempts}x): {last[0]}")
                 if len(failed) > 20:
                     md.append(f"* ... and {len(failed) - 20} more")
                 md.append("")

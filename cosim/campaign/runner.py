@@ -111,7 +111,12 @@ class TruthRunner:
                 raise RunnerError(f"engine option rtol: must be in (0, 1), got {rtol!r}")
             kw["rtol"] = float(rtol)
         if method is not None:
-            kw["method"] = str(method)
+            from scipy.integrate._ivp.ivp import METHODS  # solve_ivp's own table
+
+            if method not in METHODS:
+                raise RunnerError(f"engine option method: must be one of {sorted(METHODS)}, "
+                                  f"got {method!r}")
+            kw["method"] = method
         self.settings = SolverSettings(**kw)
         self.nominal_version = ""
         self._nominal: Any = None

@@ -224,6 +224,9 @@ def test_engine_options_are_checked_before_anything_is_submitted(tmp_path):
     with pytest.raises(CampaignError, match=r"engine_option: .*rtol"):
         CampaignSpec.from_scenario("table3", samples=1, engine="truth",
                                    engine_options={"rtol": 2.0})
+    with pytest.raises(CampaignError, match=r"engine_option: .*method.*DOP853"):
+        CampaignSpec.from_scenario("table3", samples=1, engine="truth",
+                                   engine_options={"method": "warp"})
     with pytest.raises(CampaignError, match="unknown"):
         _spec(sleeep=1)
 

@@ -25,7 +25,8 @@ from zpm_models.guidance import Strategy
 PNG = b"\x89PNG\r\n\x1a\n"
 
 
-def _fill(store: ResultStore, scenario: str, samples: int, fail: int | None = None) -> None:
+def _fill(store: ResultStore, scenario: str, samples: int, fail: int | None = None,
+          lose: int | None = None) -> None:
     spec = CampaignSpec.from_scenario(scenario, samples=samples)
     c = store.open_campaign(
         scenario=spec.scenario, scenario_source=spec.scenario_source,
@@ -43,6 +44,9 @@ def _fill(store: ResultStore, scenario: str, samples: int, fail: int | None = No
                 res = {**res, "status": "failed", "metrics": None,
                        "error": "Traceback ...\nRuntimeError: chattering"}
                 store.record(c.id, res, "test")
+            if i == lose:
+                res = {**res, "status": "lost", "metrics": None,
+                       "error": "worker lost: KilledWorker: boom"}
             store.record(c.id, res, "test")
 
 
@@ -85,13 +89,14 @@ def test_report_writes_tables_and_every_section_4_figure(tmp_path):
     runs, nominal = _synthetic_runs()
     with ResultStore(tmp_path / "r.db") as store:
         _fill(store, "table4", samples=3)
-        _fill(store, "table5", samples=3, fail=1)
+        _fill(store, "table5", samples=3, fail=1, lose=2)
         path = write_report(tmp_path / "out", store, single_runs=runs, nominal=nominal,
                             engine_note="synthetic series",
                             single_run_errors={("4.2", "ltac"): "RuntimeError: x"})
     text = path.read_text()
     for needle in ("Table 4", "Table 5", "(5808)", "(4500)",
                    "synthetic series", "Failed samples", "RuntimeError: chattering",
+                   "rtac #1 (tried 2x)", "lost with their worker", "--resume",
                    "4.2 ltac: RuntimeError: x"):
         assert needle in text, needle
     figs = sorted((tmp_path / "out" / "figures").iterdir())

@@ -136,3 +136,50 @@ def test_not_a_store_is_a_clear_error(tmp_path):
         ResultStore(bad)
     with pytest.raises(StoreError, match="db: folder"):
         ResultStore(tmp_path / "missing" / "r.db")
+
+
+def test_another_applications_sqlite_file_is_refused_untouched(tmp_path):
+    """Issue 15 item 3: no table added, no switch to WAL, not a byte changed."""
+    path = tmp_path / "app.db"
+    con = sqlite3.connect(path)
+    con.execute("CREATE TABLE users (id INTEGER PRIMARY KEY, name TEXT)")
+    con.execute("INSERT INTO users (name) VALUES ('ada')")
+    con.commit()
+    con.close()
+    before = path.read_bytes()
+    with pytest.raises(StoreError, match=r"db: .*tables \['users'\]\), not a campaign store"):
+        ResultStore(path)
+    assert path.read_bytes() == before
+    assert not (tmp_path / "app.db-wal").exists()
+    con = sqlite3.connect(path)
+    assert con.execute("PRAGMA journal_mode").fetchone()[0] == "delete"
+    assert [r[0] for r in con.execute("SELECT name FROM sqlite_master")] == ["users"]
+    con.close()
+
+
+def test_a_store_whose_tables_have_other_columns_is_a_clear_error(tmp_path):
+    path = tmp_path / "r.db"
+    with ResultStore(path) as store:
+        _open(store)
+    con = sqlite3.connect(path)
+    con.execute("ALTER TABLE sample ADD COLUMN extra TEXT")
+    con.commit()
+    con.close()
+    with pytest.raises(StoreError, match=r"db: .*table 'sample' has columns .*'extra'"):
+        ResultStore(path)
+
+
+def test_lost_runs_are_not_charged_and_stay_to_do(tmp_path):
+    with ResultStore(tmp_path / "r.db") as store:
+        c = _open(store)
+        lost = {**_failed(1, error="worker lost: KilledWorker"), "status": "lost"}
+        assert store.record(c.id, lost, "v") == ("lost", 0)
+        assert store.record(c.id, lost, "v") == ("lost", 0)
+        assert store.record(c.id, lost, "v") == ("lost", 0)
+        assert store.record(c.id, _failed(1), "v") == ("failed", 1)
+        assert ("rtac", 1) in store.todo(c.id, ["rtac"], 5)  # one own failure: retried
+        assert store.record(c.id, _failed(1), "v") == ("failed", 2)
+        assert ("rtac", 1) not in store.todo(c.id, ["rtac"], 5)  # given up
+        (row,) = store.samples(c.id)
+        assert (row.attempts, row.lost) == (2, 3)
+        assert store.count_todo(c.id, ["rtac", "ltac"], 5) == (9, 0)
