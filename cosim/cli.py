@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import math
 import sys
 
 # Subcommand modules under cosim.commands, in the order the help lists them.
@@ -23,6 +24,21 @@ COMMANDS = [
     "mc",
     "report",
 ]
+
+
+def seconds(text: str) -> float:
+    """argparse type of a duration option: a positive finite number of seconds.
+
+    argparse names the option in its error (``argument --step: ...``), exit code 2.
+    """
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive finite number of seconds, got "
+                                         f"{text!r}")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -50,6 +66,9 @@ def main(argv: list[str] | None = None) -> int:
         print("interrupted", file=sys.stderr)
         return 130
     except ValueError as exc:  # validation errors name the field and range
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # a path the command could not use: one line, not a traceback
         print(f"error: {exc}", file=sys.stderr)
         return 2
 

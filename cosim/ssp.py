@@ -11,9 +11,10 @@ momentum rate over the step; all other connections carry values at the communica
 
 from __future__ import annotations
 
+import posixpath
 import zipfile
 from dataclasses import dataclass, field
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from typing import Any
 from xml.etree import ElementTree as ET
 
@@ -256,15 +257,33 @@ def read_ssd(path: str | Path) -> SystemDescription:
     path = Path(path)
     if not path.is_file():
         raise SSPError(f"{path}: no such system description")
-    if path.suffix == ".ssp":
+    if path.suffix != ".ssp":
+        return from_xml(path.read_bytes(), str(path))
+    try:
         with zipfile.ZipFile(path) as z:
             try:
                 xml = z.read("SystemStructure.ssd")
             except KeyError:
                 raise SSPError(f"{path}: no SystemStructure.ssd in the archive") from None
-    else:
-        xml = path.read_bytes()
-    return from_xml(xml, str(path))
+            members = set(z.namelist())
+    except zipfile.BadZipFile as exc:
+        raise SSPError(f"{path}: not an SSP (zip) archive: {exc}") from None
+    system = from_xml(xml, str(path))
+    for c in system.components:
+        _confine(c, members, path)
+    return system
+
+
+def _confine(comp: Component, members: set[str], archive: Path) -> None:
+    """An archive's component loads an FMU of the archive: a relative path without ``..``
+    that names one of its members (no absolute path, no URI, nothing outside)."""
+    src = comp.source
+    parts = PurePosixPath(src).parts
+    if not src or "\\" in src or ":" in src or PurePosixPath(src).is_absolute() or \
+            ".." in parts or posixpath.normpath(src) not in members:
+        raise SSPError(f"{archive}: component {comp.name!r}: source {src!r} is not a file "
+                       f"inside the archive; an .ssp's FMUs must be its members (e.g. "
+                       f"resources/{comp.name}.fmu)")
 
 
 def export_ssp(system: SystemDescription, fmu_files: dict[str, Path], path: str | Path

@@ -11,13 +11,25 @@ from __future__ import annotations
 
 from typing import Any
 
-from cosim.run import CampaignRunner, ensure_fmus
+from cosim.run import DEFAULT_STEP, CampaignRunner, ensure_fmus
+from cosim.step_check import check_step
+from zpm_models.mission import MissionData
 
 __all__ = ["CosimCampaignRunner"]
 
 
 class CosimCampaignRunner(CampaignRunner):
-    """:class:`cosim.run.CampaignRunner` with ``prepare``: build the FMUs once, here."""
+    """:class:`cosim.run.CampaignRunner` with ``prepare``: build the FMUs once, here.
+
+    The option ``step_size`` is also checked against the tracking loop of Eq. 32 (as
+    ``zpm run --step``): the campaign refuses an unstable step before submitting anything.
+    """
+
+    def __init__(self, step_size: float = DEFAULT_STEP, fmu_dir: str | None = None) -> None:
+        super().__init__(step_size=step_size, fmu_dir=fmu_dir)
+        m = MissionData()
+        check_step(self.step_size, m.tf - m.t0, m.gains.omega_n, m.gains.zeta,
+                   option="engine option step_size")
 
     @classmethod
     def prepare(cls, fmu_dir: str | None = None, **options: Any) -> None:

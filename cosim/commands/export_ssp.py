@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
+
+from cosim.cli import seconds
 
 NAME = "export-ssp"
 HELP = "write a scenario's four-FMU system as an .ssp archive (SSD + FMUs) for other tools"
@@ -12,7 +15,8 @@ HELP = "write a scenario's four-FMU system as an .ssp archive (SSD + FMUs) for o
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", nargs="?", default="4.1", help="scenario name (default 4.1)")
     p.add_argument("--strategy", default="rtac", choices=["traditional", "ltac", "rtac"])
-    p.add_argument("--step", type=float, default=None, help="communication step [s]")
+    p.add_argument("--step", type=seconds, default=None,
+                   help="communication step [s] (default 1.0), checked as in 'zpm run'")
     p.add_argument("--out", type=Path, default=None, help="output .ssp (default zpm_<scenario>"
                                                         "_<strategy>.ssp)")
 
@@ -20,12 +24,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from cosim.run import DEFAULT_STEP, ensure_fmus
     from cosim.scenario import load_scenario
+    from cosim.step_check import check_step
     from cosim.zpm_system import export_zpm_ssp
     from zpm_models.nominal import load_default_nominal
 
     sc = load_scenario(args.scenario)
+    step = args.step or DEFAULT_STEP
+    m = sc.mission
+    warning = check_step(step, m.tf - m.t0, m.gains.omega_n, m.gains.zeta)
+    if warning:
+        print(f"WARNING {warning}", file=sys.stderr)
     out = args.out or Path(f"zpm_{sc.name}_{args.strategy}.ssp")
+    if out.is_dir():
+        raise ValueError(f"--out: {out} is a folder; give the .ssp file to write")
     path = export_zpm_ssp(sc.case(args.strategy), load_default_nominal(), ensure_fmus(), out,
-                          step_size=args.step or DEFAULT_STEP)
+                          step_size=step)
     print(f"wrote {path}")
     return 0

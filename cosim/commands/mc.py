@@ -10,6 +10,8 @@ import threading
 from pathlib import Path
 from typing import Any
 
+from cosim.cli import seconds
+
 NAME = "mc"
 HELP = "run a Monte-Carlo campaign (Tables 3-5) on a dask cluster into a results store"
 
@@ -74,7 +76,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--resume", action="store_true",
                    help="continue the campaign of the same scenario, seed and engine in --db")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--connect-timeout", type=float, default=20.0,
+    p.add_argument("--connect-timeout", type=seconds, default=20.0,
                    help="seconds to reach --scheduler and see a worker (20)")
 
 

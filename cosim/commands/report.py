@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from cosim.cli import seconds
+
 NAME = "report"
 HELP = "write the reproduction report (Tables 2-5, Figures 2-12) as Markdown with PNG figures"
 
@@ -17,7 +19,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--single-runs", choices=["truth", "cosim", "none"], default="truth",
                    help="engine of the single runs of Sections 4.1-4.3 for Table 2 and the "
                    "figures: truth (monolithic reference), cosim (the FMUs) or none")
-    p.add_argument("--step", type=float, default=None,
+    p.add_argument("--step", type=seconds, default=None,
                    help="communication step [s] of --single-runs cosim (default 1.0)")
     p.add_argument("--processes", type=int, default=0,
                    help="processes for the single runs (default: one per core)")
@@ -37,8 +39,14 @@ def run(args: argparse.Namespace) -> int:
         raise StoreError(f"db: no results file {args.db} (run 'zpm mc' first, or pass --db)")
     if args.out.exists() and not args.out.is_dir():
         raise ValueError(f"out: {args.out} exists and is not a folder")
-    if args.step is not None and not args.step > 0:
-        raise ValueError(f"step: --step must be a positive number of seconds, got {args.step}")
+    if args.step is not None:
+        from cosim.scenario import load_scenario
+        from cosim.step_check import check_step
+
+        m = load_scenario("4.1").mission  # the single runs 4.1-4.3 share the mission
+        warning = check_step(args.step, m.tf - m.t0, m.gains.omega_n, m.gains.zeta)
+        if warning:
+            console.print(f"[bold red]WARNING {warning}")
     if args.processes < 0:
         raise ValueError(f"processes: --processes must be >= 0, got {args.processes}")
     runs, errors, note = None, {}, ""

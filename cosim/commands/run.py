@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import tempfile
 from pathlib import Path
+
+from cosim.cli import seconds
 
 NAME = "run"
 HELP = "co-simulate a Section 4 scenario (4.1, 4.2, 4.3) with the four FMUs"
@@ -16,21 +19,44 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="scenario name (4.1, 4.2, 4.3) or path to a .toml file")
     p.add_argument("--strategy", action="append", choices=["traditional", "ltac", "rtac"],
                    help="run only this strategy (repeatable); default: the scenario's")
-    p.add_argument("--step", type=float, default=None,
-                   help="communication step [s] (default 1.0: within 1 Nms of the truth model)")
+    p.add_argument("--step", type=seconds, default=None,
+                   help="communication step [s] (default 1.0: within 1 Nms of the truth model); "
+                   "checked against the horizon and the tracking gains of Eq. 32")
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default results/<scenario>)")
-    p.add_argument("--record-every", type=float, default=10.0, metavar="SECONDS",
+    p.add_argument("--record-every", type=seconds, default=10.0, metavar="SECONDS",
                    help="recording interval of the time series [s] (default 10)")
     p.add_argument("--plot", action="store_true", help="write the paper's figures as PNGs")
     p.add_argument("--rebuild", action="store_true", help="rebuild the FMUs first")
 
 
+def _finite_or_none(metrics: dict[str, float]) -> dict[str, float | None]:
+    """Strict JSON has no NaN/Infinity: a non-finite metric is written as null."""
+    return {k: (v if math.isfinite(v) else None) for k, v in metrics.items()}
+
+
 def _write_json(path: Path, data: object) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(data, f, indent=2)
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(data, f, indent=2, allow_nan=False)
+    except BaseException:
+        os.unlink(tmp)
+        raise
     os.replace(tmp, path)
+
+
+def output_folder(out: Path) -> Path:
+    """Create ``out`` (a folder we can write) or raise ValueError naming ``--out``."""
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out: {out} exists and is not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ValueError(f"--out: cannot create folder {out}: {exc.strerror or exc}") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise ValueError(f"--out: folder {out} is not writable")
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
@@ -40,6 +66,7 @@ def run(args: argparse.Namespace) -> int:
     from cosim.master import CosimError
     from cosim.run import DEFAULT_STEP, CosimRunner, ensure_fmus
     from cosim.scenario import load_scenario
+    from cosim.step_check import check_step
     from cosim.tables import format_single_table
     from zpm_models.guidance import Strategy
 
@@ -49,16 +76,18 @@ def run(args: argparse.Namespace) -> int:
         console.print(f"[red]{sc.name} is a Monte-Carlo scenario: use 'zpm mc {sc.name}'")
         return 2
     step = DEFAULT_STEP if args.step is None else args.step
-    if not step > 0:
-        console.print(f"[red]--step: must be a positive number of seconds, got {step!r}")
-        return 2
+    m = sc.mission
+    warning = check_step(step, m.tf - m.t0, m.gains.omega_n, m.gains.zeta)
+    if args.record_every > m.tf - m.t0:
+        raise ValueError(f"--record-every: {args.record_every:g} s is longer than the "
+                         f"maneuver ({m.tf - m.t0:g} s)")
+    if warning:
+        console.print(f"[bold red]WARNING {warning}")
     strategies = [Strategy.parse(s) for s in args.strategy] if args.strategy else sc.strategies
-    out = args.out or Path("results") / sc.name
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_folder(args.out or Path("results") / sc.name)
     with console.status("building FMUs (if needed) ..."):
         fmu_dir = ensure_fmus(rebuild=args.rebuild)
     ours, paper, runs, problems = {}, {}, {}, 0
-    m = sc.mission
     with CosimRunner(fmu_dir, step) as runner, Progress(
             TextColumn("{task.description}"), BarColumn(), TextColumn("t = {task.completed:.0f} s"),
             TimeRemainingColumn(), console=console) as bar:
@@ -74,10 +103,15 @@ def run(args: argparse.Namespace) -> int:
                 continue
             res.result.write_csv(out / f"{s.value}.csv")
             ours[s] = res.metrics.as_dict()
+            if not res.metrics.is_finite():
+                console.print(f"[red]{s.value}: non-finite terminal errors {ours[s]}")
+                problems += 1
             paper[s] = {k: sc.paper_value(s, k) for k in ours[s]}
             runs[s] = res
     _write_json(out / "metrics.json", {"scenario": sc.name, "step_size": step,
-                                       "metrics": {s.value: v for s, v in ours.items()}})
+                                       "warnings": [warning] if warning else [],
+                                       "metrics": {s.value: _finite_or_none(v)
+                                                   for s, v in ours.items()}})
     print(format_single_table(f"{sc.title} (co-simulation, h = {step:g} s)", ours, paper,
                               [s for s in strategies if s in ours]))
     if args.plot and runs:
