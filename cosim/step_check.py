@@ -16,7 +16,7 @@ reaches the plant one step late (Gauss-Seidel through the CMG FMU). Per axis tha
   :data:`POLE_TOLERANCE` of the continuous loop's ``exp(s h)`` (relative to ``|exp(s h) - 1|``,
   the pole's motion over one step); above it ``zpm run`` warns.
 
-See docs/conventions.md ("Communication step and the tracking bandwidth") for the
+See docs/reliability.md ("Communication step and the tracking bandwidth") for the
 measured breakdown that these bounds are compared with.
 """
 
