@@ -180,6 +180,13 @@ def _pid_alive(pid: int) -> bool:
     return stat.rpartition(")")[2].split()[0] != "Z"
 
 
+def _renew(conn: sqlite3.Connection, campaign_id: int, token: str) -> bool:
+    """Refresh the heartbeat of ``token``'s lease; ``False`` if the lease is not its own."""
+    cur = conn.execute("UPDATE lease SET heartbeat = ? WHERE campaign_id = ? AND token = ?",
+                       (time.time(), campaign_id, token))
+    return cur.rowcount == 1
+
+
 def _inspect(path: Path) -> int | None:
     """The schema version of an existing campaign store, ``None`` for a new (empty) file.
 
@@ -507,10 +514,7 @@ class ResultStore:
 
     def renew_lease(self, campaign_id: int, token: str) -> bool:
         """Refresh the heartbeat; ``False`` if the lease is no longer ours."""
-        with self.transaction() as c:
-            cur = c.execute("UPDATE lease SET heartbeat = ? WHERE campaign_id = ? AND token = ?",
-                            (time.time(), campaign_id, token))
-            return cur.rowcount == 1
+        return _renew(self._conn, campaign_id, token)
 
     def release_lease(self, campaign_id: int, token: str) -> None:
         """Give the lease up (no-op if it is not ours)."""
@@ -526,21 +530,18 @@ class ResultStore:
         """
         lost, stop = threading.Event(), threading.Event()
 
-        def beat() -> None:
-            other = ResultStore.__new__(ResultStore)  # a connection of this thread
-            other.path = self.path
-            other._conn = sqlite3.connect(self.path, timeout=self._timeout,
-                                          isolation_level=None)
+        def beat() -> None:  # with a connection of this thread
+            conn = sqlite3.connect(self.path, timeout=self._timeout, isolation_level=None)
             try:
                 while not stop.wait(self.lease_ttl / 6.0):
                     try:
-                        if not other.renew_lease(campaign_id, token):
+                        if not _renew(conn, campaign_id, token):
                             lost.set()
                             return
                     except sqlite3.Error:  # busy for long: try again at the next beat
                         continue
             finally:
-                other._conn.close()
+                conn.close()
 
         thread = threading.Thread(target=beat, name="zpm-campaign-lease", daemon=True)
         thread.start()

@@ -14,11 +14,12 @@ from cosim.campaign.store import MAX_ATTEMPTS, ResultStore, StoreError
 TEXT = 'name = "x"\ntitle = "t"\n[dispersion]\nsamples = 5\n'
 
 
-def _open(store: ResultStore, resume: bool = False, text: str = TEXT, samples: int = 5):
+def _open(store: ResultStore, resume: bool = False, text: str = TEXT, samples: int = 5,
+          lease_token: str | None = None):
     return store.open_campaign(
         scenario="x", scenario_source="x.toml", scenario_text=text, title="t", seed=1,
         samples=samples, engine="fake", engine_options={}, strategies=["rtac", "ltac"],
-        code_version="test", resume=resume)
+        code_version="test", resume=resume, lease_token=lease_token)
 
 
 def _ok(index: int, strategy: str = "rtac", value: float = 1.0) -> dict:
@@ -183,3 +184,28 @@ def test_lost_runs_are_not_charged_and_stay_to_do(tmp_path):
         (row,) = store.samples(c.id)
         assert (row.attempts, row.lost) == (2, 3)
         assert store.count_todo(c.id, ["rtac", "ltac"], 5) == (9, 0)
+
+
+def test_the_lease_is_kept_alive_and_a_stale_one_is_taken_over(tmp_path):
+    """A held lease is renewed by its thread (so it never goes stale while held); one whose
+    heartbeat is older than the time to live is free even if its pid looks alive."""
+    import time
+
+    from cosim.campaign.store import LeaseError
+
+    with ResultStore(tmp_path / "r.db", lease_ttl=0.6) as store:
+        c = _open(store, lease_token="a")
+        with store.held_lease(c.id, "a") as lost:
+            beat0 = store.lease(c.id).heartbeat
+            time.sleep(1.0)  # longer than the ttl: only the renewals keep it live
+            assert store.lease(c.id).heartbeat > beat0 and not lost.is_set()
+            with pytest.raises(LeaseError, match="another 'zpm mc'"):
+                store.acquire_lease(c.id, "b")
+            with pytest.raises(LeaseError, match="no longer holds"):
+                store.record(c.id, _ok(0), "v", lease_token="b")
+            store.record(c.id, _ok(0), "v", lease_token="a")
+        assert store.lease(c.id) is None  # released
+        store.acquire_lease(c.id, "a")
+        store._conn.execute("UPDATE lease SET heartbeat = heartbeat - 1.0")  # our pid, stale
+        store.acquire_lease(c.id, "b")
+        assert store.lease(c.id).token == "b"
