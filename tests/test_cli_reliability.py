@@ -180,3 +180,12 @@ def test_ssp_sources_are_confined_to_the_archive(tmp_path, nominal):
     Path(path).write_bytes(b"not a zip")
     with pytest.raises(SSPError, match="not an SSP"):
         read_ssd(path)
+
+
+def test_zpm_truth_checks_its_options_before_running(capsys, tmp_path):
+    for argv, needle in ((["--rtol", "nan"], "rtol"), (["--rtol", "2"], "rtol"),
+                         (["--method", "warp"], "method: must be one of"),
+                         (["--out", str(tmp_path)], "--out"),
+                         (["--out", str(tmp_path / "no" / "m.json")], "--out")):
+        code, err = _cli(capsys, "truth", "4.1", *argv)
+        assert code == 2 and needle in err, err

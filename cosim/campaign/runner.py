@@ -108,13 +108,13 @@ class TruthRunner:
         kw: dict[str, Any] = {}
         if rtol is not None:
             if not isinstance(rtol, int | float) or not 0 < rtol < 1:
-                raise RunnerError(f"engine option rtol: must be in (0, 1), got {rtol!r}")
+                raise RunnerError(f"rtol: must be in (0, 1), got {rtol!r}")
             kw["rtol"] = float(rtol)
         if method is not None:
             from scipy.integrate._ivp.ivp import METHODS  # solve_ivp's own table
 
             if method not in METHODS:
-                raise RunnerError(f"engine option method: must be one of {sorted(METHODS)}, "
+                raise RunnerError(f"method: must be one of {sorted(METHODS)}, "
                                   f"got {method!r}")
             kw["method"] = method
         self.settings = SolverSettings(**kw)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -23,17 +22,22 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
+    from cosim.campaign.runner import TruthRunner
+    from cosim.commands.run import _finite_or_none, _write_json
     from cosim.scenario import load_scenario
     from cosim.tables import format_single_table
     from zpm_models.guidance import Strategy
     from zpm_models.nominal import load_default_nominal
-    from zpm_models.truth import SolverSettings, simulate_truth
+    from zpm_models.truth import simulate_truth
 
     console = Console(stderr=True)
     sc = load_scenario(args.scenario)
     strategies = [Strategy.parse(s) for s in args.strategy] if args.strategy else sc.strategies
+    # The truth engine's own checks of rtol and method (one place), before any run.
+    settings = TruthRunner(rtol=args.rtol, method=args.method).settings
+    if args.out is not None and (args.out.is_dir() or not args.out.parent.is_dir()):
+        raise ValueError(f"--out: {args.out} must be a file in an existing folder")
     nominal = load_default_nominal()
-    settings = SolverSettings(method=args.method, rtol=args.rtol)
     ours, paper, problems = {}, {}, 0
     for s in strategies:
         t0 = time.perf_counter()
@@ -51,7 +55,5 @@ def run(args: argparse.Namespace) -> int:
     print(format_single_table(sc.title + " (truth model)", ours, paper,
                               [s for s in strategies if s in ours]))
     if args.out:
-        tmp = args.out.with_name(args.out.name + ".tmp")
-        tmp.write_text(json.dumps({s.value: v for s, v in ours.items()}, indent=2))
-        tmp.replace(args.out)
+        _write_json(args.out, {s.value: _finite_or_none(v) for s, v in ours.items()})
     return problems
