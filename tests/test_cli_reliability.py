@@ -189,3 +189,18 @@ def test_zpm_truth_checks_its_options_before_running(capsys, tmp_path):
                          (["--out", str(tmp_path / "no" / "m.json")], "--out")):
         code, err = _cli(capsys, "truth", "4.1", *argv)
         assert code == 2 and needle in err, err
+
+
+def test_zpm_run_warns_loudly_above_the_accuracy_bound(capsys, tmp_path, monkeypatch,
+                                                       built_fmus):
+    fmu_dir = built_fmus["zpm_plant"].parent
+    monkeypatch.setattr("cosim.run.ensure_fmus", lambda rebuild=False: fmu_dir)
+    lim = tracking_step_limits(GAINS.omega_n, GAINS.zeta)
+    code, err = _cli(capsys, "run", "4.1", "--strategy", "traditional", "--step", "4",
+                     "--out", str(tmp_path))
+    assert code == 0, err
+    assert "WARNING --step: 4 s exceeds" in err and f"{lim.accurate:.3g} s" in err
+    data = json.loads((tmp_path / "metrics.json").read_text(),
+                      parse_constant=lambda c: pytest.fail(f"non-strict JSON: {c}"))
+    assert data["step_size"] == 4.0 and "exceeds" in data["warnings"][0]
+    assert set(data["metrics"]) == {"traditional"}
