@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import signal
 import sqlite3
 import struct
@@ -118,8 +119,14 @@ def _campaign_under_fire(tmp_path: Path, samples: int, worker_kills: int,
                 _, err2 = second.communicate(timeout=120)
             finally:
                 _kill_group(second)
-            assert second.returncode == 2, err2
-            assert "lease:" in err2 and "another 'zpm mc'" in err2 and str(driver.pid) in err2
+            if second.returncode == 0 and driver.poll() is not None:
+                # Only on a machine so loaded that the first finished before the second
+                # started: then the second must have found nothing left to run.
+                assert re.search(r"(?m)^0 to run", err2), err2
+            else:
+                assert second.returncode == 2, err2
+                assert "lease:" in err2 and "another 'zpm mc'" in err2
+                assert str(driver.pid) in err2
             if round_ < driver_kills:
                 _wait_for(db, _count(db) + 2, driver)
                 if driver.poll() is None:
