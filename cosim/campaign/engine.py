@@ -372,8 +372,6 @@ def run_campaign(spec: CampaignSpec, store: ResultStore, *, resume: bool = False
         the shipped nominal changed, or workers running other code) stops the campaign
         before it is stored: one campaign never mixes nominals.
     """
-    from distributed import as_completed
-
     token = store.new_token()
     info = store.open_campaign(
         scenario=spec.scenario, scenario_source=spec.scenario_source,
@@ -388,7 +386,7 @@ def run_campaign(spec: CampaignSpec, store: ResultStore, *, resume: bool = False
             try:
                 _run(spec, store, info, token, lease_lost, summary, workers=workers,
                      scheduler=scheduler, progress=progress, connect_timeout=connect_timeout,
-                     on_result=on_result, as_completed=as_completed)
+                     on_result=on_result)
             except CampaignError:
                 store.drop_if_empty(info.id)  # e.g. no cluster: nothing blocks the rerun
                 raise
@@ -400,8 +398,10 @@ def run_campaign(spec: CampaignSpec, store: ResultStore, *, resume: bool = False
 def _run(spec: CampaignSpec, store: ResultStore, info: CampaignInfo, token: str,
          lease_lost: Any, summary: CampaignSummary, *, workers: int | None,
          scheduler: str | None, progress: bool, connect_timeout: float,
-         on_result: Callable[[dict[str, Any], str], None] | None, as_completed: Any) -> None:
+         on_result: Callable[[dict[str, Any], str], None] | None) -> None:
     """The body of :func:`run_campaign` once the campaign and its lease are held."""
+    from distributed import as_completed
+
     version = code_version()
     nominals = store.nominal_versions(info.id)
     t_start = time.perf_counter()
