@@ -334,7 +334,9 @@ class ResultStore:
                 raise StoreError(f"db: {self.path}: cannot switch to WAL mode (got {mode!r})")
             self._conn.execute("PRAGMA synchronous = NORMAL")
             with self.transaction() as c:
-                if version == 1:
+                # Re-read under the write lock: another process may have migrated it since.
+                if version == 1 and c.execute("SELECT value FROM meta WHERE key = "
+                                              "'schema_version'").fetchone()[0] == "1":
                     self._migrate_v1(c)
                 for stmt in _SCHEMA.split(";"):
                     if stmt.strip():
