@@ -134,6 +134,8 @@ class ZpmSlave(Fmi2Slave):
         self._in_init = False
         self._dirty = True  # inputs changed since the outputs were computed
         self._time = 0.0
+        self._iface: Any = None  # the zpm_models.interfaces.Interface declared, if any
+        self._base: Any = None  # the MissionData its mapped parameters are checked against
 
     # ------------------------------------------------------------------ resources
     def data_path(self, name: str) -> Path:
@@ -217,10 +219,30 @@ class ZpmSlave(Fmi2Slave):
     def vec3_names(self, name: str) -> tuple[str, str, str]:
         return (f"{name}[1]", f"{name}[2]", f"{name}[3]")
 
+    def declare(self, interface: Any, mission: Any, **sources: Any) -> None:
+        """Register every variable of ``interface`` (a ``zpm_models.interfaces.Interface``),
+        start values from ``mission`` and ``sources``, and set each variable's ``attr`` to
+        its value reference (a list of them for matrices and 4-vectors). The mapped
+        parameters are then validated against ``mission`` by :meth:`validate_parameters`."""
+        self._iface, self._base = interface, mission
+        vrs = [self._add(s.name, s.kind, s.causality, s.start, s.unit, s.description, s.lo,
+                         s.hi, s.lo_open, s.depends)
+               for s in interface.scalars({"mission": mission, **sources})]
+        k = 0
+        for var in interface:
+            n = len(var.names())
+            setattr(self, var.attr, vrs[k:k + n] if var.shape in ("sym3", "x4") else vrs[k])
+            k += n
+
     # ------------------------------------------------------------------ hooks for subclasses
     def validate_parameters(self) -> list[str]:
-        """Cross-parameter checks at exitInitializationMode; return error messages."""
-        return []
+        """Cross-parameter checks at exitInitializationMode; return error messages. Here:
+        the declared interface's mapped parameters, by the mission's own validators."""
+        if self._iface is None:
+            return []
+        values = {v.name: [self._v[self._vr[n]] for n in v.names()]
+                  for v in self._iface if v.causality == "parameter"}
+        return self._iface.check(self._base, values)
 
     def initialize(self) -> None:
         """Derive internal quantities and compute the outputs at the start time."""

@@ -21,10 +21,11 @@ from __future__ import annotations
 import math
 from typing import Any, ClassVar
 
-from cmg_interface import declare_cmg_array, input_curvature
+from cmg_interface import input_curvature
 from fmu_common import ZpmSlave
 from pythonfmu.default_experiment import DefaultExperiment
 
+from zpm_models.interfaces import CMG
 from zpm_models.mission import paper_mission
 
 _M = paper_mission()
@@ -45,7 +46,7 @@ class ZpmCmg(ZpmSlave):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
-        declare_cmg_array(self, _M)  # the interface shared with ZpmDgcmg
+        self.declare(CMG, _M)  # zpm_models.interfaces, shared with ZpmDgcmg
         self._h: list[float] = [0.0, 0.0, 0.0]
         self._hmax = _M.cmg.h_max
         self._hdmax = _M.cmg.hdot_max
@@ -53,14 +54,6 @@ class ZpmCmg(ZpmSlave):
         self._prev: list[float] = []  # [h_step, u_cmd_dot(3), omega_dot(3)] of the last step
         self._curv: list[float] = [0.0] * 6  # half curvatures of u_cmd, omega this step
         self._order = 2
-
-    def validate_parameters(self) -> list[str]:
-        v = self._v
-        h = math.sqrt(sum(x * x for x in v[self.vr_h0:self.vr_h0 + 3]))
-        if h > v[self.vr_hmax]:
-            return [f"h0_cmg_B = {v[self.vr_h0:self.vr_h0 + 3]!r} rejected: its norm {h!r} "
-                    f"must be <= h_max = {v[self.vr_hmax]!r} N.m.s"]
-        return []
 
     def initialize(self) -> None:
         v = self._v

@@ -24,11 +24,12 @@ import math
 from typing import Any, ClassVar
 
 import numpy as np
-from cmg_interface import declare_cmg_array, input_curvature
+from cmg_interface import input_curvature
 from fmu_common import ZpmSlave
 from pythonfmu.default_experiment import DefaultExperiment
 
 from zpm_models.dgcmg import DGCMGArray, command_kernel, momentum_kernel
+from zpm_models.interfaces import DGCMG
 from zpm_models.mission import paper_mission
 
 _M = paper_mission()
@@ -51,55 +52,8 @@ class ZpmDgcmg(ZpmSlave):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
-        r, v3 = self.real, self.vec3
-        # ---- the variables of ZpmCmg, same order (same value references)
-        declare_cmg_array(self, _M, describe={
-            "h_max": "momentum envelope radius (Eq. 5), applied to the command",
-            "hdot_max": "bound on |h_dot| of the command (Eq. 6)",
-            "h0_cmg_B": "initial CMG momentum, body frame (Table 1); the initial gimbal "
-                        "angles realise it",
-            "h_cmg_B": "CMG array momentum h_w sum s_i, body frame",
-            "h_cmg_dot_B": "delivered body-frame rate A delta_dot of h_cmg_B at the "
-                           "communication point (from the extrapolated inputs at the step end)",
-            "envelope_active": "the envelope limit removed an outward component of the "
-                               "command at the communication point",
-            "rate_active": "the Eq. 6 rate limit scaled the command at the communication "
-                           "point"})
-        r, v3 = self.real, self.vec3
-        none: tuple[str, ...] = ()
-        # ---- extras of the double-gimbal model
-        self.vr_hw = r("h_wheel", "parameter", _D.h_wheel, "N.m.s",
-                       "wheel momentum of each of the four CMGs (4 h_wheel = saturation)",
-                       lo=0.0, lo_open=True)
-        self.vr_gmax = r("gimbal_rate_max", "parameter", _D.gimbal_rate_max, "rad/s",
-                         "bound on every gimbal rate", lo=0.0, hi=10.0, lo_open=True)
-        self.vr_l0 = r("sr_lambda0", "parameter", _D.sr_lambda0, "1",
-                       "singularity-robust weight lambda0 (lambda = lambda0 exp(-mu m))",
-                       lo=0.0, hi=1.0)
-        self.vr_mu = r("sr_mu", "parameter", _D.sr_mu, "1",
-                       "singularity-robust decay mu (lambda = lambda0 exp(-mu m))",
-                       lo=0.0, hi=1e3)
-        self.vr_al = [r(f"outer_gimbal_angle[{i}]", "output", 0.0, "rad",
-                        f"outer gimbal angle alpha_{i} of CMG {i}", depends=none)
-                      for i in range(1, 5)]
-        self.vr_be = [r(f"inner_gimbal_angle[{i}]", "output", 0.0, "rad",
-                        f"inner gimbal angle beta_{i} of CMG {i}", depends=none)
-                      for i in range(1, 5)]
-        self.vr_ald = [r(f"outer_gimbal_rate[{i}]", "output", 0.0, "rad/s",
-                         f"outer gimbal rate of CMG {i} at the communication point",
-                         depends=none) for i in range(1, 5)]
-        self.vr_bed = [r(f"inner_gimbal_rate[{i}]", "output", 0.0, "rad/s",
-                         f"inner gimbal rate of CMG {i} at the communication point",
-                         depends=none) for i in range(1, 5)]
-        self.vr_m = r("singularity_measure", "output", 0.0, "1",
-                      "m = sqrt(det(A_n A_n^T)) of the normalised Jacobian (0: singular)",
-                      depends=none)
-        self.vr_err = v3("torque_error_B", "output", (0, 0, 0), "N.m",
-                         "u_B - u_cmd_B at the communication point (limits and steering)",
-                         depends=none)
-        self.vr_grate = self.boolean("gimbal_rate_active", "output", False,
-                                     "the gimbal-rate limit scaled the gimbal rates at the "
-                                     "communication point", depends=none)
+        # ZpmCmg's variables (same value references) and the double-gimbal extras
+        self.declare(DGCMG, _M, array=_D)
         self._delta: list[float] = [0.0] * 8
         self._ok = False
         self._array = _D
@@ -111,10 +65,13 @@ class ZpmDgcmg(ZpmSlave):
         self._order = 2
 
     def validate_parameters(self) -> list[str]:
+        msgs = super().validate_parameters()  # the mission's: |h0_cmg_B| <= h_max
         v = self._v
         h0 = np.array(v[self.vr_h0:self.vr_h0 + 3])
         hn = float(np.linalg.norm(h0))
         cap = min(v[self.vr_hmax], 4.0 * v[self.vr_hw])
+        if msgs:
+            return msgs
         if hn > cap:
             return [f"h0_cmg_B = {h0.tolist()!r} rejected: its norm {hn!r} must be <= "
                     f"min(h_max, 4 h_wheel) = {cap!r} N.m.s"]

@@ -18,10 +18,10 @@ from __future__ import annotations
 import math
 from typing import Any, ClassVar
 
-import numpy as np
 from fmu_common import ZpmSlave
 from pythonfmu.default_experiment import DefaultExperiment
 
+from zpm_models.interfaces import ENVIRONMENT
 from zpm_models.mission import paper_mission
 
 _M = paper_mission()
@@ -42,75 +42,8 @@ class ZpmEnvironment(ZpmSlave):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
-        r, v3 = self.real, self.vec3
-        self.vr_J = [r(f"J_B[{i},{j}]", "parameter", _J[i - 1, j - 1], "kg.m2",
-                       f"inertia J of the station in the gravity-gradient model, entry ({i},{j}) "
-                       "(J symmetric)", lo=(0.0 if i == j else -math.inf), lo_open=(i == j))
-                     for i, j in ((1, 1), (1, 2), (1, 3), (2, 2), (2, 3), (3, 3))]
-        self.vr_n = r("orbit_rate", "parameter", _M.orbit_rate, "rad/s",
-                      "orbit rate n of the circular orbit", lo=0.0, hi=0.1, lo_open=True)
-        self.vr_area = r("area", "parameter", _A.area, "m2", "constant projected area A",
-                         lo=0.0)
-        self.vr_cd = r("drag_coefficient", "parameter", _A.drag_coefficient, "1",
-                       "drag coefficient Cd", lo=0.0)
-        self.vr_rho = r("density", "parameter", _A.density, "kg/m3",
-                        "atmospheric density rho", lo=0.0)
-        self.vr_rcp = v3("r_cp_B", "parameter", _A.r_cp_B, "m",
-                         "centre of pressure relative to the centre of mass, body frame")
-        self.vr_rot = self.boolean("rotating_atmosphere", "parameter", _A.rotating_atmosphere,
-                                   "true: the air co-rotates with the Earth (omega_E x r); "
-                                   "false: the air is at rest in the inertial frame")
-        self.vr_we = r("earth_rate", "parameter", _A.earth_rate, "rad/s",
-                       "Earth rotation rate omega_E", lo=0.0, hi=1e-3)
-        self.vr_inc = r("inclination", "parameter", _A.inclination, "rad",
-                        "orbit inclination i", lo=0.0, hi=math.pi)
-        self.vr_u0 = r("arg_latitude0", "parameter", _A.arg_latitude0, "rad",
-                       "argument of latitude u0 at t0", lo=-2 * math.pi, hi=2 * math.pi)
-        self.vr_mu = r("earth_mu", "parameter", _A.earth_mu, "m3/s2",
-                       "Earth's gravitational parameter; orbit radius r = (mu / n^2)^(1/3)",
-                       lo=0.0, lo_open=True)
-        self.vr_t0 = r("t0", "parameter", _M.t0, "s",
-                       "maneuver start (argument of latitude u0, disturbance profile)")
-        self.vr_tf = r("tf", "parameter", _M.tf, "s", "maneuver end (disturbance profile)")
-        self.vr_vd = v3("v_d_B", "parameter", (0.0, 0.0, 0.0), "N.m",
-                        "amplitude v_d of the Eq. 33 disturbance, body frame (1.5 Nm each in "
-                        "Section 4.2)")
-        self.vr_sigma = v3("sigma_BO", "input", _M.boundary.sigma0_BO, "1",
-                           "MRP of b relative to o at which the torque is evaluated")
-        self.vr_omega = v3("omega_BI_B", "input", _M.boundary.omega0_BI_B, "rad/s",
-                           "inertial angular velocity of b, body frame (only for "
-                           "tau_env_dot_B)")
-        sig = self.vec3_names("sigma_BO")
-        both = sig + self.vec3_names("omega_BI_B")
-        self.vr_tau = v3("tau_env_B", "output", (0, 0, 0), "N.m",
-                         "total environmental torque gg + aero + dist, body frame",
-                         depends=sig)
-        self.vr_gg = v3("tau_gg_B", "output", (0, 0, 0), "N.m",
-                        "gravity-gradient torque, body frame", depends=sig)
-        self.vr_aero = v3("tau_aero_B", "output", (0, 0, 0), "N.m",
-                          "aerodynamic torque, body frame", depends=sig)
-        self.vr_dist = v3("tau_dist_B", "output", (0, 0, 0), "N.m",
-                          "Eq. 33 disturbance torque, body frame", depends=())
-        self.vr_mod = v3("tau_modelled_B", "output", (0, 0, 0), "N.m",
-                         "gg + aero: the torque model of planner and guidance, body frame",
-                         depends=sig)
-        self.vr_taud = v3("tau_env_dot_B", "output", (0, 0, 0), "N.m/s",
-                          "time derivative of tau_env_B along the motion (sigma_BO, "
-                          "omega_BI_B, t), body frame", depends=both)
+        self.declare(ENVIRONMENT, _M)  # zpm_models.interfaces: the variable table
         self._p: list[float] = []
-
-    def validate_parameters(self) -> list[str]:
-        v = self._v
-        msgs = []
-        a, b, c, d, e, f = (v[i] for i in self.vr_J)
-        J = np.array([[a, b, c], [b, d, e], [c, e, f]])
-        w = np.linalg.eigvalsh(J)
-        if w[0] <= 0.0:
-            msgs.append(f"J_B = {J.tolist()} rejected: must be positive definite, "
-                        f"eigenvalues {w.tolist()} kg.m2")
-        if v[self.vr_tf] <= v[self.vr_t0]:
-            msgs.append(f"tf = {v[self.vr_tf]!r} rejected: must be > t0 = {v[self.vr_t0]!r} s")
-        return msgs
 
     def initialize(self) -> None:
         v = self._v

@@ -17,7 +17,6 @@ The law itself is zpm_models.guidance (bundled), so this FMU and the truth model
 
 from __future__ import annotations
 
-import math
 from typing import Any, ClassVar
 
 import numpy as np
@@ -26,6 +25,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 
 from zpm_models.dynamics import sigma_dot
 from zpm_models.guidance import GuidanceController, Strategy
+from zpm_models.interfaces import GUIDANCE
 from zpm_models.mission import GuidanceGains
 from zpm_models.nominal import load_default_nominal
 
@@ -49,65 +49,8 @@ class ZpmGuidance(ZpmSlave):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
-        r, v3 = self.real, self.vec3
-        self.vr_strategy = self.integer("strategy", "parameter", Strategy.RTAC.code,
-                                        "trajectory adjusting strategy: 0 traditional "
-                                        "tracking, 1 LTAC (Eq. 17), 2 RTAC (Eq. 18)",
-                                        lo=0, hi=2)
-        self.vr_ka = r("k_a", "parameter", _G.k_a, "1", "adjusting gain k_a (Eq. 17-18)",
-                       lo=0.0, hi=1e-3)
-        self.vr_kr1 = r("k_r1", "parameter", _G.k_r1, "1", "RTAC coupling k_r1 (Eq. 18)",
-                        lo=-100.0, hi=100.0)
-        self.vr_kr2 = r("k_r2", "parameter", _G.k_r2, "1", "RTAC coupling k_r2 (Eq. 18)",
-                        lo=-100.0, hi=100.0)
-        self.vr_wn = r("omega_n", "parameter", _G.omega_n, "rad/s",
-                       "tracking bandwidth omega_n (Eq. 32)", lo=0.0, hi=10.0, lo_open=True)
-        self.vr_zeta = r("zeta", "parameter", _G.zeta, "1", "tracking damping ratio (Eq. 32)",
-                         lo=0.0, hi=10.0, lo_open=True)
-        self.vr_J = [r(f"J_ctrl_B[{i},{j}]", "parameter", _J[i - 1, j - 1], "kg.m2",
-                       f"the controller's inertia estimate, entry ({i},{j}) (symmetric)",
-                       lo=(0.0 if i == j else -math.inf), lo_open=(i == j))
-                     for i, j in ((1, 1), (1, 2), (1, 3), (2, 2), (2, 3), (3, 3))]
-        b = _M.boundary
-        self.vr_sigma = v3("sigma_BO", "input", b.sigma0_BO, "1",
-                           "measured MRP of b relative to o")
-        self.vr_omega = v3("omega_BI_B", "input", b.omega0_BI_B, "rad/s",
-                           "measured inertial angular velocity of b, body frame")
-        self.vr_h = v3("h_cmg_B", "input", b.h0_cmg_B, "N.m.s",
-                       "measured CMG momentum, body frame")
-        self.vr_wd = v3("omega_dot_BI_B", "input", (0.0, 0.0, 0.0), "rad/s2",
-                        "rate of omega_BI_B (only for u_cmd_dot_B)")
-        self.vr_hd = v3("h_cmg_dot_B", "input", (0.0, 0.0, 0.0), "N.m",
-                        "body-frame rate of h_cmg_B (only for u_cmd_dot_B)")
-        state = (self.vec3_names("sigma_BO") + self.vec3_names("omega_BI_B")
-                 + self.vec3_names("h_cmg_B"))
-        rates = state + self.vec3_names("omega_dot_BI_B") + self.vec3_names("h_cmg_dot_B")
-        self.vr_u = v3("u_cmd_B", "output", (0, 0, 0), "N.m",
-                       "commanded CMG torque u (Eq. 30), body frame", depends=state)
-        self.vr_ud = v3("u_cmd_dot_B", "output", (0, 0, 0), "N.m/s",
-                        "rate of u_cmd_B along the motion (exact, complex step)",
-                        depends=rates)
-        self.vr_dH = v3("delta_H_O", "output", (0, 0, 0), "N.m.s",
-                        "total-momentum error H^o - H~^o, orbit frame (Eq. 13)",
-                        depends=state)
-        self.vr_ds = v3("delta_sigma_BO", "output", (0, 0, 0), "1",
-                        "trajectory adjustment delta_sigma (Eq. 17-18)", depends=state)
-        self.vr_sh = v3("sigma_hat_BO", "output", b.sigma0_BO, "1",
-                        "adjusted attitude sigma^ = sigma~ + delta_sigma (Eq. 21)",
-                        depends=state)
-        self.vr_sn = v3("sigma_nominal_BO", "output", b.sigma0_BO, "1",
-                        "nominal attitude sigma~(t)", depends=())
-        self.vr_hn = v3("h_cmg_nominal_B", "output", b.h0_cmg_B, "N.m.s",
-                        "nominal CMG momentum h~_c(t), body frame", depends=())
+        self.declare(GUIDANCE, _M)  # zpm_models.interfaces: the variable table
         self._ctrl: GuidanceController | None = None
-
-    def validate_parameters(self) -> list[str]:
-        a, b, c, d, e, f = (self._v[i] for i in self.vr_J)
-        w = np.linalg.eigvalsh(np.array([[a, b, c], [b, d, e], [c, e, f]]))
-        if w[0] <= 0.0:
-            return [f"J_ctrl_B rejected: must be positive definite, eigenvalues {w.tolist()} "
-                    "kg.m2"]
-        return []
 
     def initialize(self) -> None:
         v = self._v

@@ -23,6 +23,7 @@ import numpy as np
 from fmu_common import ZpmSlave
 from pythonfmu.default_experiment import DefaultExperiment
 
+from zpm_models.interfaces import PLANT
 from zpm_models.mission import paper_mission
 
 _M = paper_mission()
@@ -44,66 +45,7 @@ class ZpmPlant(ZpmSlave):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
-        r, v3 = self.real, self.vec3
-        # parameters (start values: Section 4 mission data)
-        self.vr_J = [r(f"J_B[{i},{j}]", "parameter", _J[i - 1, j - 1], "kg.m2",
-                       f"inertia J of the station, body frame, entry ({i},{j}) (Eq. 31; J is "
-                       "symmetric, the lower triangle equals the upper)",
-                       lo=(0.0 if i == j else -math.inf), lo_open=(i == j))
-                     for i, j in ((1, 1), (1, 2), (1, 3), (2, 2), (2, 3), (3, 3))]
-        self.vr_n = r("orbit_rate", "parameter", _M.orbit_rate, "rad/s",
-                      "orbit rate n of the circular orbit", lo=0.0, hi=0.1, lo_open=True)
-        self.vr_t0 = r("t0", "parameter", _M.t0, "s",
-                       "maneuver start: the inertial frame i is the orbit frame at t0")
-        self.vr_sigma0 = v3("sigma0_BO", "parameter", _B.sigma0_BO, "1",
-                            "initial MRP of b relative to o (Table 1); mapped to the short set")
-        self.vr_omega0 = v3("omega0_BI_B", "parameter", _B.omega0_BI_B, "rad/s",
-                            "initial inertial angular velocity of b, body frame (Table 1)",
-                            lo=-1.0, hi=1.0)
-        self.vr_quad = self.boolean("quadratic_cmg_ramp", "parameter", False,
-                                    "true: h_cmg(t_k + c) = h + h_dot_start c + (h_dot - "
-                                    "h_dot_start) c^2 / h_step, the quadratic through both "
-                                    "rates that still ends at h + h_dot h_step; false: linear")
-        self.vr_dtmax = r("max_internal_step", "parameter", 1.0, "s",
-                          "largest internal RK4 step; a communication step is split into "
-                          "ceil(h / max_internal_step) equal steps", lo=0.0, hi=1e4,
-                          lo_open=True)
-        # inputs
-        self.vr_tau = v3("tau_env_B", "input", (0.0, 0.0, 0.0), "N.m",
-                         "environmental torque at the step start, body frame")
-        self.vr_taud = v3("tau_env_dot_B", "input", (0.0, 0.0, 0.0), "N.m/s",
-                          "rate of tau_env_B over the step (linear ramp), body frame")
-        self.vr_h = v3("h_cmg_B", "input", _B.h0_cmg_B, "N.m.s",
-                       "CMG array momentum at the step start, body frame; at the first step "
-                       "it also fixes H_B(t_start) = J omega0_BI_B + h_cmg_B")
-        self.vr_hd = v3("h_cmg_dot_B", "input", (0.0, 0.0, 0.0), "N.m",
-                        "body-frame rate of h_cmg_B over the step (linear ramp; with "
-                        "quadratic_cmg_ramp: the mean rate over the step)")
-        self.vr_hd0 = v3("h_cmg_dot_start_B", "input", (0.0, 0.0, 0.0), "N.m",
-                         "body-frame rate of h_cmg_B at the step start (used only with "
-                         "quadratic_cmg_ramp)")
-        # outputs (no direct feedthrough: all are computed by doStep / at initialization)
-        none: tuple[str, ...] = ()
-        self.vr_sigma = v3("sigma_BO", "output", _B.sigma0_BO, "1",
-                           "MRP of b relative to o, short set |sigma_BO| <= 1", depends=none)
-        self.vr_omega = v3("omega_BI_B", "output", _B.omega0_BI_B, "rad/s",
-                           "inertial angular velocity of b, body frame, "
-                           "J^-1 (H_B - h_cmg_B(t))", depends=none)
-        self.vr_omegad = v3("omega_dot_BI_B", "output", (0.0, 0.0, 0.0), "rad/s2",
-                            "body-frame derivative of omega_BI_B at the communication point, "
-                            "J^-1 (tau - omega x H_B - h_cmg_dot_B) from the last step's inputs",
-                            depends=none)
-        self.vr_H = v3("H_B", "output", (0.0, 0.0, 0.0), "N.m.s",
-                       "total angular momentum J omega + h_cmg, body frame (Eq. 7)",
-                       depends=none)
-        self.vr_HO = v3("H_O", "output", (0.0, 0.0, 0.0), "N.m.s",
-                        "total angular momentum, orbit frame (Eq. 8)", depends=none)
-        self.vr_HI = v3("H_I", "output", (0.0, 0.0, 0.0), "N.m.s",
-                        "total angular momentum, inertial frame (orbit frame at t0)",
-                        depends=none)
-        self.vr_hend = v3("h_cmg_used_B", "output", _B.h0_cmg_B, "N.m.s",
-                          "CMG momentum the plant used at the communication point "
-                          "(end of the last ramp), body frame", depends=none)
+        self.declare(PLANT, _M)  # zpm_models.interfaces: the variable table
         self._y: list[float] = [0.0] * 6
         self._Ji: list[float] = [0.0] * 6
         self._started = False
@@ -116,18 +58,6 @@ class ZpmPlant(ZpmSlave):
     def _J(self) -> np.ndarray:
         a, b, c, d, e, f = (self._v[i] for i in self.vr_J)
         return np.array([[a, b, c], [b, d, e], [c, e, f]])
-
-    def validate_parameters(self) -> list[str]:
-        J = self._J()
-        w = np.linalg.eigvalsh(J)
-        msgs = []
-        if w[0] <= 0.0:
-            msgs.append(f"J_B = {J.tolist()} rejected: must be positive definite, "
-                        f"eigenvalues {w.tolist()} kg.m2")
-        elif w[0] + w[1] < w[2] * (1.0 - 1e-12):
-            msgs.append(f"J_B = {J.tolist()} rejected: principal moments {w.tolist()} must "
-                        "satisfy J1 + J2 >= J3")
-        return msgs
 
     def initialize(self) -> None:
         v = self._v

@@ -17,17 +17,19 @@ import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 __all__ = [
+    "RANGES",
     "AeroParams",
     "BoundaryConditions",
     "CMGLimits",
     "GuidanceGains",
     "MissionData",
     "MissionDataError",
+    "Range",
     "paper_mission",
 ]
 
@@ -36,10 +38,54 @@ EARTH_RATE = 7.2921159e-5  # [rad/s] sidereal rotation rate
 
 
 class MissionDataError(ValueError):
-    """Invalid mission data; the message names the field and the allowed range."""
+    """Invalid mission data; the message names the field and the allowed range.
+
+    ``field`` is the dotted path of the field (``"gains.k_a"``), the message's first word.
+    """
+
+    @property
+    def field(self) -> str:
+        return str(self).split(":", 1)[0]
+
+
+class Range(NamedTuple):
+    """Allowed interval of a scalar field (or of each component of a vector field)."""
+
+    lo: float = -math.inf
+    hi: float = math.inf
+    lo_open: bool = False
+    hi_open: bool = False
+
+
+# The one table of the scalar ranges, by dotted field path: the validators below and every
+# FMU parameter mapped to a field (zpm_models.interfaces) read it.
+RANGES: dict[str, Range] = {
+    "orbit_rate": Range(0.0, 0.1, lo_open=True),
+    # per diagonal entry: necessary for positive definiteness, checkable entry by entry
+    "inertia_B": Range(0.0, lo_open=True),
+    "cmg.h_max": Range(0.0, lo_open=True),
+    "cmg.hdot_max": Range(0.0, lo_open=True),
+    "aero.area": Range(0.0),
+    "aero.drag_coefficient": Range(0.0),
+    "aero.density": Range(0.0),
+    "aero.earth_rate": Range(0.0, 1e-3),
+    "aero.inclination": Range(0.0, math.pi),
+    "aero.arg_latitude0": Range(-2 * math.pi, 2 * math.pi),
+    "aero.earth_mu": Range(0.0, lo_open=True),
+    # per component: a station turning at 1 rad/s is far outside the ZPM regime (1e-3)
+    "boundary.omega0_BI_B": Range(-1.0, 1.0),
+    # k_a C^T R dH with |dH| ~ 1e4 Nms: above 1e-3 delta_sigma leaves the MRP range
+    "gains.k_a": Range(0.0, 1e-3),
+    "gains.k_r1": Range(-100.0, 100.0),
+    "gains.k_r2": Range(-100.0, 100.0),
+    "gains.omega_n": Range(0.0, 10.0, lo_open=True),
+    "gains.zeta": Range(0.0, 10.0, lo_open=True),
+    "plan_rate_factor": Range(0.0, 1.0, lo_open=True),
+}
 
 
 def _vector(name: str, value: Any, length: int = 3) -> np.ndarray:
+    """A read-only finite vector; its components in ``RANGES[name]`` if listed."""
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -48,12 +94,16 @@ def _vector(name: str, value: Any, length: int = 3) -> np.ndarray:
         raise MissionDataError(f"{name}: expected shape ({length},), got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise MissionDataError(f"{name}: every component must be finite, got {arr.tolist()}")
+    if name in RANGES:
+        for x in arr:
+            _scalar(name, x)
     arr.setflags(write=False)
     return arr
 
 
-def _scalar(name: str, value: Any, lo: float = -math.inf, hi: float = math.inf,
-            lo_open: bool = False, hi_open: bool = False) -> float:
+def _scalar(name: str, value: Any) -> float:
+    """``value`` as a float in ``RANGES[name]`` (default: any finite number)."""
+    lo, hi, lo_open, hi_open = RANGES.get(name, Range())
     try:
         x = float(value)
     except (TypeError, ValueError) as exc:
@@ -120,8 +170,8 @@ class CMGLimits:
     hdot_max: float = 271.16
 
     def __post_init__(self) -> None:
-        _set(self, "h_max", _scalar("cmg.h_max", self.h_max, 0.0, lo_open=True))
-        _set(self, "hdot_max", _scalar("cmg.hdot_max", self.hdot_max, 0.0, lo_open=True))
+        _set(self, "h_max", _scalar("cmg.h_max", self.h_max))
+        _set(self, "hdot_max", _scalar("cmg.hdot_max", self.hdot_max))
 
 
 @dataclass(frozen=True)
@@ -144,20 +194,20 @@ class AeroParams:
     earth_mu: float = EARTH_MU  # [m^3/s^2], gives the orbit radius from n
 
     def __post_init__(self) -> None:
-        _set(self, "area", _scalar("aero.area", self.area, 0.0))
+        _set(self, "area", _scalar("aero.area", self.area))
         _set(self, "drag_coefficient",
-             _scalar("aero.drag_coefficient", self.drag_coefficient, 0.0))
-        _set(self, "density", _scalar("aero.density", self.density, 0.0))
+             _scalar("aero.drag_coefficient", self.drag_coefficient))
+        _set(self, "density", _scalar("aero.density", self.density))
         _set(self, "r_cp_B", _vector("aero.r_cp_B", self.r_cp_B))
         if not isinstance(self.rotating_atmosphere, bool):
             raise MissionDataError(
                 "aero.rotating_atmosphere: must be true or false, "
                 f"got {self.rotating_atmosphere!r}")
-        _set(self, "earth_rate", _scalar("aero.earth_rate", self.earth_rate, 0.0, 1e-3))
-        _set(self, "inclination", _scalar("aero.inclination", self.inclination, 0.0, math.pi))
+        _set(self, "earth_rate", _scalar("aero.earth_rate", self.earth_rate))
+        _set(self, "inclination", _scalar("aero.inclination", self.inclination))
         _set(self, "arg_latitude0",
-             _scalar("aero.arg_latitude0", self.arg_latitude0, -2 * math.pi, 2 * math.pi))
-        _set(self, "earth_mu", _scalar("aero.earth_mu", self.earth_mu, 0.0, lo_open=True))
+             _scalar("aero.arg_latitude0", self.arg_latitude0))
+        _set(self, "earth_mu", _scalar("aero.earth_mu", self.earth_mu))
 
 
 @dataclass(frozen=True)
@@ -202,11 +252,11 @@ class GuidanceGains:
     zeta: float = 0.707  # [-] tracking damping ratio
 
     def __post_init__(self) -> None:
-        _set(self, "k_a", _scalar("gains.k_a", self.k_a, 0.0))
+        _set(self, "k_a", _scalar("gains.k_a", self.k_a))
         _set(self, "k_r1", _scalar("gains.k_r1", self.k_r1))
         _set(self, "k_r2", _scalar("gains.k_r2", self.k_r2))
-        _set(self, "omega_n", _scalar("gains.omega_n", self.omega_n, 0.0, lo_open=True))
-        _set(self, "zeta", _scalar("gains.zeta", self.zeta, 0.0, lo_open=True))
+        _set(self, "omega_n", _scalar("gains.omega_n", self.omega_n))
+        _set(self, "zeta", _scalar("gains.zeta", self.zeta))
 
     @property
     def k_p(self) -> float:
@@ -253,7 +303,7 @@ class MissionData:
     plan_rate_factor: float = 0.8
 
     def __post_init__(self) -> None:
-        _set(self, "orbit_rate", _scalar("orbit_rate", self.orbit_rate, 0.0, 0.1, lo_open=True))
+        _set(self, "orbit_rate", _scalar("orbit_rate", self.orbit_rate))
         _set(self, "inertia_B", _inertia("inertia_B", self.inertia_B))
         for name, cls in (("cmg", CMGLimits), ("aero", AeroParams),
                           ("boundary", BoundaryConditions), ("gains", GuidanceGains)):
@@ -268,7 +318,7 @@ class MissionData:
         if self.tf <= self.t0:
             raise MissionDataError(f"tf: must be in ({self.t0:g}, inf) (after t0), got {self.tf:g}")
         _set(self, "plan_rate_factor",
-             _scalar("plan_rate_factor", self.plan_rate_factor, 0.0, 1.0, lo_open=True))
+             _scalar("plan_rate_factor", self.plan_rate_factor))
         for name in ("h0_cmg_B", "hf_cmg_B"):
             h = float(np.linalg.norm(getattr(self.boundary, name)))
             if h > self.cmg.h_max:

@@ -373,12 +373,12 @@ def test_bundled_fmus_hold_only_their_own_module_names(built_fmus):
 
 
 def test_shared_interface_module_is_bundled_under_each_fmus_name(built_fmus, tmp_path):
-    """ZpmCmg and ZpmDgcmg declare their common variables from fmus/_common/cmg_interface.py,
-    each from its own renamed copy; a missing or misnamed shared module is refused."""
+    """ZpmCmg and ZpmDgcmg share fmus/_common/cmg_interface.py (the input extrapolation),
+    each its own renamed copy; a missing or misnamed shared module is refused."""
     for name in ("zpm_cmg", "zpm_dgcmg"):
         with zipfile.ZipFile(built_fmus[name]) as zf:
             src = zf.read(f"resources/{name}.py").decode()
-            assert f"from {name}_cmg_interface import declare_cmg_array" in src
+            assert f"from {name}_cmg_interface import input_curvature" in src
             assert f"resources/{name}_cmg_interface.py" in zf.namelist()
     folder = tmp_path / "fmus" / "zpm_x"
     folder.mkdir(parents=True)
