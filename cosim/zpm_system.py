@@ -13,11 +13,11 @@ Components ``plant`` (ZpmPlant), ``environment`` (ZpmEnvironment), ``cmg`` (ZpmC
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
-import numpy as np
-
 from zpm_models.guidance import NominalLike
+from zpm_models.interfaces import INTERFACES
 from zpm_models.truth import Case, initial_state
 
 from .ssp import (
@@ -68,39 +68,27 @@ RECORD = ["plant.sigma_BO", "plant.omega_BI_B", "plant.H_O", "plant.H_I", "cmg.h
           "guidance.sigma_nominal_BO", "guidance.h_cmg_nominal_B", "environment.tau_env_B"]
 
 
-def _sym(prefix: str, J: np.ndarray) -> dict[str, float]:
-    return {f"{prefix}[{i},{j}]": float(J[i - 1, j - 1])
-            for i, j in ((1, 1), (1, 2), (1, 3), (2, 2), (2, 3), (3, 3))}
-
-
-def _v3(prefix: str, v: np.ndarray) -> dict[str, float]:
-    return {f"{prefix}[{i + 1}]": float(v[i]) for i in range(3)}
-
-
 def case_parameters(case: Case, nominal: NominalLike, max_internal_step: float = 1.0
                     ) -> dict[str, dict[str, float | int | bool]]:
-    """FMU parameter values that realise ``case`` (initial state = nominal + errors)."""
+    """FMU parameter values that realise ``case`` (initial state = nominal + errors).
+
+    Each component gets the parameters its interface (``zpm_models.interfaces``) maps to a
+    ``MissionData`` field, read from the mission as that component sees it (the plant and
+    the environment the true inertia, the guidance its estimate), plus the few parameters
+    no mission field holds."""
     m = case.mission
     x0 = initial_state(case, nominal)
-    a = m.aero
-    g = m.gains
-    return {
-        "plant": {**_sym("J_B", case.J_true), "orbit_rate": m.orbit_rate, "t0": m.t0,
-                  **_v3("sigma0_BO", x0[0:3]), **_v3("omega0_BI_B", x0[3:6]),
-                  "max_internal_step": max_internal_step, "quadratic_cmg_ramp": True},
-        "environment": {**_sym("J_B", case.J_true), "orbit_rate": m.orbit_rate,
-                        "area": a.area, "drag_coefficient": a.drag_coefficient,
-                        "density": a.density, **_v3("r_cp_B", a.r_cp_B),
-                        "rotating_atmosphere": a.rotating_atmosphere,
-                        "earth_rate": a.earth_rate, "inclination": a.inclination,
-                        "arg_latitude0": a.arg_latitude0, "earth_mu": a.earth_mu,
-                        "t0": m.t0, "tf": m.tf, **_v3("v_d_B", case.v_d_B)},
-        "cmg": {"h_max": m.cmg.h_max, "hdot_max": m.cmg.hdot_max,
-                **_v3("h0_cmg_B", x0[6:9]), "max_internal_step": max_internal_step},
-        "guidance": {"strategy": case.strategy.code, "k_a": g.k_a, "k_r1": g.k_r1,
-                     "k_r2": g.k_r2, "omega_n": g.omega_n, "zeta": g.zeta,
-                     **_sym("J_ctrl_B", case.J_ctrl)},
-    }
+    start = m.replace(boundary=dataclasses.replace(
+        m.boundary, sigma0_BO=x0[0:3], omega0_BI_B=x0[3:6], h0_cmg_B=x0[6:9]))
+    seen = {"plant": start.replace(inertia_B=case.J_true),
+            "environment": m.replace(inertia_B=case.J_true), "cmg": start,
+            "guidance": m.replace(inertia_B=case.J_ctrl)}
+    other = {"plant": {"max_internal_step": max_internal_step, "quadratic_cmg_ramp": True},
+             "environment": {"v_d_B": case.v_d_B},
+             "cmg": {"max_internal_step": max_internal_step},
+             "guidance": {"strategy": case.strategy.code}}
+    return {c: INTERFACES[ident].parameters(seen[c], other[c])
+            for c, ident in COMPONENT_FMUS.items()}
 
 
 def zpm_system(case: Case, nominal: NominalLike, fmu_dir: str | Path = "fmus",
