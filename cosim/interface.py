@@ -8,6 +8,12 @@ inputs it did not depend on before (that could close an algebraic loop the maste
 expect). :func:`check_interface` lists every difference by name; :func:`require_interface`
 raises :class:`InterfaceError` with that list (for a master to call before a run).
 
+The variable tables of the FMU readmes and docs/fmus.md are generated from the declarations
+in ``zpm_models.interfaces`` (:func:`variable_table`): between the markers
+``<!-- BEGIN generated interface ZpmPlant: ... -->`` and ``<!-- END ... -->``;
+``python -m cosim.interface --write-docs`` rewrites them, :func:`stale_docs` lists those
+out of date.
+
 Examples
 --------
 >>> problems = check_interface("build/fmus/ZpmEnvironment.fmu",
@@ -18,11 +24,16 @@ Examples
 
 from __future__ import annotations
 
+import math
+import re
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-__all__ = ["InterfaceError", "Variable", "check_interface", "interface", "require_interface"]
+from zpm_models.interfaces import INTERFACES
+
+__all__ = ["InterfaceError", "Variable", "check_interface", "interface", "render_docs",
+           "require_interface", "stale_docs", "variable_table"]
 
 CAUSALITIES = ("parameter", "input", "output")
 
@@ -160,3 +171,91 @@ def require_interface(reference_md: Any, replacement_md: Any, **kwargs: Any) -> 
     if problems:
         raise InterfaceError(problems, str(getattr(reference_md, "modelName", reference_md)),
                              str(getattr(replacement_md, "modelName", replacement_md)))
+
+
+# ---------------------------------------------------------------------- generated documentation
+_BEGIN = "<!-- BEGIN generated interface {model}: python -m cosim.interface --write-docs -->"
+_END = "<!-- END generated interface {model} -->"
+_MARKER = re.compile(r"<!-- BEGIN generated interface (\w+):[^>]*-->\n(.*?)<!-- END generated "
+                     r"interface \1 -->", re.S)
+
+
+def _cell_range(var: Any) -> str:
+    lo, hi, lo_open, _ = var.bounds
+    if var.kind == "Boolean" or (lo == -math.inf and hi == math.inf):
+        return ""
+    text = f"{'(' if lo_open else '['}{lo:g}, {hi:g}]".replace("inf]", "inf)")
+    return f"diagonal in {text}" if var.shape == "sym3" else text
+
+
+def _cell_start(var: Any) -> str:
+    if var.field is not None:
+        return "its field"
+    if isinstance(var.start, str):
+        head, _, rest = var.start.partition(".")
+        return f"mission `{rest}`" if head == "mission" else f"`{var.start}`"
+    if isinstance(var.start, bool):
+        return str(var.start).lower()
+    return f"{var.start:g}"
+
+
+def _cell_name(var: Any) -> str:
+    return {"vec3": f"`{var.name}[1..3]`", "x4": f"`{var.name}[1..4]`",
+            "sym3": f"`{var.name}[i,j]`, i <= j"}.get(var.shape, f"`{var.name}`")
+
+
+def variable_table(iface: Any) -> str:
+    """The Markdown variable table of a ``zpm_models.interfaces.Interface``."""
+    rows = ["| name | causality | unit | range | start | MissionData field | description |",
+            "|---|---|---|---|---|---|---|"]
+    for v in iface:
+        caus = v.causality if v.kind == "Real" else f"{v.causality} ({v.kind})"
+        desc = v.description.replace("{i}", "i").replace("{j}", "j").replace("|", "\\|")
+        if v.causality == "output" and v.depends:
+            desc += "; depends directly on " + ", ".join(f"`{d}`" for d in v.depends)
+        field = f"`{v.field}`" if v.field else ""
+        rows.append(f"| {_cell_name(v)} | {caus} | {v.unit or ''} | {_cell_range(v)} | "
+                    f"{_cell_start(v)} | {field} | {desc} |")
+    return "\n".join(rows) + "\n"
+
+
+def render_docs(text: str, interfaces: dict[str, Any] | None = None) -> str:
+    """``text`` with every generated interface block brought up to date."""
+    interfaces = INTERFACES if interfaces is None else interfaces
+
+    def table(m: re.Match[str]) -> str:
+        model = m.group(1)
+        if model not in interfaces:
+            raise KeyError(f"generated interface block for unknown FMU {model!r}")
+        return (f"{_BEGIN.format(model=model)}\n{variable_table(interfaces[model])}"
+                f"{_END.format(model=model)}")
+
+    return _MARKER.sub(table, text)
+
+
+def doc_files(root: Path | None = None) -> list[Path]:
+    """The files holding generated interface tables: every FMU readme and docs/fmus.md."""
+    root = Path(__file__).resolve().parents[1] if root is None else Path(root)
+    return [*sorted((root / "fmus").glob("*/readme.md")), root / "docs" / "fmus.md"]
+
+
+def stale_docs(write: bool = False, interfaces: dict[str, Any] | None = None) -> list[Path]:
+    """Files whose generated tables differ from the declarations (rewritten if ``write``)."""
+    stale = []
+    for path in doc_files():
+        text = path.read_text()
+        new = render_docs(text, interfaces)
+        if new != text:
+            stale.append(path)
+            if write:
+                path.write_text(new)
+    return stale
+
+
+if __name__ == "__main__":
+    import sys
+
+    if sys.argv[1:] != ["--write-docs"]:
+        raise SystemExit("usage: python -m cosim.interface --write-docs")
+    for p in stale_docs(write=True):
+        print(f"rewrote {p}")

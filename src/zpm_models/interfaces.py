@@ -273,7 +273,7 @@ PLANT = Interface("ZpmPlant", (
     Variable("t0", "parameter", "vr_t0",
              "maneuver start: the inertial frame i is the orbit frame at t0", "s", field="t0"),
     Variable("sigma0_BO", "parameter", "vr_sigma0",
-             "initial MRP of b relative to o (Table 1); mapped to the short set", "1",
+             "initial MRP of b relative to o (Table 1), short set |sigma0_BO| <= 1", "1",
              shape="vec3", field="boundary.sigma0_BO"),
     Variable("omega0_BI_B", "parameter", "vr_omega0",
              "initial inertial angular velocity of b, body frame (Table 1)", "rad/s",
