@@ -8,7 +8,8 @@ FMUs sharing a helper module name would silently share its code.
 What it adds to ``pythonfmu.Fmi2Slave``
 --------------------------------------
 * Variables are declared with unit, description, min/max and (for outputs) the inputs they
-  depend on; 3-vectors are ``name[1]``..``name[3]``. Values live in one flat list indexed by
+  depend on, from the FMU's table in ``zpm_models.interfaces`` (:meth:`ZpmSlave.declare`);
+  3-vectors are ``name[1]``..``name[3]``. Values live in one flat list indexed by
   value reference, so getters/setters are list look-ups.
 * The generated ``modelDescription.xml`` passes ``fmpy validate``: parameters get
   ``variability="fixed"``, every unit is declared in ``UnitDefinitions`` (with SI base-unit
@@ -23,10 +24,17 @@ What it adds to ``pythonfmu.Fmi2Slave``
   logs the errors again, leaving state and outputs untouched, until a valid value is set
   (inputs) or the instance is reset (parameters). A non-positive or non-finite step size is
   refused the same way.
+* Value references are checked in every get and set, for every type: an unknown one
+  (PythonFMU passes ``2**32-1`` on as ``-1``, which would index the last variable) or one of
+  another type reads a neutral value / is not stored, is logged as an error naming it, and
+  the following doStep returns ``fmi2Discard`` until the instance is reset.
 * ``fmi2GetFMUstate``/``fmi2SetFMUstate`` save and restore every value plus the internal
   integrator state named in ``STATE_ATTRS``, bit for bit (also through serialization: JSON
-  writes floats with round-trip precision). ``fmi2Reset`` re-creates the Python object, so
-  an instance can be reused without re-instantiation.
+  writes floats with round-trip precision). A state is checked before anything is restored:
+  exactly the keys written, a value of the declared type per variable, finite numbers, and
+  exactly the ``STATE_ATTRS`` with the types they have; anything else (or bytes that are not
+  a state) is refused with an error, the instance unchanged. ``fmi2Reset`` re-creates the
+  Python object, so an instance can be reused without re-instantiation.
 
 Messages are only delivered when the instance was created with ``loggingOn = fmi2True``
 (PythonFMU filters all messages by that flag).
@@ -34,6 +42,7 @@ Messages are only delivered when the instance was created with ``loggingOn = fmi
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 import traceback
@@ -89,6 +98,24 @@ def _fmt(x: float) -> str:
     return repr(float(x))
 
 
+_STATE_KEYS = frozenset({"v", "errors", "time", "initialized", "extra"})
+
+
+def _state_value(name: str, kind: str, x: Any) -> Any:
+    """``x`` as a value of type ``kind`` for the FMU state; JSON gives back ints for whole
+    floats. Raises ValueError naming ``name`` unless it is one (finite for numbers)."""
+    if kind == "Boolean":
+        if isinstance(x, bool):
+            return x
+    elif isinstance(x, int | float) and not isinstance(x, bool):
+        if kind == "Integer" and isinstance(x, int):
+            return x
+        if kind == "Real" and math.isfinite(x):
+            return float(x)
+    raise ValueError(f"{name}: expected a {'finite ' if kind == 'Real' else ''}{kind}, "
+                     f"got {x!r}")
+
+
 def _forget_own_modules(stem: str) -> None:
     """Drop this FMU's modules (``stem``, ``stem_*``, ``stem_models.*``) from ``sys.modules``.
 
@@ -128,6 +155,8 @@ class ZpmSlave(Fmi2Slave):
         self._real_set: dict[int, tuple[float, float]] = {}  # settable Reals -> [lo, hi]
         self._int_set: dict[int, tuple[float, float]] = {}
         self._bool_set: set[int] = set()
+        self._of_kind: dict[str, set[int]] = {"Real": set(), "Integer": set(), "Boolean": set(),
+                                              "String": set()}  # vrs by type, for get
         self._params: set[int] = set()
         self._errors: dict[str, str] = {}  # variable (or "step_size", ...) -> message
         self._initialized = False
@@ -163,6 +192,7 @@ class ZpmSlave(Fmi2Slave):
         self._meta.append(Var(name, kind, causality, unit, description, lo, hi, lo_open,
                               depends))
         self._vr[name] = vr
+        self._of_kind[kind].add(vr)
         caus = Fmi2Causality[causality]
         if causality == "parameter":
             var, ini = Fmi2Variability.fixed, Fmi2Initial.exact
@@ -271,13 +301,13 @@ class ZpmSlave(Fmi2Slave):
         return f"finite and in {left}{m.lo:g}, {m.hi:g}]{unit}"
 
     def _reject(self, vr: int, x: Any, kind: str) -> None:
-        if not (isinstance(vr, int) and 0 <= vr < len(self._meta)):
-            self.error(f"vr{vr}", f"set{kind}: unknown value reference {vr} (value {x!r})")
+        known = isinstance(vr, int) and 0 <= vr < len(self._meta)
+        if not known or self._meta[vr].kind != kind:
+            key = self._meta[vr].name if known else f"vr{vr}"
+            self.error(key, f"{self._unknown(f'set{kind}', vr, kind)} (value {x!r})")
             return
         m = self._meta[vr]
-        if m.kind != kind:
-            self.error(m.name, f"set{kind}: {m.name} is a {m.kind} variable, got {x!r}")
-        elif m.causality == "output":
+        if m.causality == "output":
             self.error(m.name, f"{m.name} is an output and cannot be set (got {x!r})")
         elif vr in self._params and self._initialized:
             self.error(m.name, f"{m.name} is a fixed parameter and cannot be changed after "
@@ -302,31 +332,40 @@ class ZpmSlave(Fmi2Slave):
                 pass
             self._dirty = False
 
-    def get_real(self, vrs: list[int]) -> list[float]:
+    def _unknown(self, op: str, vr: int, kind: str) -> str:
+        """Why ``vr`` is not a ``kind`` variable (the message names the reference as the
+        importer passed it: PythonFMU hands 2**32-1 over as -1)."""
+        if isinstance(vr, int) and 0 <= vr < len(self._meta):
+            m = self._meta[vr]
+            return f"{op}: value reference {vr} is {m.name}, a {m.kind} variable, not {kind}"
+        shown = vr & 0xFFFFFFFF if isinstance(vr, int) else vr
+        return f"{op}: unknown value reference {shown!r} (this FMU has {len(self._meta)})"
+
+    def _get(self, vrs: list[int], kind: str, default: Any) -> list[Any]:
+        """Values of ``vrs``, all of type ``kind``; an unknown or mistyped reference is
+        logged as an error, reads ``default`` and makes the next doStep refuse."""
         if self._dirty:
             self._refresh()
         v = self._v
-        try:
+        ok = self._of_kind[kind]
+        if ok.issuperset(vrs):
             return [v[i] for i in vrs]
-        except Exception:  # unknown value reference: log, never raise (would be fatal)
-            self.log(f"getReal: unknown value reference in {list(vrs)}", Fmi2Status.error)
-            return [v[i] if 0 <= i < len(v) else 0.0 for i in vrs]
+        for vr in vrs:
+            if vr not in ok:
+                self.error(f"get{kind}:vr{vr}", self._unknown(f"get{kind}", vr, kind))
+        return [v[i] if i in ok else default for i in vrs]
+
+    def get_real(self, vrs: list[int]) -> list[float]:
+        return self._get(vrs, "Real", 0.0)
 
     def get_integer(self, vrs: list[int]) -> list[int]:
-        if self._dirty:
-            self._refresh()
-        v = self._v
-        if not all(0 <= i < len(v) for i in vrs):
-            self.log(f"getInteger: unknown value reference in {list(vrs)}", Fmi2Status.error)
-        return [int(v[i]) if 0 <= i < len(v) else 0 for i in vrs]
+        return [int(x) for x in self._get(vrs, "Integer", 0)]
 
     def get_boolean(self, vrs: list[int]) -> list[bool]:
-        if self._dirty:
-            self._refresh()
-        v = self._v
-        if not all(0 <= i < len(v) for i in vrs):
-            self.log(f"getBoolean: unknown value reference in {list(vrs)}", Fmi2Status.error)
-        return [bool(v[i]) if 0 <= i < len(v) else False for i in vrs]
+        return [bool(x) for x in self._get(vrs, "Boolean", False)]
+
+    def get_string(self, vrs: list[int]) -> list[str]:
+        return self._get(vrs, "String", "")
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
         chk = self._real_set
@@ -366,11 +405,6 @@ class ZpmSlave(Fmi2Slave):
     def set_string(self, vrs: list[int], values: list[str]) -> None:
         for vr, x in zip(vrs, values, strict=False):
             self._reject(vr, x, "String")
-
-    def get_string(self, vrs: list[int]) -> list[str]:
-        self.log(f"getString: this FMU has no String variables (vr {list(vrs)})",
-                 Fmi2Status.error)
-        return ["" for _ in vrs]
 
     def _lock_parameters(self) -> None:
         for vr in self._params:
@@ -457,27 +491,67 @@ class ZpmSlave(Fmi2Slave):
         return {"v": list(self._v), "errors": dict(self._errors), "time": self._time,
                 "initialized": self._initialized, "extra": extra}
 
-    def _set_fmu_state(self, state: dict[str, Any]) -> None:
+    @staticmethod
+    def _fmu_state_from_bytes(state: bytes) -> Any:
+        """Deserialize; bytes that are not a state give a marker ``_set_fmu_state`` refuses
+        (raising here would be fatal)."""
         try:
-            v = list(state["v"])
-            if len(v) != len(self._v):
-                raise ValueError(f"state has {len(v)} values, expected {len(self._v)}")
-            for i, m in enumerate(self._meta):  # JSON gives back ints for whole floats
-                v[i] = float(v[i]) if m.kind == "Real" else (
-                    bool(v[i]) if m.kind == "Boolean" else int(v[i]))
-            self._v = v
-            self._errors = dict(state["errors"])
-            self._time = float(state["time"])
-            if state["initialized"] and not self._initialized:
-                self._lock_parameters()
-            self._initialized = bool(state["initialized"])
-            if self._initialized:
-                self._in_init = False
-            for a, x in state["extra"].items():
-                setattr(self, a, list(x) if isinstance(x, list | tuple) else x)
-            self._dirty = True
+            return json.loads(bytes(state).decode("utf-8"))
         except Exception as exc:
-            self.error("fmu_state", f"setFMUstate: invalid state ({exc!r})")
+            return {"not a serialized state": repr(exc)}
+
+    def _check_fmu_state(self, state: Any) -> tuple[list[Any], dict[str, Any]]:
+        """The values and extra attributes of ``state``, checked: exactly the keys
+        :meth:`_get_fmu_state` writes, one value of the declared type per variable, finite
+        numbers, and exactly the ``STATE_ATTRS``, each of the type it has now."""
+        if not isinstance(state, dict) or set(state) != _STATE_KEYS:
+            keys = sorted(state) if isinstance(state, dict) else type(state).__name__
+            raise ValueError(f"expected the keys {sorted(_STATE_KEYS)}, got {keys}")
+        v, extra = state["v"], state["extra"]
+        if not isinstance(v, list) or len(v) != len(self._v):
+            raise ValueError(f"v: expected a list of {len(self._v)} values")
+        vals = [_state_value(m.name, m.kind, x) for m, x in zip(self._meta, v, strict=True)]
+        errors = state["errors"]
+        if not (isinstance(errors, dict) and all(
+                isinstance(k, str) and isinstance(x, str) for k, x in errors.items())):
+            raise ValueError("errors: expected a table of messages")
+        _state_value("time", "Real", state["time"])
+        _state_value("initialized", "Boolean", state["initialized"])
+        if not isinstance(extra, dict) or set(extra) != set(self.STATE_ATTRS):
+            raise ValueError(f"extra: expected the keys {sorted(self.STATE_ATTRS)}, got "
+                             f"{sorted(extra) if isinstance(extra, dict) else extra!r}")
+        attrs = {}
+        for a, x in extra.items():
+            now = getattr(self, a)
+            if isinstance(now, list | tuple):
+                if not isinstance(x, list):
+                    raise ValueError(f"{a}: expected a list of numbers, got {x!r}")
+                attrs[a] = [_state_value(a, "Real", y) for y in x]
+            else:
+                kind = "Boolean" if isinstance(now, bool) else (
+                    "Integer" if isinstance(now, int) else "Real")
+                attrs[a] = _state_value(a, kind, x)
+        return vals, attrs
+
+    def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        """Restore a state of :meth:`_get_fmu_state`; anything else is refused with an error
+        (the instance keeps its state, the next doStep is refused)."""
+        try:
+            vals, attrs = self._check_fmu_state(state)
+        except Exception as exc:
+            self.error("fmu_state", f"setFMUstate: invalid state refused: {exc}")
+            return
+        self._v = vals
+        self._errors = dict(state["errors"])
+        self._time = float(state["time"])
+        if state["initialized"] and not self._initialized:
+            self._lock_parameters()
+        self._initialized = state["initialized"]
+        if self._initialized:
+            self._in_init = False
+        for a, x in attrs.items():
+            setattr(self, a, x)
+        self._dirty = True
 
     # ------------------------------------------------------------------ model description
     def to_xml(self, model_options: dict[str, str] | None = None) -> Element:

@@ -345,6 +345,99 @@ def test_step_from_the_wrong_time_is_refused(make_slave):
     assert any("does not match" in m for m in s.errors())
 
 
+# ---------------------------------------------------------------------- value references
+def _unknown_refs(s):
+    n = len(s.md.modelVariables)
+    return [n, n + 7, 2**31 - 1, 2**32 - 1]  # 2**32-1 reached Python as -1, the last variable
+
+
+@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("kind", ["Real", "Integer", "Boolean", "String"])
+def test_unknown_value_references_are_errors_in_get_and_set(make_slave, name, kind):
+    """Every unknown reference, for every type, in get and in set: logged as an error
+    naming it, nothing stored, and the next doStep is refused (PythonFMU 0.7 cannot return
+    fmi2Error from Python); the instance stays usable after a reset."""
+    s = make_slave(name).init()
+    before = s.outputs()
+    get = getattr(s.fmu, f"get{kind}")
+    put = getattr(s.fmu, f"set{kind}")
+    value = {"Real": 1.0, "Integer": 1, "Boolean": True, "String": "x"}[kind]
+    for vr in _unknown_refs(s):
+        s.messages.clear()
+        get([vr])
+        assert any(f"get{kind}: unknown value reference {vr}" in m for m in s.errors()), (
+            vr, s.errors())
+        s.messages.clear()
+        put([vr], [value])
+        assert any(f"set{kind}: unknown value reference {vr}" in m for m in s.errors()), (
+            vr, s.errors())
+    _assert_refused(s, "unknown value reference")
+    assert s.outputs().keys() == before.keys()
+    s.fmu.reset()
+    s.init()
+    s.step(0.25)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_a_reference_of_another_type_is_an_error(make_slave, name):
+    s = make_slave(name).init()
+    real = next(v for v in s.md.modelVariables if v.type == "Real")
+    s.fmu.getInteger([real.valueReference])
+    s.fmu.getBoolean([real.valueReference])
+    assert sum(f"{real.name}, a Real variable" in m for m in s.errors()) == 2, s.errors()
+
+
+# ---------------------------------------------------------------------- crafted FMU states
+def _crafted(s, edit):
+    """Serialize the instance's state, edit the decoded JSON, deserialize and set it."""
+    import json
+
+    state = s.fmu.getFMUstate()
+    data = json.loads(bytes(s.fmu.serializeFMUstate(state)).decode())
+    s.fmu.freeFMUstate(state)
+    blob = edit(data)
+    raw = blob if isinstance(blob, bytes) else json.dumps(blob).encode()
+    s.fmu.setFMUstate(s.fmu.deSerializeFMUstate(raw))
+
+
+@pytest.mark.parametrize(("edit", "fragment"), [
+    (lambda d: {**d, "extra": {**d["extra"], "log": 1}}, "extra: expected the keys"),
+    (lambda d: {**d, "step": 1}, "expected the keys"),
+    (lambda d: {**d, "v": d["v"][:-1]}, "v: expected a list"),
+    (lambda d: {**d, "v": ["1.0", *d["v"][1:]]}, "expected a finite Real"),
+    (lambda d: {**d, "v": [float("nan"), *d["v"][1:]]}, "expected a finite Real"),
+    (lambda d: {**d, "time": float("inf")}, "time: expected a finite Real"),
+    (lambda d: {**d, "initialized": 1}, "initialized: expected a Boolean"),
+    (lambda d: {**d, "errors": {"x": 1}}, "errors: expected a table"),
+    (lambda d: [1, 2], "expected the keys"),
+    (lambda d: b"\xff not json", "not a serialized state"),
+])
+def test_a_crafted_fmu_state_is_refused_and_the_instance_survives(make_slave, edit, fragment):
+    """fmi2SetFMUstate restores only the declared state, validated: a crafted state (an
+    attribute such as ``log``, a missing value, a string or NaN for a Real, garbage bytes)
+    is refused with a message, state and outputs are kept, and the instance keeps working
+    (setting ``log`` used to make the next call fatal)."""
+    s = make_slave("zpm_plant").init()
+    s.step(0.5)
+    s.messages.clear()
+    before = s.outputs()
+    _crafted(s, edit)
+    assert any("setFMUstate: invalid state refused" in m and fragment in m
+               for m in s.errors()), s.errors()
+    _assert_refused(s, "setFMUstate")
+    for k, x in s.outputs().items():
+        assert np.array_equal(np.asarray(x), np.asarray(before[k])), k
+    _crafted(s, lambda d: {**d, "errors": {}})  # a valid state clears the refusal
+    s.step(0.5)
+
+
+def test_every_fmu_state_attribute_is_restored_with_its_type(make_slave):
+    """A state whose STATE_ATTRS entry has the wrong type (a list for a number) is refused."""
+    s = make_slave("zpm_cmg").init()
+    _crafted(s, lambda d: {**d, "extra": {**d["extra"], "_hmax": [1.0]}})
+    assert any("_hmax: expected a finite Real" in m for m in s.errors()), s.errors()
+
+
 # ---------------------------------------------------------------------- build tool
 def test_colliding_module_names_are_refused(tmp_path):
     a = load_spec(FMUS_DIR / "zpm_plant")
