@@ -51,6 +51,7 @@ from typing import Any, ClassVar, NamedTuple
 from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
+from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 from pythonfmu.variables import Boolean, Integer, Real
 
@@ -145,6 +146,11 @@ class ZpmSlave(Fmi2Slave):
     """
 
     STATE_ATTRS: ClassVar[tuple[str, ...]] = ()
+    # model metadata every zpm FMU shares (PythonFMU reads them from the class)
+    author = "zpm-cosim"
+    version = "0.1.0"
+    license = "MIT"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=6000.0, step_size=0.25)
 
     def __init__(self, **kwargs: Any) -> None:
         _forget_own_modules(type(self).__module__)
@@ -154,7 +160,7 @@ class ZpmSlave(Fmi2Slave):
         self._vr: dict[str, int] = {}
         self._real_set: dict[int, tuple[float, float]] = {}  # settable Reals -> [lo, hi]
         self._int_set: dict[int, tuple[float, float]] = {}
-        self._bool_set: set[int] = set()
+        self._bool_set: dict[int, tuple[bool, bool]] = {}
         self._of_kind: dict[str, set[int]] = {"Real": set(), "Integer": set(), "Boolean": set(),
                                               "String": set()}  # vrs by type, for get
         self._params: set[int] = set()
@@ -214,7 +220,7 @@ class ZpmSlave(Fmi2Slave):
             elif kind == "Integer":
                 self._int_set[vr] = (lo, hi)
             else:
-                self._bool_set.add(vr)
+                self._bool_set[vr] = (False, True)
         return vr
 
     def real(self, name: str, causality: str, start: float, unit: str | None,
@@ -383,24 +389,23 @@ class ZpmSlave(Fmi2Slave):
                 self._reject(vr, x, "Real")
         self._dirty = True
 
-    def set_integer(self, vrs: list[int], values: list[int]) -> None:
+    def _set_discrete(self, vrs: list[int], values: list[Any], kind: str) -> None:
+        settable = self._int_set if kind == "Integer" else self._bool_set
+        conv = int if kind == "Integer" else bool
         for vr, x in zip(vrs, values, strict=False):
-            b = self._int_set.get(vr)
+            b = settable.get(vr)
             if b is not None and b[0] <= x <= b[1]:
-                self._v[vr] = int(x)
+                self._v[vr] = conv(x)
                 self._errors.pop(self._meta[vr].name, None)
             else:
-                self._reject(vr, x, "Integer")
+                self._reject(vr, x, kind)
         self._dirty = True
 
+    def set_integer(self, vrs: list[int], values: list[int]) -> None:
+        self._set_discrete(vrs, values, "Integer")
+
     def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
-        for vr, x in zip(vrs, values, strict=False):
-            if vr in self._bool_set:
-                self._v[vr] = bool(x)
-                self._errors.pop(self._meta[vr].name, None)
-            else:
-                self._reject(vr, x, "Boolean")
-        self._dirty = True
+        self._set_discrete(vrs, values, "Boolean")
 
     def set_string(self, vrs: list[int], values: list[str]) -> None:
         for vr, x in zip(vrs, values, strict=False):
@@ -410,7 +415,7 @@ class ZpmSlave(Fmi2Slave):
         for vr in self._params:
             self._real_set.pop(vr, None)
             self._int_set.pop(vr, None)
-            self._bool_set.discard(vr)
+            self._bool_set.pop(vr, None)
 
     # ------------------------------------------------------------------ FMI life cycle
     def _safe(self, f: Any, *args: Any) -> bool:

@@ -23,7 +23,6 @@ from typing import Any, ClassVar
 
 from cmg_interface import input_curvature
 from fmu_common import ZpmSlave
-from pythonfmu.default_experiment import DefaultExperiment
 
 from zpm_models.interfaces import CMG
 from zpm_models.mission import paper_mission
@@ -37,10 +36,6 @@ class ZpmCmg(ZpmSlave):
 
     description = ("ZPM CMG array at momentum level: h_dot = u_cmd - omega x h with the "
                    "momentum-envelope and rate limits of Eq. 5-6")
-    author = "zpm-cosim"
-    version = "0.1.0"
-    license = "MIT"
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=6000.0, step_size=0.25)
     STATE_ATTRS: ClassVar[tuple[str, ...]] = ("_h", "_hmax", "_hdmax", "_dt_max", "_prev",
                                               "_curv", "_order")
 

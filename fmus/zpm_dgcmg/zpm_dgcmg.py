@@ -26,7 +26,6 @@ from typing import Any, ClassVar
 import numpy as np
 from cmg_interface import input_curvature
 from fmu_common import ZpmSlave
-from pythonfmu.default_experiment import DefaultExperiment
 
 from zpm_models.dgcmg import DGCMGArray, command_kernel, momentum_kernel
 from zpm_models.interfaces import DGCMG
@@ -43,10 +42,6 @@ class ZpmDgcmg(ZpmSlave):
     description = ("ZPM CMG array of four double-gimbal CMGs (ISS-like, about 4880 Nms each) "
                    "with gimbal-rate limits and a singularity-robust inverse steering law; "
                    "the interface of ZpmCmg plus gimbal angles and singularity measure")
-    author = "zpm-cosim"
-    version = "0.1.0"
-    license = "MIT"
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=6000.0, step_size=0.25)
     STATE_ATTRS: ClassVar[tuple[str, ...]] = ("_delta", "_ok", "_p", "_hmax", "_dt_max",
                                               "_prev", "_curv", "_order")
 

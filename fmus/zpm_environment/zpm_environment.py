@@ -19,7 +19,6 @@ import math
 from typing import Any, ClassVar
 
 from fmu_common import ZpmSlave
-from pythonfmu.default_experiment import DefaultExperiment
 
 from zpm_models.interfaces import ENVIRONMENT
 from zpm_models.mission import paper_mission
@@ -34,10 +33,6 @@ class ZpmEnvironment(ZpmSlave):
 
     description = ("ZPM environment: gravity-gradient, aerodynamic (rotating atmosphere) and "
                    "Eq. 33 disturbance torques in body frame, and their rate")
-    author = "zpm-cosim"
-    version = "0.1.0"
-    license = "MIT"
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=6000.0, step_size=0.25)
     STATE_ATTRS: ClassVar[tuple[str, ...]] = ("_p",)
 
     def __init__(self, **kwargs: Any) -> None:

@@ -21,7 +21,6 @@ from typing import Any, ClassVar
 
 import numpy as np
 from fmu_common import ZpmSlave
-from pythonfmu.default_experiment import DefaultExperiment
 
 from zpm_models.dynamics import sigma_dot
 from zpm_models.guidance import GuidanceController, Strategy
@@ -41,10 +40,6 @@ class ZpmGuidance(ZpmSlave):
     description = ("ZPM robust tracking guidance: trajectory adjusting controller "
                    "(traditional, LTAC Eq. 17, RTAC Eq. 18) and feedback-linearising "
                    "tracking controller (Eq. 24-30) with the bundled nominal trajectory")
-    author = "zpm-cosim"
-    version = "0.1.0"
-    license = "MIT"
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=6000.0, step_size=0.25)
     STATE_ATTRS: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, **kwargs: Any) -> None:

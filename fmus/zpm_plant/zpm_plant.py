@@ -21,7 +21,6 @@ from typing import Any, ClassVar
 
 import numpy as np
 from fmu_common import ZpmSlave
-from pythonfmu.default_experiment import DefaultExperiment
 
 from zpm_models.interfaces import PLANT
 from zpm_models.mission import paper_mission
@@ -36,10 +35,6 @@ class ZpmPlant(ZpmSlave):
 
     description = ("ZPM space-station plant: MRP attitude sigma_BO and total angular momentum "
                    "H_B, CMG momentum and environment torque as ramped inputs")
-    author = "zpm-cosim"
-    version = "0.1.0"
-    license = "MIT"
-    default_experiment = DefaultExperiment(start_time=0.0, stop_time=6000.0, step_size=0.25)
     STATE_ATTRS: ClassVar[tuple[str, ...]] = (
         "_y", "_Ji", "_started", "_n", "_t0", "_dt_max", "_nshadow")
 
