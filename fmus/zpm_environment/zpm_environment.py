@@ -24,8 +24,6 @@ from zpm_models.interfaces import ENVIRONMENT
 from zpm_models.mission import paper_mission
 
 _M = paper_mission()
-_J = _M.inertia_B
-_A = _M.aero
 
 
 class ZpmEnvironment(ZpmSlave):

@@ -30,8 +30,6 @@ from zpm_models.nominal import load_default_nominal
 
 _NOM = load_default_nominal()
 _M = _NOM.mission
-_J = _M.inertia_B
-_G = _M.gains
 
 
 class ZpmGuidance(ZpmSlave):

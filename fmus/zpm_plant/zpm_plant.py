@@ -26,8 +26,6 @@ from zpm_models.interfaces import PLANT
 from zpm_models.mission import paper_mission
 
 _M = paper_mission()
-_J = _M.inertia_B
-_B = _M.boundary
 
 
 class ZpmPlant(ZpmSlave):
