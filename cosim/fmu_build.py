@@ -72,6 +72,7 @@ ROOT = Path(__file__).resolve().parents[1]
 FMUS_DIR = ROOT / "fmus"
 MODELS_DIR = ROOT / "src" / "zpm_models"
 COMMON = FMUS_DIR / "_common" / "fmu_common.py"
+URI_SHIM = FMUS_DIR / "_common" / "uri_shim.c"
 DEFAULT_DEST = ROOT / "build" / "fmus"
 
 # PythonFMU model options every zpm FMU gets unless its fmu.toml overrides them.
@@ -349,13 +350,51 @@ def build_fmu(spec: FmuSpec, dest: Path = DEFAULT_DEST, validate: bool = True,
         built = Path(proc.stdout.strip().splitlines()[-1])
         target = dest / built.name
         tmp_target = target.with_name(target.name + ".tmp")
-        shutil.copy2(built, tmp_target)
+        install_uri_shim(built, tmp_target, Path(tmp))
         tmp_target.replace(target)
     if validate:
         problems = check_fmu(target, spec)
         if problems:
             raise BuildError(f"{target.name}: " + "; ".join(problems))
     return target
+
+
+PYTHONFMU_SONAME = "libpythonfmu-export.so"  # soname of PythonFMU's linux64 binary
+
+
+def install_uri_shim(fmu: Path, out: Path, work: Path) -> None:
+    """Copy ``fmu`` to ``out`` with ``fmus/_common/uri_shim.c`` in front of PythonFMU's
+    linux64 binary (which moves to its soname, next to the shim): PythonFMU decodes only
+    ``%20`` of the resource URI and crashes when the FMU is extracted into a folder whose
+    name an importer percent-encodes (non-ASCII, ``%``, ``#``); the shim decodes it first."""
+    from .c_fmu import fmi2_headers
+
+    cc = shutil.which(os.environ.get("CC", "cc"))
+    if cc is None:
+        raise BuildError(f"{fmu.name}: a C compiler (cc, or $CC) is needed to build "
+                         f"{URI_SHIM.name}")
+    binary = f"binaries/linux64/{fmu.stem}.so"
+    with zipfile.ZipFile(fmu) as zi:
+        if binary not in zi.namelist():
+            raise BuildError(f"{fmu.name}: no {binary} to put the URI shim in front of")
+        real = work / PYTHONFMU_SONAME
+        real.write_bytes(zi.read(binary))
+    shim = work / "uri_shim.so"
+    proc = subprocess.run([cc, "-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Werror",
+                           f"-I{fmi2_headers()}", f'-DREAL_LIBRARY="{PYTHONFMU_SONAME}"',
+                           "-o", str(shim), str(URI_SHIM), "-Wl,--no-as-needed", str(real),
+                           "-Wl,-rpath,$ORIGIN", "-ldl"],
+                          capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        raise BuildError(f"{fmu.name}: compiling {URI_SHIM.name} failed:\n{proc.stderr}")
+    with zipfile.ZipFile(fmu) as zi, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zo:
+        for item in zi.infolist():
+            data = zi.read(item.filename)
+            if item.filename == binary:
+                zo.writestr(f"binaries/linux64/{PYTHONFMU_SONAME}", data)
+                zo.write(shim, binary)
+            else:
+                zo.writestr(item, data)
 
 
 def check_fmu(path: Path, spec: FmuSpec | None = None) -> list[str]:
