@@ -30,8 +30,9 @@ The build then checks that every import in the bundle is the standard library, n
 pythonfmu or a bundled module (the FMU needs no installed project), runs PythonFMU's builder in
 a fresh subprocess (its builder imports the script, which must not leak into this process),
 puts the URI shim ``fmus/_common/uri_shim.c`` in front of PythonFMU's linux64 binary
-(:func:`install_uri_shim`; it needs a C compiler), and checks the result: ``fmpy.validation.validate_fmu`` must report no problem and the
-resources must hold only modules named after the FMU. ``check_unique`` refuses two FMUs
+(:func:`install_uri_shim`; it needs a C compiler), and checks the result:
+``fmpy.validation.validate_fmu`` must report no problem and the resources must hold only
+modules named after the FMU. ``check_unique`` refuses two FMUs
 whose module names collide.
 """
 
