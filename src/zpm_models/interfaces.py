@@ -15,7 +15,7 @@ their ``fmu.toml``) and cosim imports it, neither knowing the other.
 
 Start values: a parameter mapped to a field starts at the field's value in the mission the
 FMU is declared with; ``start`` is a literal or a dotted path into the ``sources`` given to
-:meth:`Interface.starts` (``"mission.boundary.sigma0_BO"``, ``"array.h_wheel"``).
+:meth:`Interface.scalars` (``"mission.boundary.sigma0_BO"``, ``"array.h_wheel"``).
 """
 
 from __future__ import annotations

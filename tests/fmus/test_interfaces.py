@@ -17,7 +17,7 @@ import pytest
 from fmpy import read_model_description
 
 from cosim import zpm_system
-from cosim.fmu_build import FMUS_DIR, MODELS_DIR, build_fmu, load_spec
+from cosim.fmu_build import FMUS_DIR, MODELS_DIR, build_fmu, discover, load_spec
 from cosim.interface import render_docs, stale_docs
 from cosim.scenario import load_scenario
 from zpm_models.dgcmg import DGCMGArray
@@ -37,8 +37,8 @@ def _sources(model: str) -> dict:
 
 
 def test_every_python_fmu_is_declared():
-    built = {load_spec(FMUS_DIR / f).folder.name for f in FOLDERS.values()}
-    assert built == set(FOLDERS.values())
+    """A new FMU folder fails here until its interface is declared (and listed above)."""
+    assert {s.folder.name for s in discover()} == set(FOLDERS.values())
     assert set(INTERFACES) == set(FOLDERS)
 
 
