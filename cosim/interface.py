@@ -206,15 +206,16 @@ def _cell_name(var: Any) -> str:
 
 def variable_table(iface: Any) -> str:
     """The Markdown variable table of a ``zpm_models.interfaces.Interface``."""
-    rows = ["| name | causality | unit | range | start | MissionData field | description |",
-            "|---|---|---|---|---|---|---|"]
+    rows = ["| name | causality | variability | unit | range | start | MissionData field | "
+            "description |", "|---|---|---|---|---|---|---|---|"]
     for v in iface:
         caus = v.causality if v.kind == "Real" else f"{v.causality} ({v.kind})"
         desc = v.description.replace("{i}", "i").replace("{j}", "j").replace("|", "\\|")
         if v.causality == "output" and v.depends:
             desc += "; depends directly on " + ", ".join(f"`{d}`" for d in v.depends)
         field = f"`{v.field}`" if v.field else ""
-        rows.append(f"| {_cell_name(v)} | {caus} | {v.unit or ''} | {_cell_range(v)} | "
+        rows.append(f"| {_cell_name(v)} | {caus} | {v.variability} | {v.unit or ''} | "
+                    f"{_cell_range(v)} | "
                     f"{_cell_start(v)} | {field} | {desc} |")
     return "\n".join(rows) + "\n"
 

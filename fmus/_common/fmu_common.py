@@ -188,7 +188,7 @@ class ZpmSlave(Fmi2Slave):
     # ------------------------------------------------------------------ declaration
     def _add(self, name: str, kind: str, causality: str, start: Any, unit: str | None,
              description: str, lo: float = -INF, hi: float = INF, lo_open: bool = False,
-             depends: tuple[str, ...] | None = None) -> int:
+             depends: tuple[str, ...] | None = None, variability: str | None = None) -> int:
         if name in self._vr:
             raise ValueError(f"duplicate variable name {name!r}")
         if unit is not None and unit not in UNITS:
@@ -209,6 +209,8 @@ class ZpmSlave(Fmi2Slave):
         else:
             var = Fmi2Variability.continuous if kind == "Real" else Fmi2Variability.discrete
             ini = Fmi2Initial.calculated
+        if variability is not None:  # declared (zpm_models.interfaces)
+            var = Fmi2Variability[variability]
         desc = f"{description} [{unit}]" if unit else description
         cls = {"Real": Real, "Integer": Integer, "Boolean": Boolean}[kind]
         self.register_variable(cls(name, causality=caus, variability=var, initial=ini,
@@ -262,7 +264,7 @@ class ZpmSlave(Fmi2Slave):
         parameters are then validated against ``mission`` by :meth:`validate_parameters`."""
         self._iface, self._base = interface, mission
         vrs = [self._add(s.name, s.kind, s.causality, s.start, s.unit, s.description, s.lo,
-                         s.hi, s.lo_open, s.depends)
+                         s.hi, s.lo_open, s.depends, s.variability)
                for s in interface.scalars({"mission": mission, **sources})]
         k = 0
         for var in interface:

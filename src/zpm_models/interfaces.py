@@ -36,6 +36,7 @@ _SYM = ((1, 1), (1, 2), (1, 3), (2, 2), (2, 3), (3, 3))
 SHAPES = ("scalar", "vec3", "sym3", "x4")
 CAUSALITIES = ("parameter", "input", "output")
 KINDS = ("Real", "Integer", "Boolean")
+VARIABILITIES = ("fixed", "continuous", "discrete")
 
 
 @dataclass(frozen=True)
@@ -52,6 +53,7 @@ class ScalarVariable:
     hi: float
     lo_open: bool
     depends: tuple[str, ...] | None
+    variability: str
 
 
 @dataclass(frozen=True)
@@ -63,7 +65,8 @@ class Variable:
     declared name) an output depends on directly: ``()`` none, ``None`` undeclared (all).
     ``description`` of ``sym3`` and ``x4`` is a template with ``{i}``, ``{j}``; a ``vec3``
     gets ``", component k"`` appended. A number as ``start`` of a vector is every
-    component's.
+    component's. ``variability`` defaults to ``fixed`` for parameters (set before
+    initialization only), ``continuous`` for other Reals, ``discrete`` for the rest.
     """
 
     name: str
@@ -77,10 +80,16 @@ class Variable:
     start: Any = 0.0
     range: Range = _ANY
     depends: tuple[str, ...] | None = ()
+    variability: str = ""
 
     def __post_init__(self) -> None:
+        if not self.variability:
+            derived = ("fixed" if self.causality == "parameter" else
+                       "continuous" if self.kind == "Real" else "discrete")
+            object.__setattr__(self, "variability", derived)
         for what, value, allowed in (("causality", self.causality, CAUSALITIES),
-                                     ("kind", self.kind, KINDS), ("shape", self.shape, SHAPES)):
+                                     ("kind", self.kind, KINDS), ("shape", self.shape, SHAPES),
+                                     ("variability", self.variability, VARIABILITIES)):
             if value not in allowed:
                 raise ValueError(f"{self.name}: {what} {value!r} not in {allowed}")
         if self.field is not None and self.causality != "parameter":
@@ -129,7 +138,7 @@ class Variable:
             diag = self.shape != "sym3" or _SYM[k][0] == _SYM[k][1]
             lo, hi, lo_open, _ = rng if diag else _ANY
             out.append(ScalarVariable(name, self.kind, self.causality, starts[k], self.unit,
-                                      descs[k], lo, hi, lo_open, deps))
+                                      descs[k], lo, hi, lo_open, deps, self.variability))
         return out
 
     def value(self, scalars: list[Any]) -> Any:

@@ -56,14 +56,14 @@ def test_generated_tables_are_current():
 
 @pytest.mark.parametrize("model", list(FOLDERS))
 def test_model_description_follows_the_declaration(built_fmus, model):
-    """Name, value reference, causality, type, unit, range, start and description of every
-    scalar of the modelDescription are those of the declaration."""
+    """Name, value reference, causality, type, variability, unit, range, start and
+    description of every scalar of the modelDescription are those of the declaration."""
     md = read_model_description(str(built_fmus[FOLDERS[model]]))
     declared = INTERFACES[model].scalars(_sources(model))
     assert [v.name for v in md.modelVariables] == [s.name for s in declared]
     for v, s in zip(md.modelVariables, declared, strict=True):
         assert v.valueReference == declared.index(s)
-        assert (v.causality, v.type) == (s.causality, s.kind), s.name
+        assert (v.causality, v.type, v.variability) == (s.causality, s.kind, s.variability)
         assert v.description == (f"{s.description} [{s.unit}]" if s.unit else s.description)
         if s.kind == "Real":
             assert v.unit == s.unit
@@ -175,7 +175,7 @@ def test_adding_a_parameter_is_one_edit(tmp_path, monkeypatch):
     edited = importlib.import_module("zpm_models_edit.interfaces")
     readme = (FMUS_DIR / "zpm_guidance" / "readme.md").read_text()
     assert "plan_rate_factor" not in readme
-    assert "| `plan_rate_factor` | parameter | 1 | (0, 1] |" in render_docs(
+    assert "| `plan_rate_factor` | parameter | fixed | 1 | (0, 1] |" in render_docs(
         readme, edited.INTERFACES)
 
     monkeypatch.setattr(zpm_system, "INTERFACES", edited.INTERFACES)
