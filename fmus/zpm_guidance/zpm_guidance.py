@@ -42,7 +42,7 @@ class ZpmGuidance(ZpmSlave):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
-        self.declare(GUIDANCE, _M)  # zpm_models.interfaces: the variable table
+        self.declare(GUIDANCE, _M, strategy=Strategy)  # zpm_models.interfaces
         self._ctrl: GuidanceController | None = None
 
     def initialize(self) -> None:

@@ -483,10 +483,11 @@ DGCMG = Interface("ZpmDgcmg", (*_redescribe(CMG_ARRAY, {
 
 _STATE = ("sigma_BO", "omega_BI_B", "h_cmg_B")
 GUIDANCE = Interface("ZpmGuidance", (
-    # the scenario's strategy (Case.strategy), no mission field: Strategy codes
+    # the scenario's strategy (Case.strategy), no mission field; start: the Strategy enum
+    # ("strategy") of zpm_models.guidance
     Variable("strategy", "parameter", "vr_strategy",
              "trajectory adjusting strategy: 0 traditional tracking, 1 LTAC (Eq. 17), 2 RTAC "
-             "(Eq. 18)", None, kind="Integer", start=2, range=Range(0, 2)),
+             "(Eq. 18)", None, kind="Integer", start="strategy.RTAC.code", range=Range(0, 2)),
     Variable("k_a", "parameter", "vr_ka", "adjusting gain k_a (Eq. 17-18)", "1",
              field="gains.k_a"),
     Variable("k_r1", "parameter", "vr_kr1", "RTAC coupling k_r1 (Eq. 18)", "1",

@@ -33,7 +33,7 @@ NOM = load_default_nominal()
 
 def _sources(model: str) -> dict:
     mission = NOM.mission if model == "ZpmGuidance" else MissionData()
-    return {"mission": mission, "array": DGCMGArray()}
+    return {"mission": mission, "array": DGCMGArray(), "strategy": Strategy}
 
 
 def test_every_python_fmu_is_declared():
