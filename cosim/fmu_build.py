@@ -369,7 +369,9 @@ def install_uri_shim(fmu: Path, out: Path, work: Path) -> None:
     """Copy ``fmu`` to ``out`` with ``fmus/_common/uri_shim.c`` in front of PythonFMU's
     linux64 binary (which moves to its soname, next to the shim): PythonFMU decodes only
     ``%20`` of the resource URI and crashes when the FMU is extracted into a folder whose
-    name an importer percent-encodes (non-ASCII, ``%``, ``#``); the shim decodes it first."""
+    name an importer percent-encodes (non-ASCII, ``%``, ``#``); the shim decodes it first.
+    It also returns ``fmi2Error`` for unknown or mistyped value references, which PythonFMU
+    cannot."""
     from .c_fmu import fmi2_headers
 
     cc = shutil.which(os.environ.get("CC", "cc"))

@@ -11,11 +11,18 @@
    $ORIGIN), so loading the shim fails exactly as loading PythonFMU's binary did (e.g.
    without libpython in the process); the calls go to this FMU's own copy, opened by path.
 
+   It also checks the value references of every get and set against the modelDescription.xml
+   of the extracted FMU (PythonFMU passes them to Python as signed ints, so 2**32-1 became
+   -1, the last variable): an unknown one, or one of another type, is logged and the call
+   returns fmi2Error without reaching Python, which PythonFMU cannot do (a Python exception
+   becomes fmi2Fatal).
+
    Left as it is: a path that contains the three characters "%20" itself (PythonFMU turns
    them into a space after the decoding). */
 
 #define _GNU_SOURCE
 #include <dlfcn.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -84,21 +91,151 @@ static char* decode_uri(const char* uri)
     return out;
 }
 
+/* One instance: PythonFMU's component and what the shim needs to check calls. */
+typedef struct {
+    fmi2Component inner;
+    fmi2CallbackFunctions cb;
+    char* name;
+    int logging;
+    char* kinds; /* kinds[vr]: 'R', 'I', 'B', 'S' or 0 (no such variable); NULL: no checks */
+    size_t n;
+} Shim;
+
+/* End of the tag starting at p (its '>'), skipping quoted attribute values. */
+static const char* tag_end(const char* p)
+{
+    char quote = 0;
+    for (; *p; p++) {
+        if (quote) {
+            if (*p == quote) quote = 0;
+        } else if (*p == '"' || *p == '\'') {
+            quote = *p;
+        } else if (*p == '>') {
+            return p;
+        }
+    }
+    return NULL;
+}
+
+static char kind_of(const char* t)
+{
+    if (strncmp(t, "<Real", 5) == 0) return 'R';
+    if (strncmp(t, "<Integer", 8) == 0 || strncmp(t, "<Enumeration", 12) == 0) return 'I';
+    if (strncmp(t, "<Boolean", 8) == 0) return 'B';
+    if (strncmp(t, "<String", 7) == 0) return 'S';
+    return 0;
+}
+
+/* The type of every value reference, from <unzipdir>/modelDescription.xml. */
+static void read_kinds(Shim* s, const char* resources)
+{
+    size_t n = strlen(resources);
+    while (n > 0 && resources[n - 1] == '/') n--;
+    while (n > 0 && resources[n - 1] != '/') n--; /* drop "resources" */
+    char* path = malloc(n + sizeof("modelDescription.xml"));
+    if (path == NULL) return;
+    memcpy(path, resources, n);
+    strcpy(path + n, "modelDescription.xml");
+    FILE* f = fopen(path, "rb");
+    free(path);
+    if (f == NULL) return;
+    char* text = NULL;
+    long size = fseek(f, 0, SEEK_END) == 0 ? ftell(f) : -1;
+    if (size > 0 && fseek(f, 0, SEEK_SET) == 0 && (text = malloc((size_t)size + 1)) != NULL) {
+        if (fread(text, 1, (size_t)size, f) != (size_t)size) {
+            free(text);
+            text = NULL;
+        } else {
+            text[size] = '\0';
+        }
+    }
+    fclose(f);
+    if (text == NULL) return;
+    for (const char* p = text; (p = strstr(p, "<ScalarVariable")) != NULL;) {
+        const char* end = tag_end(p);
+        const char* a = strstr(p, " valueReference=\"");
+        const char* t = end == NULL ? NULL : strchr(end, '<');
+        if (end == NULL || a == NULL || a > end || t == NULL) break;
+        unsigned long vr = strtoul(a + 17, NULL, 10);
+        if (vr >= 1000000) break;
+        if (vr >= s->n) {
+            char* k = realloc(s->kinds, vr + 1);
+            if (k == NULL) break;
+            memset(k + s->n, 0, vr + 1 - s->n);
+            s->kinds = k;
+            s->n = vr + 1;
+        }
+        s->kinds[vr] = kind_of(t);
+        p = end;
+    }
+    free(text);
+    if (s->kinds == NULL) s->kinds = calloc(1, 1); /* no variables: every reference unknown */
+}
+
 fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
     fmi2String fmuResourceLocation, const fmi2CallbackFunctions* functions,
     fmi2Boolean visible, fmi2Boolean loggingOn)
 {
     fmi2InstantiateTYPE* f = (fmi2InstantiateTYPE*)real("fmi2Instantiate");
-    if (f == NULL) return NULL;
-    if (fmuResourceLocation == NULL || strncmp(fmuResourceLocation, "file:", 5) != 0) {
-        return f(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions, visible,
-            loggingOn);
+    if (f == NULL || functions == NULL) return NULL;
+    char* decoded = NULL;
+    if (fmuResourceLocation != NULL && strncmp(fmuResourceLocation, "file:", 5) == 0) {
+        decoded = decode_uri(fmuResourceLocation);
+        if (decoded == NULL) return NULL;
     }
-    char* decoded = decode_uri(fmuResourceLocation);
-    if (decoded == NULL) return NULL;
-    fmi2Component c = f(instanceName, fmuType, fmuGUID, decoded, functions, visible, loggingOn);
+    const char* location = decoded != NULL ? decoded : fmuResourceLocation;
+    Shim* s = calloc(1, sizeof(Shim));
+    if (s != NULL) s->inner = f(instanceName, fmuType, fmuGUID, location, functions, visible,
+        loggingOn);
+    if (s == NULL || s->inner == NULL) {
+        free(s);
+        free(decoded);
+        return NULL;
+    }
+    s->cb = *functions;
+    s->name = strdup(instanceName != NULL ? instanceName : "");
+    s->logging = loggingOn == fmi2True;
+    if (decoded != NULL) read_kinds(s, decoded + 7); /* after "file://" */
     free(decoded);
-    return c;
+    return s;
+}
+
+static fmi2Component inner(fmi2Component c)
+{
+    return c == NULL ? NULL : ((Shim*)c)->inner;
+}
+
+static const char* kind_name(char k)
+{
+    return k == 'R' ? "Real" : k == 'I' ? "Integer" : k == 'B' ? "Boolean" : "String";
+}
+
+/* fmi2OK if every reference is a variable of type kind; else log and fmi2Error. */
+static fmi2Status check(fmi2Component c, const char* op, char kind,
+    const fmi2ValueReference vr[], size_t nvr)
+{
+    Shim* s = (Shim*)c;
+    if (s == NULL || s->kinds == NULL) return fmi2OK;
+    fmi2Status status = fmi2OK;
+    for (size_t i = 0; i < nvr; i++) {
+        if (vr[i] < s->n && s->kinds[vr[i]] == kind) continue;
+        status = fmi2Error;
+        if (s->logging && s->cb.logger != NULL) {
+            char msg[200];
+            if (vr[i] < s->n && s->kinds[vr[i]] != 0) {
+                snprintf(msg, sizeof msg, "%s: value reference %u is a %s variable, not %s",
+                    op, (unsigned)vr[i], kind_name(s->kinds[vr[i]]), kind_name(kind));
+            } else {
+                snprintf(msg, sizeof msg, "%s: unknown value reference %u (this FMU has %zu)",
+                    op, (unsigned)vr[i], s->n);
+            }
+            /* the message is the format: hosts without varargs (ctypes) see only it */
+            for (char* q = msg; *q; q++) if (*q == '%') *q = ' ';
+            s->cb.logger(s->cb.componentEnvironment, s->name, fmi2Error, "logStatusError",
+                msg);
+        }
+    }
+    return status;
 }
 
 const char* fmi2GetTypesPlatform(void)
@@ -116,20 +253,53 @@ const char* fmi2GetVersion(void)
 void fmi2FreeInstance(fmi2Component c)
 {
     fmi2FreeInstanceTYPE* f = (fmi2FreeInstanceTYPE*)real("fmi2FreeInstance");
-    if (f != NULL) f(c);
+    Shim* s = (Shim*)c;
+    if (f != NULL && s != NULL) f(s->inner);
+    if (s != NULL) {
+        free(s->kinds);
+        free(s->name);
+        free(s);
+    }
 }
 
-/* The rest return an fmi2Status and only pass their arguments on. */
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n,
+    const fmi2String categories[])
+{
+    fmi2SetDebugLoggingTYPE* f = (fmi2SetDebugLoggingTYPE*)real("fmi2SetDebugLogging");
+    if (f == NULL) return fmi2Fatal;
+    if (c != NULL) ((Shim*)c)->logging = on == fmi2True;
+    return f(inner(c), on, n, categories);
+}
+
+/* The rest return an fmi2Status and pass their arguments on, PythonFMU's component for the
+   shim's; gets and sets first check their value references. */
 #define FORWARD(name, params, args)                                 \
     fmi2Status name params                                          \
     {                                                               \
         static name##TYPE* f = NULL;                                \
         if (f == NULL) f = (name##TYPE*)real(#name);                \
-        return f == NULL ? fmi2Fatal : f args;                      \
+        if (f == NULL) return fmi2Fatal;                            \
+        {                                                           \
+            fmi2Component shim_ = c;                                \
+            fmi2Component c = inner(shim_);                         \
+            return f args;                                          \
+        }                                                           \
     }
 
-FORWARD(fmi2SetDebugLogging, (fmi2Component c, fmi2Boolean on, size_t n,
-    const fmi2String categories[]), (c, on, n, categories))
+#define CHECKED(name, op, kind, params, args)                       \
+    fmi2Status name params                                          \
+    {                                                               \
+        static name##TYPE* f = NULL;                                \
+        if (f == NULL) f = (name##TYPE*)real(#name);                \
+        if (f == NULL) return fmi2Fatal;                            \
+        if (check(c, op, kind, vr, n) != fmi2OK) return fmi2Error;  \
+        {                                                           \
+            fmi2Component shim_ = c;                                \
+            fmi2Component c = inner(shim_);                         \
+            return f args;                                          \
+        }                                                           \
+    }
+
 FORWARD(fmi2SetupExperiment, (fmi2Component c, fmi2Boolean tolDefined, fmi2Real tol,
     fmi2Real start, fmi2Boolean stopDefined, fmi2Real stop),
     (c, tolDefined, tol, start, stopDefined, stop))
@@ -137,21 +307,21 @@ FORWARD(fmi2EnterInitializationMode, (fmi2Component c), (c))
 FORWARD(fmi2ExitInitializationMode, (fmi2Component c), (c))
 FORWARD(fmi2Terminate, (fmi2Component c), (c))
 FORWARD(fmi2Reset, (fmi2Component c), (c))
-FORWARD(fmi2GetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n,
+CHECKED(fmi2GetReal, "getReal", 'R', (fmi2Component c, const fmi2ValueReference vr[], size_t n,
     fmi2Real v[]), (c, vr, n, v))
-FORWARD(fmi2GetInteger, (fmi2Component c, const fmi2ValueReference vr[], size_t n,
+CHECKED(fmi2GetInteger, "getInteger", 'I', (fmi2Component c, const fmi2ValueReference vr[], size_t n,
     fmi2Integer v[]), (c, vr, n, v))
-FORWARD(fmi2GetBoolean, (fmi2Component c, const fmi2ValueReference vr[], size_t n,
+CHECKED(fmi2GetBoolean, "getBoolean", 'B', (fmi2Component c, const fmi2ValueReference vr[], size_t n,
     fmi2Boolean v[]), (c, vr, n, v))
-FORWARD(fmi2GetString, (fmi2Component c, const fmi2ValueReference vr[], size_t n,
+CHECKED(fmi2GetString, "getString", 'S', (fmi2Component c, const fmi2ValueReference vr[], size_t n,
     fmi2String v[]), (c, vr, n, v))
-FORWARD(fmi2SetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t n,
+CHECKED(fmi2SetReal, "setReal", 'R', (fmi2Component c, const fmi2ValueReference vr[], size_t n,
     const fmi2Real v[]), (c, vr, n, v))
-FORWARD(fmi2SetInteger, (fmi2Component c, const fmi2ValueReference vr[], size_t n,
+CHECKED(fmi2SetInteger, "setInteger", 'I', (fmi2Component c, const fmi2ValueReference vr[], size_t n,
     const fmi2Integer v[]), (c, vr, n, v))
-FORWARD(fmi2SetBoolean, (fmi2Component c, const fmi2ValueReference vr[], size_t n,
+CHECKED(fmi2SetBoolean, "setBoolean", 'B', (fmi2Component c, const fmi2ValueReference vr[], size_t n,
     const fmi2Boolean v[]), (c, vr, n, v))
-FORWARD(fmi2SetString, (fmi2Component c, const fmi2ValueReference vr[], size_t n,
+CHECKED(fmi2SetString, "setString", 'S', (fmi2Component c, const fmi2ValueReference vr[], size_t n,
     const fmi2String v[]), (c, vr, n, v))
 FORWARD(fmi2GetFMUstate, (fmi2Component c, fmi2FMUstate* s), (c, s))
 FORWARD(fmi2SetFMUstate, (fmi2Component c, fmi2FMUstate s), (c, s))

@@ -351,30 +351,32 @@ def _unknown_refs(s):
     return [n, n + 7, 2**31 - 1, 2**32 - 1]  # 2**32-1 reached Python as -1, the last variable
 
 
+FMI2_ERROR = 3
+
+
 @pytest.mark.parametrize("name", NAMES)
 @pytest.mark.parametrize("kind", ["Real", "Integer", "Boolean", "String"])
 def test_unknown_value_references_are_errors_in_get_and_set(make_slave, name, kind):
-    """Every unknown reference, for every type, in get and in set: logged as an error
-    naming it, nothing stored, and the next doStep is refused (PythonFMU 0.7 cannot return
-    fmi2Error from Python); the instance stays usable after a reset."""
+    """Every unknown reference, for every type, in get and in set: the call returns
+    fmi2Error (the URI shim checks them against the modelDescription before PythonFMU,
+    which hands 2**32-1 to Python as -1, the last variable) with a message naming it;
+    nothing is stored and the instance goes on."""
     s = make_slave(name).init()
     before = s.outputs()
     get = getattr(s.fmu, f"get{kind}")
     put = getattr(s.fmu, f"set{kind}")
     value = {"Real": 1.0, "Integer": 1, "Boolean": True, "String": "x"}[kind]
     for vr in _unknown_refs(s):
-        s.messages.clear()
-        get([vr])
-        assert any(f"get{kind}: unknown value reference {vr}" in m for m in s.errors()), (
-            vr, s.errors())
-        s.messages.clear()
-        put([vr], [value])
-        assert any(f"set{kind}: unknown value reference {vr}" in m for m in s.errors()), (
-            vr, s.errors())
-    _assert_refused(s, "unknown value reference")
-    assert s.outputs().keys() == before.keys()
-    s.fmu.reset()
-    s.init()
+        for call, op in ((lambda vr=vr: get([vr]), "get"),
+                         (lambda vr=vr: put([vr], [value]), "set")):
+            s.messages.clear()
+            with pytest.raises(FMICallException) as exc:
+                call()
+            assert exc.value.status == FMI2_ERROR
+            assert any(f"{op}{kind}: unknown value reference {vr}" in m
+                       for m in s.errors()), (vr, s.errors())
+    for k, x in s.outputs().items():
+        assert np.array_equal(np.asarray(x), np.asarray(before[k])), k
     s.step(0.25)
 
 
@@ -382,9 +384,44 @@ def test_unknown_value_references_are_errors_in_get_and_set(make_slave, name, ki
 def test_a_reference_of_another_type_is_an_error(make_slave, name):
     s = make_slave(name).init()
     real = next(v for v in s.md.modelVariables if v.type == "Real")
-    s.fmu.getInteger([real.valueReference])
-    s.fmu.getBoolean([real.valueReference])
-    assert sum(f"{real.name}, a Real variable" in m for m in s.errors()) == 2, s.errors()
+    for call, kind in ((s.fmu.getInteger, "Integer"), (s.fmu.getBoolean, "Boolean")):
+        with pytest.raises(FMICallException) as exc:
+            call([real.valueReference])
+        assert exc.value.status == FMI2_ERROR
+        assert any(f"value reference {real.valueReference} is a Real variable, not {kind}"
+                   in m for m in s.errors()), s.errors()
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_the_slave_class_checks_value_references_too(built_fmus, extracted, name):
+    """Without the shim (the Python backend, the win64 binary) ZpmSlave checks them: an
+    unknown or mistyped reference reads a neutral value, is not stored, is logged as an
+    error naming it, and the next doStep is refused (PythonFMU 0.7 cannot return
+    fmi2Error from Python)."""
+    from cosim.python_backend import PythonSlave
+
+    md = read_model_description(str(built_fmus[name]))
+    logged = []
+    s = PythonSlave(extracted[name], md.coSimulation.modelIdentifier, "py",
+                    logger=lambda env, inst, status, cat, msg: logged.append((status, msg)))
+    obj = s.obj
+    obj.setup_experiment(0.0)
+    obj.enter_initialization_mode()
+    obj.exit_initialization_mode()
+    n = len(md.modelVariables)
+    real = next(v.valueReference for v in md.modelVariables if v.type == "Real")
+    assert obj.get_real([-1]) == [0.0]  # 2**32-1, as PythonFMU passes it on
+    assert obj.get_integer([n]) == [0]
+    assert obj.get_boolean([real]) == [False]
+    assert obj.get_string([0]) == [""]
+    obj.set_real([-1], [1.0])
+    assert obj.do_step(0.0, 0.25) is False
+    errors = [m.decode() for st, m in logged if st >= FMI2_ERROR]
+    for fragment in ("getReal: unknown value reference 4294967295",
+                     f"getInteger: unknown value reference {n}",
+                     f"getBoolean: value reference {real} is", "getString: value reference 0",
+                     "setReal: unknown value reference 4294967295"):
+        assert any(fragment in m for m in errors), (fragment, errors)
 
 
 # ---------------------------------------------------------------------- crafted FMU states
