@@ -29,8 +29,8 @@ first one's code. So every module inside an FMU carries the FMU's stem:
 The build then checks that every import in the bundle is the standard library, numpy, scipy,
 pythonfmu or a bundled module (the FMU needs no installed project), runs PythonFMU's builder in
 a fresh subprocess (its builder imports the script, which must not leak into this process),
-puts the URI shim ``fmus/_common/uri_shim.c`` in front of PythonFMU's linux64 binary
-(:func:`install_uri_shim`; it needs a C compiler), and checks the result:
+puts the PythonFMU shim ``fmus/_common/pythonfmu_shim.c`` in front of PythonFMU's linux64 binary
+(:func:`install_pythonfmu_shim`; it needs a C compiler), and checks the result:
 ``fmpy.validation.validate_fmu`` must report no problem and the resources must hold only
 modules named after the FMU. ``check_unique`` refuses two FMUs
 whose module names collide.
@@ -64,7 +64,7 @@ __all__ = [
     "check_fmu",
     "check_unique",
     "discover",
-    "install_uri_shim",
+    "install_pythonfmu_shim",
     "load_spec",
     "read_reference",
     "reference_result",
@@ -75,7 +75,7 @@ ROOT = Path(__file__).resolve().parents[1]
 FMUS_DIR = ROOT / "fmus"
 MODELS_DIR = ROOT / "src" / "zpm_models"
 COMMON = FMUS_DIR / "_common" / "fmu_common.py"
-URI_SHIM = FMUS_DIR / "_common" / "uri_shim.c"
+PYTHONFMU_SHIM = FMUS_DIR / "_common" / "pythonfmu_shim.c"
 DEFAULT_DEST = ROOT / "build" / "fmus"
 
 # PythonFMU model options every zpm FMU gets unless its fmu.toml overrides them.
@@ -353,7 +353,7 @@ def build_fmu(spec: FmuSpec, dest: Path = DEFAULT_DEST, validate: bool = True,
         built = Path(proc.stdout.strip().splitlines()[-1])
         target = dest / built.name
         tmp_target = target.with_name(target.name + ".tmp")
-        install_uri_shim(built, tmp_target, Path(tmp))
+        install_pythonfmu_shim(built, tmp_target, Path(tmp))
         tmp_target.replace(target)
     if validate:
         problems = check_fmu(target, spec)
@@ -365,8 +365,8 @@ def build_fmu(spec: FmuSpec, dest: Path = DEFAULT_DEST, validate: bool = True,
 PYTHONFMU_SONAME = "libpythonfmu-export.so"  # soname of PythonFMU's linux64 binary
 
 
-def install_uri_shim(fmu: Path, out: Path, work: Path) -> None:
-    """Copy ``fmu`` to ``out`` with ``fmus/_common/uri_shim.c`` in front of PythonFMU's
+def install_pythonfmu_shim(fmu: Path, out: Path, work: Path) -> None:
+    """Copy ``fmu`` to ``out`` with ``fmus/_common/pythonfmu_shim.c`` in front of PythonFMU's
     linux64 binary (which moves to its soname, next to the shim): PythonFMU decodes only
     ``%20`` of the resource URI and crashes when the FMU is extracted into a folder whose
     name an importer percent-encodes (non-ASCII, ``%``, ``#``); the shim decodes it first.
@@ -377,21 +377,21 @@ def install_uri_shim(fmu: Path, out: Path, work: Path) -> None:
     cc = shutil.which(os.environ.get("CC", "cc"))
     if cc is None:
         raise BuildError(f"{fmu.name}: a C compiler (cc, or $CC) is needed to build "
-                         f"{URI_SHIM.name}")
+                         f"{PYTHONFMU_SHIM.name}")
     binary = f"binaries/linux64/{fmu.stem}.so"
     with zipfile.ZipFile(fmu) as zi:
         if binary not in zi.namelist():
-            raise BuildError(f"{fmu.name}: no {binary} to put the URI shim in front of")
+            raise BuildError(f"{fmu.name}: no {binary} to put the PythonFMU shim in front of")
         real = work / PYTHONFMU_SONAME
         real.write_bytes(zi.read(binary))
-    shim = work / "uri_shim.so"
+    shim = work / "pythonfmu_shim.so"
     proc = subprocess.run([cc, "-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Werror",
                            f"-I{fmi2_headers()}", f'-DREAL_LIBRARY="{PYTHONFMU_SONAME}"',
-                           "-o", str(shim), str(URI_SHIM), "-Wl,--no-as-needed", str(real),
+                           "-o", str(shim), str(PYTHONFMU_SHIM), "-Wl,--no-as-needed", str(real),
                            "-Wl,-rpath,$ORIGIN", "-ldl"],
                           capture_output=True, text=True, check=False)
     if proc.returncode != 0:
-        raise BuildError(f"{fmu.name}: compiling {URI_SHIM.name} failed:\n{proc.stderr}")
+        raise BuildError(f"{fmu.name}: compiling {PYTHONFMU_SHIM.name} failed:\n{proc.stderr}")
     with zipfile.ZipFile(fmu) as zi, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zo:
         for item in zi.infolist():
             data = zi.read(item.filename)

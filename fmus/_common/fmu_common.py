@@ -28,7 +28,7 @@ What it adds to ``pythonfmu.Fmi2Slave``
   (PythonFMU passes ``2**32-1`` on as ``-1``, which would index the last variable) or one of
   another type reads a neutral value / is not stored, is logged as an error naming it, and
   the following doStep returns ``fmi2Discard`` until the instance is reset. (Through the
-  linux64 binary such a call already returns ``fmi2Error`` from ``uri_shim.c``, which
+  linux64 binary such a call already returns ``fmi2Error`` from ``pythonfmu_shim.c``, which
   checks the references against the modelDescription before PythonFMU; this is the check
   for hosts without it.)
 * ``fmi2GetFMUstate``/``fmi2SetFMUstate`` save and restore every value plus the internal

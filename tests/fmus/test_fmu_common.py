@@ -358,7 +358,7 @@ FMI2_ERROR = 3
 @pytest.mark.parametrize("kind", ["Real", "Integer", "Boolean", "String"])
 def test_unknown_value_references_are_errors_in_get_and_set(make_slave, name, kind):
     """Every unknown reference, for every type, in get and in set: the call returns
-    fmi2Error (the URI shim checks them against the modelDescription before PythonFMU,
+    fmi2Error (the PythonFMU shim checks them against the modelDescription before PythonFMU,
     which hands 2**32-1 to Python as -1, the last variable) with a message naming it;
     nothing is stored and the instance goes on."""
     s = make_slave(name).init()

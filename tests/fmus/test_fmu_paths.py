@@ -1,7 +1,7 @@
 """PythonFMU 0.7's binary decodes only "%20" of the resource URI: extracted into a folder
 whose name fmpy (RFC 3986) percent-encodes -- a non-ASCII letter, "%", "#" -- it looked for
 its resources in a folder that does not exist and crashed the process (segfault, calling a
-NULL class in PySlaveInstance::initialize). `zpm build` puts fmus/_common/uri_shim.c in front
+NULL class in PySlaveInstance::initialize). `zpm build` puts fmus/_common/pythonfmu_shim.c in front
 of it, which decodes the URI first."""
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-/* FMI 2.0 forwarding shim in front of PythonFMU's binary (linux64).
+/* FMI 2.0 forwarding shim in front of PythonFMU's binary (linux64): resource URI and value
+   references.
 
    Why: PythonFMU 0.7's fmi2Instantiate decodes only "%20" in fmuResourceLocation. An
    importer that encodes the URI as RFC 3986 asks (fmpy: Path.as_uri()) turns a folder
