@@ -8,7 +8,8 @@ FMUs sharing a helper module name would silently share its code.
 What it adds to ``pythonfmu.Fmi2Slave``
 --------------------------------------
 * Variables are declared with unit, description, min/max and (for outputs) the inputs they
-  depend on; 3-vectors are ``name[1]``..``name[3]``. Values live in one flat list indexed by
+  depend on, from the FMU's table in ``zpm_models.interfaces`` (:meth:`ZpmSlave.declare`);
+  3-vectors are ``name[1]``..``name[3]``. Values live in one flat list indexed by
   value reference, so getters/setters are list look-ups.
 * The generated ``modelDescription.xml`` passes ``fmpy validate``: parameters get
   ``variability="fixed"``, every unit is declared in ``UnitDefinitions`` (with SI base-unit
@@ -23,10 +24,20 @@ What it adds to ``pythonfmu.Fmi2Slave``
   logs the errors again, leaving state and outputs untouched, until a valid value is set
   (inputs) or the instance is reset (parameters). A non-positive or non-finite step size is
   refused the same way.
+* Value references are checked in every get and set, for every type: an unknown one
+  (PythonFMU passes ``2**32-1`` on as ``-1``, which would index the last variable) or one of
+  another type reads a neutral value / is not stored, is logged as an error naming it, and
+  the following doStep returns ``fmi2Discard`` until the instance is reset. (Through the
+  linux64 binary such a call already returns ``fmi2Error`` from ``pythonfmu_shim.c``, which
+  checks the references against the modelDescription before PythonFMU; this is the check
+  for hosts without it.)
 * ``fmi2GetFMUstate``/``fmi2SetFMUstate`` save and restore every value plus the internal
   integrator state named in ``STATE_ATTRS``, bit for bit (also through serialization: JSON
-  writes floats with round-trip precision). ``fmi2Reset`` re-creates the Python object, so
-  an instance can be reused without re-instantiation.
+  writes floats with round-trip precision). A state is checked before anything is restored:
+  exactly the keys written, a value of the declared type per variable, finite numbers, and
+  exactly the ``STATE_ATTRS`` with the types they have; anything else (or bytes that are not
+  a state) is refused with an error, the instance unchanged. ``fmi2Reset`` re-creates the
+  Python object, so an instance can be reused without re-instantiation.
 
 Messages are only delivered when the instance was created with ``loggingOn = fmi2True``
 (PythonFMU filters all messages by that flag).
@@ -34,6 +45,7 @@ Messages are only delivered when the instance was created with ``loggingOn = fmi
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 import traceback
@@ -42,6 +54,7 @@ from typing import Any, ClassVar, NamedTuple
 from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
+from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 from pythonfmu.variables import Boolean, Integer, Real
 
@@ -89,6 +102,24 @@ def _fmt(x: float) -> str:
     return repr(float(x))
 
 
+_STATE_KEYS = frozenset({"v", "errors", "time", "initialized", "extra"})
+
+
+def _state_value(name: str, kind: str, x: Any) -> Any:
+    """``x`` as a value of type ``kind`` for the FMU state; JSON gives back ints for whole
+    floats. Raises ValueError naming ``name`` unless it is one (finite for numbers)."""
+    if kind == "Boolean":
+        if isinstance(x, bool):
+            return x
+    elif isinstance(x, int | float) and not isinstance(x, bool):
+        if kind == "Integer" and isinstance(x, int):
+            return x
+        if kind == "Real" and math.isfinite(x):
+            return float(x)
+    raise ValueError(f"{name}: expected a {'finite ' if kind == 'Real' else ''}{kind}, "
+                     f"got {x!r}")
+
+
 def _forget_own_modules(stem: str) -> None:
     """Drop this FMU's modules (``stem``, ``stem_*``, ``stem_models.*``) from ``sys.modules``.
 
@@ -118,6 +149,11 @@ class ZpmSlave(Fmi2Slave):
     """
 
     STATE_ATTRS: ClassVar[tuple[str, ...]] = ()
+    # model metadata every zpm FMU shares (PythonFMU reads them from the class)
+    author = "zpm-cosim"
+    version = "0.1.0"
+    license = "MIT"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=6000.0, step_size=0.25)
 
     def __init__(self, **kwargs: Any) -> None:
         _forget_own_modules(type(self).__module__)
@@ -127,13 +163,17 @@ class ZpmSlave(Fmi2Slave):
         self._vr: dict[str, int] = {}
         self._real_set: dict[int, tuple[float, float]] = {}  # settable Reals -> [lo, hi]
         self._int_set: dict[int, tuple[float, float]] = {}
-        self._bool_set: set[int] = set()
+        self._bool_set: dict[int, tuple[bool, bool]] = {}
+        self._of_kind: dict[str, set[int]] = {"Real": set(), "Integer": set(), "Boolean": set(),
+                                              "String": set()}  # vrs by type, for get
         self._params: set[int] = set()
         self._errors: dict[str, str] = {}  # variable (or "step_size", ...) -> message
         self._initialized = False
         self._in_init = False
         self._dirty = True  # inputs changed since the outputs were computed
         self._time = 0.0
+        self._iface: Any = None  # the zpm_models.interfaces.Interface declared, if any
+        self._base: Any = None  # the MissionData its mapped parameters are checked against
 
     # ------------------------------------------------------------------ resources
     def data_path(self, name: str) -> Path:
@@ -151,7 +191,7 @@ class ZpmSlave(Fmi2Slave):
     # ------------------------------------------------------------------ declaration
     def _add(self, name: str, kind: str, causality: str, start: Any, unit: str | None,
              description: str, lo: float = -INF, hi: float = INF, lo_open: bool = False,
-             depends: tuple[str, ...] | None = None) -> int:
+             depends: tuple[str, ...] | None = None, variability: str | None = None) -> int:
         if name in self._vr:
             raise ValueError(f"duplicate variable name {name!r}")
         if unit is not None and unit not in UNITS:
@@ -161,6 +201,7 @@ class ZpmSlave(Fmi2Slave):
         self._meta.append(Var(name, kind, causality, unit, description, lo, hi, lo_open,
                               depends))
         self._vr[name] = vr
+        self._of_kind[kind].add(vr)
         caus = Fmi2Causality[causality]
         if causality == "parameter":
             var, ini = Fmi2Variability.fixed, Fmi2Initial.exact
@@ -171,6 +212,8 @@ class ZpmSlave(Fmi2Slave):
         else:
             var = Fmi2Variability.continuous if kind == "Real" else Fmi2Variability.discrete
             ini = Fmi2Initial.calculated
+        if variability is not None:  # declared (zpm_models.interfaces)
+            var = Fmi2Variability[variability]
         desc = f"{description} [{unit}]" if unit else description
         cls = {"Real": Real, "Integer": Integer, "Boolean": Boolean}[kind]
         self.register_variable(cls(name, causality=caus, variability=var, initial=ini,
@@ -182,7 +225,7 @@ class ZpmSlave(Fmi2Slave):
             elif kind == "Integer":
                 self._int_set[vr] = (lo, hi)
             else:
-                self._bool_set.add(vr)
+                self._bool_set[vr] = (False, True)
         return vr
 
     def real(self, name: str, causality: str, start: float, unit: str | None,
@@ -217,10 +260,30 @@ class ZpmSlave(Fmi2Slave):
     def vec3_names(self, name: str) -> tuple[str, str, str]:
         return (f"{name}[1]", f"{name}[2]", f"{name}[3]")
 
+    def declare(self, interface: Any, mission: Any, **sources: Any) -> None:
+        """Register every variable of ``interface`` (a ``zpm_models.interfaces.Interface``),
+        start values from ``mission`` and ``sources``, and set each variable's ``attr`` to
+        its value reference (a list of them for matrices and 4-vectors). The mapped
+        parameters are then validated against ``mission`` by :meth:`validate_parameters`."""
+        self._iface, self._base = interface, mission
+        vrs = [self._add(s.name, s.kind, s.causality, s.start, s.unit, s.description, s.lo,
+                         s.hi, s.lo_open, s.depends, s.variability)
+               for s in interface.scalars({"mission": mission, **sources})]
+        k = 0
+        for var in interface:
+            n = len(var.names())
+            setattr(self, var.attr, vrs[k:k + n] if var.shape in ("sym3", "x4") else vrs[k])
+            k += n
+
     # ------------------------------------------------------------------ hooks for subclasses
     def validate_parameters(self) -> list[str]:
-        """Cross-parameter checks at exitInitializationMode; return error messages."""
-        return []
+        """Cross-parameter checks at exitInitializationMode; return error messages. Here:
+        the declared interface's mapped parameters, by the mission's own validators."""
+        if self._iface is None:
+            return []
+        values = {v.name: [self._v[self._vr[n]] for n in v.names()]
+                  for v in self._iface if v.causality == "parameter"}
+        return self._iface.check(self._base, values)
 
     def initialize(self) -> None:
         """Derive internal quantities and compute the outputs at the start time."""
@@ -249,13 +312,13 @@ class ZpmSlave(Fmi2Slave):
         return f"finite and in {left}{m.lo:g}, {m.hi:g}]{unit}"
 
     def _reject(self, vr: int, x: Any, kind: str) -> None:
-        if not (isinstance(vr, int) and 0 <= vr < len(self._meta)):
-            self.error(f"vr{vr}", f"set{kind}: unknown value reference {vr} (value {x!r})")
+        known = isinstance(vr, int) and 0 <= vr < len(self._meta)
+        if not known or self._meta[vr].kind != kind:
+            key = self._meta[vr].name if known else f"vr{vr}"
+            self.error(key, f"{self._unknown(f'set{kind}', vr, kind)} (value {x!r})")
             return
         m = self._meta[vr]
-        if m.kind != kind:
-            self.error(m.name, f"set{kind}: {m.name} is a {m.kind} variable, got {x!r}")
-        elif m.causality == "output":
+        if m.causality == "output":
             self.error(m.name, f"{m.name} is an output and cannot be set (got {x!r})")
         elif vr in self._params and self._initialized:
             self.error(m.name, f"{m.name} is a fixed parameter and cannot be changed after "
@@ -280,31 +343,40 @@ class ZpmSlave(Fmi2Slave):
                 pass
             self._dirty = False
 
-    def get_real(self, vrs: list[int]) -> list[float]:
+    def _unknown(self, op: str, vr: int, kind: str) -> str:
+        """Why ``vr`` is not a ``kind`` variable (the message names the reference as the
+        importer passed it: PythonFMU hands 2**32-1 over as -1)."""
+        if isinstance(vr, int) and 0 <= vr < len(self._meta):
+            m = self._meta[vr]
+            return f"{op}: value reference {vr} is {m.name}, a {m.kind} variable, not {kind}"
+        shown = vr & 0xFFFFFFFF if isinstance(vr, int) else vr
+        return f"{op}: unknown value reference {shown!r} (this FMU has {len(self._meta)})"
+
+    def _get(self, vrs: list[int], kind: str, default: Any) -> list[Any]:
+        """Values of ``vrs``, all of type ``kind``; an unknown or mistyped reference is
+        logged as an error, reads ``default`` and makes the next doStep refuse."""
         if self._dirty:
             self._refresh()
         v = self._v
-        try:
+        ok = self._of_kind[kind]
+        if ok.issuperset(vrs):
             return [v[i] for i in vrs]
-        except Exception:  # unknown value reference: log, never raise (would be fatal)
-            self.log(f"getReal: unknown value reference in {list(vrs)}", Fmi2Status.error)
-            return [v[i] if 0 <= i < len(v) else 0.0 for i in vrs]
+        for vr in vrs:
+            if vr not in ok:
+                self.error(f"get{kind}:vr{vr}", self._unknown(f"get{kind}", vr, kind))
+        return [v[i] if i in ok else default for i in vrs]
+
+    def get_real(self, vrs: list[int]) -> list[float]:
+        return self._get(vrs, "Real", 0.0)
 
     def get_integer(self, vrs: list[int]) -> list[int]:
-        if self._dirty:
-            self._refresh()
-        v = self._v
-        if not all(0 <= i < len(v) for i in vrs):
-            self.log(f"getInteger: unknown value reference in {list(vrs)}", Fmi2Status.error)
-        return [int(v[i]) if 0 <= i < len(v) else 0 for i in vrs]
+        return [int(x) for x in self._get(vrs, "Integer", 0)]
 
     def get_boolean(self, vrs: list[int]) -> list[bool]:
-        if self._dirty:
-            self._refresh()
-        v = self._v
-        if not all(0 <= i < len(v) for i in vrs):
-            self.log(f"getBoolean: unknown value reference in {list(vrs)}", Fmi2Status.error)
-        return [bool(v[i]) if 0 <= i < len(v) else False for i in vrs]
+        return [bool(x) for x in self._get(vrs, "Boolean", False)]
+
+    def get_string(self, vrs: list[int]) -> list[str]:
+        return self._get(vrs, "String", "")
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
         chk = self._real_set
@@ -322,39 +394,33 @@ class ZpmSlave(Fmi2Slave):
                 self._reject(vr, x, "Real")
         self._dirty = True
 
-    def set_integer(self, vrs: list[int], values: list[int]) -> None:
+    def _set_discrete(self, vrs: list[int], values: list[Any], kind: str) -> None:
+        settable = self._int_set if kind == "Integer" else self._bool_set
+        conv = int if kind == "Integer" else bool
         for vr, x in zip(vrs, values, strict=False):
-            b = self._int_set.get(vr)
+            b = settable.get(vr)
             if b is not None and b[0] <= x <= b[1]:
-                self._v[vr] = int(x)
+                self._v[vr] = conv(x)
                 self._errors.pop(self._meta[vr].name, None)
             else:
-                self._reject(vr, x, "Integer")
+                self._reject(vr, x, kind)
         self._dirty = True
 
+    def set_integer(self, vrs: list[int], values: list[int]) -> None:
+        self._set_discrete(vrs, values, "Integer")
+
     def set_boolean(self, vrs: list[int], values: list[bool]) -> None:
-        for vr, x in zip(vrs, values, strict=False):
-            if vr in self._bool_set:
-                self._v[vr] = bool(x)
-                self._errors.pop(self._meta[vr].name, None)
-            else:
-                self._reject(vr, x, "Boolean")
-        self._dirty = True
+        self._set_discrete(vrs, values, "Boolean")
 
     def set_string(self, vrs: list[int], values: list[str]) -> None:
         for vr, x in zip(vrs, values, strict=False):
             self._reject(vr, x, "String")
 
-    def get_string(self, vrs: list[int]) -> list[str]:
-        self.log(f"getString: this FMU has no String variables (vr {list(vrs)})",
-                 Fmi2Status.error)
-        return ["" for _ in vrs]
-
     def _lock_parameters(self) -> None:
         for vr in self._params:
             self._real_set.pop(vr, None)
             self._int_set.pop(vr, None)
-            self._bool_set.discard(vr)
+            self._bool_set.pop(vr, None)
 
     # ------------------------------------------------------------------ FMI life cycle
     def _safe(self, f: Any, *args: Any) -> bool:
@@ -435,27 +501,67 @@ class ZpmSlave(Fmi2Slave):
         return {"v": list(self._v), "errors": dict(self._errors), "time": self._time,
                 "initialized": self._initialized, "extra": extra}
 
-    def _set_fmu_state(self, state: dict[str, Any]) -> None:
+    @staticmethod
+    def _fmu_state_from_bytes(state: bytes) -> Any:
+        """Deserialize; bytes that are not a state give a marker ``_set_fmu_state`` refuses
+        (raising here would be fatal)."""
         try:
-            v = list(state["v"])
-            if len(v) != len(self._v):
-                raise ValueError(f"state has {len(v)} values, expected {len(self._v)}")
-            for i, m in enumerate(self._meta):  # JSON gives back ints for whole floats
-                v[i] = float(v[i]) if m.kind == "Real" else (
-                    bool(v[i]) if m.kind == "Boolean" else int(v[i]))
-            self._v = v
-            self._errors = dict(state["errors"])
-            self._time = float(state["time"])
-            if state["initialized"] and not self._initialized:
-                self._lock_parameters()
-            self._initialized = bool(state["initialized"])
-            if self._initialized:
-                self._in_init = False
-            for a, x in state["extra"].items():
-                setattr(self, a, list(x) if isinstance(x, list | tuple) else x)
-            self._dirty = True
+            return json.loads(bytes(state).decode("utf-8"))
         except Exception as exc:
-            self.error("fmu_state", f"setFMUstate: invalid state ({exc!r})")
+            return {"not a serialized state": repr(exc)}
+
+    def _check_fmu_state(self, state: Any) -> tuple[list[Any], dict[str, Any]]:
+        """The values and extra attributes of ``state``, checked: exactly the keys
+        :meth:`_get_fmu_state` writes, one value of the declared type per variable, finite
+        numbers, and exactly the ``STATE_ATTRS``, each of the type it has now."""
+        if not isinstance(state, dict) or set(state) != _STATE_KEYS:
+            keys = sorted(state) if isinstance(state, dict) else type(state).__name__
+            raise ValueError(f"expected the keys {sorted(_STATE_KEYS)}, got {keys}")
+        v, extra = state["v"], state["extra"]
+        if not isinstance(v, list) or len(v) != len(self._v):
+            raise ValueError(f"v: expected a list of {len(self._v)} values")
+        vals = [_state_value(m.name, m.kind, x) for m, x in zip(self._meta, v, strict=True)]
+        errors = state["errors"]
+        if not (isinstance(errors, dict) and all(
+                isinstance(k, str) and isinstance(x, str) for k, x in errors.items())):
+            raise ValueError("errors: expected a table of messages")
+        _state_value("time", "Real", state["time"])
+        _state_value("initialized", "Boolean", state["initialized"])
+        if not isinstance(extra, dict) or set(extra) != set(self.STATE_ATTRS):
+            raise ValueError(f"extra: expected the keys {sorted(self.STATE_ATTRS)}, got "
+                             f"{sorted(extra) if isinstance(extra, dict) else extra!r}")
+        attrs = {}
+        for a, x in extra.items():
+            now = getattr(self, a)
+            if isinstance(now, list | tuple):
+                if not isinstance(x, list):
+                    raise ValueError(f"{a}: expected a list of numbers, got {x!r}")
+                attrs[a] = [_state_value(a, "Real", y) for y in x]
+            else:
+                kind = "Boolean" if isinstance(now, bool) else (
+                    "Integer" if isinstance(now, int) else "Real")
+                attrs[a] = _state_value(a, kind, x)
+        return vals, attrs
+
+    def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        """Restore a state of :meth:`_get_fmu_state`; anything else is refused with an error
+        (the instance keeps its state, the next doStep is refused)."""
+        try:
+            vals, attrs = self._check_fmu_state(state)
+        except Exception as exc:
+            self.error("fmu_state", f"setFMUstate: invalid state refused: {exc}")
+            return
+        self._v = vals
+        self._errors = dict(state["errors"])
+        self._time = float(state["time"])
+        if state["initialized"] and not self._initialized:
+            self._lock_parameters()
+        self._initialized = state["initialized"]
+        if self._initialized:
+            self._in_init = False
+        for a, x in attrs.items():
+            setattr(self, a, x)
+        self._dirty = True
 
     # ------------------------------------------------------------------ model description
     def to_xml(self, model_options: dict[str, str] | None = None) -> Element:

@@ -345,6 +345,136 @@ def test_step_from_the_wrong_time_is_refused(make_slave):
     assert any("does not match" in m for m in s.errors())
 
 
+# ---------------------------------------------------------------------- value references
+def _unknown_refs(s):
+    n = len(s.md.modelVariables)
+    return [n, n + 7, 2**31 - 1, 2**32 - 1]  # 2**32-1 reached Python as -1, the last variable
+
+
+FMI2_ERROR = 3
+
+
+@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("kind", ["Real", "Integer", "Boolean", "String"])
+def test_unknown_value_references_are_errors_in_get_and_set(make_slave, name, kind):
+    """Every unknown reference, for every type, in get and in set: the call returns
+    fmi2Error (the PythonFMU shim checks them against the modelDescription before PythonFMU,
+    which hands 2**32-1 to Python as -1, the last variable) with a message naming it;
+    nothing is stored and the instance goes on."""
+    s = make_slave(name).init()
+    before = s.outputs()
+    get = getattr(s.fmu, f"get{kind}")
+    put = getattr(s.fmu, f"set{kind}")
+    value = {"Real": 1.0, "Integer": 1, "Boolean": True, "String": "x"}[kind]
+    for vr in _unknown_refs(s):
+        for call, op in ((lambda vr=vr: get([vr]), "get"),
+                         (lambda vr=vr: put([vr], [value]), "set")):
+            s.messages.clear()
+            with pytest.raises(FMICallException) as exc:
+                call()
+            assert exc.value.status == FMI2_ERROR
+            assert any(f"{op}{kind}: unknown value reference {vr}" in m
+                       for m in s.errors()), (vr, s.errors())
+    for k, x in s.outputs().items():
+        assert np.array_equal(np.asarray(x), np.asarray(before[k])), k
+    s.step(0.25)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_a_reference_of_another_type_is_an_error(make_slave, name):
+    s = make_slave(name).init()
+    real = next(v for v in s.md.modelVariables if v.type == "Real")
+    for call, kind in ((s.fmu.getInteger, "Integer"), (s.fmu.getBoolean, "Boolean")):
+        with pytest.raises(FMICallException) as exc:
+            call([real.valueReference])
+        assert exc.value.status == FMI2_ERROR
+        assert any(f"value reference {real.valueReference} is a Real variable, not {kind}"
+                   in m for m in s.errors()), s.errors()
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_the_slave_class_checks_value_references_too(built_fmus, extracted, name):
+    """Without the shim (the Python backend, the win64 binary) ZpmSlave checks them: an
+    unknown or mistyped reference reads a neutral value, is not stored, is logged as an
+    error naming it, and the next doStep is refused (PythonFMU 0.7 cannot return
+    fmi2Error from Python)."""
+    from cosim.python_backend import PythonSlave
+
+    md = read_model_description(str(built_fmus[name]))
+    logged = []
+    s = PythonSlave(extracted[name], md.coSimulation.modelIdentifier, "py",
+                    logger=lambda env, inst, status, cat, msg: logged.append((status, msg)))
+    obj = s.obj
+    obj.setup_experiment(0.0)
+    obj.enter_initialization_mode()
+    obj.exit_initialization_mode()
+    n = len(md.modelVariables)
+    real = next(v.valueReference for v in md.modelVariables if v.type == "Real")
+    assert obj.get_real([-1]) == [0.0]  # 2**32-1, as PythonFMU passes it on
+    assert obj.get_integer([n]) == [0]
+    assert obj.get_boolean([real]) == [False]
+    assert obj.get_string([0]) == [""]
+    obj.set_real([-1], [1.0])
+    assert obj.do_step(0.0, 0.25) is False
+    errors = [m.decode() for st, m in logged if st >= FMI2_ERROR]
+    for fragment in ("getReal: unknown value reference 4294967295",
+                     f"getInteger: unknown value reference {n}",
+                     f"getBoolean: value reference {real} is", "getString: value reference 0",
+                     "setReal: unknown value reference 4294967295"):
+        assert any(fragment in m for m in errors), (fragment, errors)
+
+
+# ---------------------------------------------------------------------- crafted FMU states
+def _crafted(s, edit):
+    """Serialize the instance's state, edit the decoded JSON, deserialize and set it."""
+    import json
+
+    state = s.fmu.getFMUstate()
+    data = json.loads(bytes(s.fmu.serializeFMUstate(state)).decode())
+    s.fmu.freeFMUstate(state)
+    blob = edit(data)
+    raw = blob if isinstance(blob, bytes) else json.dumps(blob).encode()
+    s.fmu.setFMUstate(s.fmu.deSerializeFMUstate(raw))
+
+
+@pytest.mark.parametrize(("edit", "fragment"), [
+    (lambda d: {**d, "extra": {**d["extra"], "log": 1}}, "extra: expected the keys"),
+    (lambda d: {**d, "step": 1}, "expected the keys"),
+    (lambda d: {**d, "v": d["v"][:-1]}, "v: expected a list"),
+    (lambda d: {**d, "v": ["1.0", *d["v"][1:]]}, "expected a finite Real"),
+    (lambda d: {**d, "v": [float("nan"), *d["v"][1:]]}, "expected a finite Real"),
+    (lambda d: {**d, "time": float("inf")}, "time: expected a finite Real"),
+    (lambda d: {**d, "initialized": 1}, "initialized: expected a Boolean"),
+    (lambda d: {**d, "errors": {"x": 1}}, "errors: expected a table"),
+    (lambda d: [1, 2], "expected the keys"),
+    (lambda d: b"\xff not json", "not a serialized state"),
+])
+def test_a_crafted_fmu_state_is_refused_and_the_instance_survives(make_slave, edit, fragment):
+    """fmi2SetFMUstate restores only the declared state, validated: a crafted state (an
+    attribute such as ``log``, a missing value, a string or NaN for a Real, garbage bytes)
+    is refused with a message, state and outputs are kept, and the instance keeps working
+    (setting ``log`` used to make the next call fatal)."""
+    s = make_slave("zpm_plant").init()
+    s.step(0.5)
+    s.messages.clear()
+    before = s.outputs()
+    _crafted(s, edit)
+    assert any("setFMUstate: invalid state refused" in m and fragment in m
+               for m in s.errors()), s.errors()
+    _assert_refused(s, "setFMUstate")
+    for k, x in s.outputs().items():
+        assert np.array_equal(np.asarray(x), np.asarray(before[k])), k
+    _crafted(s, lambda d: {**d, "errors": {}})  # a valid state clears the refusal
+    s.step(0.5)
+
+
+def test_every_fmu_state_attribute_is_restored_with_its_type(make_slave):
+    """A state whose STATE_ATTRS entry has the wrong type (a list for a number) is refused."""
+    s = make_slave("zpm_cmg").init()
+    _crafted(s, lambda d: {**d, "extra": {**d["extra"], "_hmax": [1.0]}})
+    assert any("_hmax: expected a finite Real" in m for m in s.errors()), s.errors()
+
+
 # ---------------------------------------------------------------------- build tool
 def test_colliding_module_names_are_refused(tmp_path):
     a = load_spec(FMUS_DIR / "zpm_plant")
@@ -373,12 +503,12 @@ def test_bundled_fmus_hold_only_their_own_module_names(built_fmus):
 
 
 def test_shared_interface_module_is_bundled_under_each_fmus_name(built_fmus, tmp_path):
-    """ZpmCmg and ZpmDgcmg declare their common variables from fmus/_common/cmg_interface.py,
-    each from its own renamed copy; a missing or misnamed shared module is refused."""
+    """ZpmCmg and ZpmDgcmg share fmus/_common/cmg_interface.py (the input extrapolation),
+    each its own renamed copy; a missing or misnamed shared module is refused."""
     for name in ("zpm_cmg", "zpm_dgcmg"):
         with zipfile.ZipFile(built_fmus[name]) as zf:
             src = zf.read(f"resources/{name}.py").decode()
-            assert f"from {name}_cmg_interface import declare_cmg_array" in src
+            assert f"from {name}_cmg_interface import input_curvature" in src
             assert f"resources/{name}_cmg_interface.py" in zf.namelist()
     folder = tmp_path / "fmus" / "zpm_x"
     folder.mkdir(parents=True)
