@@ -27,6 +27,7 @@ from .environment import EnvironmentModel
 from .frames import omega_OI_O
 from .mission import GuidanceGains, MissionData, MissionDataError
 from .mrp import T_inverse_times, T_times, dcm, skew
+from .target import MomentumOffset, momentum_target_basis
 from .vec3 import Vec, add, cross, dot, lin, mtv, mv, rows, scale, sub, xyz
 
 __all__ = [
@@ -37,7 +38,6 @@ __all__ = [
     "Strategy",
     "adjustment_matrices",
     "coupling_matrix",
-    "nominal_momentum_O",
     "tracking_command",
     "trajectory_adjustment",
 ]
@@ -193,20 +193,11 @@ def tracking_command(sigma_BO: np.ndarray, omega_BI_B: np.ndarray, J: np.ndarray
     return np.array(u)
 
 
-def nominal_momentum_O(nom: NominalSample, J: np.ndarray,
-                       J_nominal: np.ndarray | None) -> np.ndarray:
-    """Total momentum of the nominal motion with inertia ``J``, orbit frame:
-    ``H~^o + R(s~)^T (J - J_nominal) w~`` (= ``H~^o`` when ``J`` is the planned inertia)."""
-    if J_nominal is None or np.array_equal(J, J_nominal):
-        return nom.H_O
-    return nom.H_O + dcm(nom.sigma_BO).T @ ((J - J_nominal) @ nom.omega_BI_B)
-
-
 class GuidanceOutput(NamedTuple):
     """Everything the guidance computes at one instant."""
 
     u_cmd_B: np.ndarray  # [Nm] commanded CMG torque (u of Eq. 3-4)
-    delta_H_O: np.ndarray  # [Nms] total-momentum error H^o - H~^o
+    delta_H_O: np.ndarray  # [Nms] total-momentum error H^o - H~'^o (target of target.py)
     adjusted: AdjustedTrajectory  # delta_sigma, sigma_hat and derivatives
     nominal: Any  # the nominal sample at this time (NominalSample)
 
@@ -229,11 +220,10 @@ class GuidanceController:
     env_model:
         The controller's environment model (its ``modelled_B``: gravity gradient + aero).
     J_nominal:
-        The inertia the nominal was planned with. The total momentum the controller steers
-        to is that of the nominal motion with the inertia it knows,
-        ``H~^o_ctrl = R(s~)^T (J_ctrl w~ + h~_c) = H~^o + R(s~)^T (J_ctrl - J_nominal) w~``,
-        so that ``dH -> 0`` with ``s -> s~, w -> w~`` gives ``h_c -> h~_c`` (Eq. 13,
-        Proposition 1) also when the inertia differs from the planned one (Section 4.3).
+        The inertia the nominal was planned with. When ``J_ctrl`` differs, the total
+        momentum the controller steers to is ``H~' = H~^o + D(t)`` of
+        :mod:`zpm_models.target`: Eq. 8 with ``J_ctrl`` along ``s~``, ending at
+        ``R(s~_f)^T (J_ctrl w~_f + h~_c(tf))`` (Section 4.3, docs/conventions.md).
     """
 
     nominal: NominalLike
@@ -260,10 +250,12 @@ class GuidanceController:
         return coupling_matrix(self.strategy, self.gains.k_r1, self.gains.k_r2)
 
     @cached_property
-    def _J_known(self) -> np.ndarray | None:
-        """``J_nominal``, or None when it equals ``J_ctrl`` (then the target is ``H~^o``)."""
-        same = self.J_nominal is None or np.array_equal(self.J_ctrl, self.J_nominal)
-        return None if same else self.J_nominal
+    def target_offset(self) -> MomentumOffset | None:
+        """``D(t) = H~' - H~^o`` for ``J_ctrl`` (:mod:`zpm_models.target`); None when
+        ``J_ctrl`` is the planned inertia (then the target is ``H~^o`` exactly)."""
+        if self.J_nominal is None or np.array_equal(self.J_ctrl, self.J_nominal):
+            return None
+        return momentum_target_basis(self.nominal).offset(self.J_ctrl)
 
     def command(self, t: float, sigma_BO: np.ndarray, omega_BI_B: np.ndarray,
                 h_cmg_B: np.ndarray) -> GuidanceOutput:
@@ -273,7 +265,8 @@ class GuidanceController:
         C_BO = dcm(sigma_BO)
         H_O = np.array(mtv(rows(C_BO), add(mv(rows(self.J_ctrl), xyz(omega_BI_B)),
                                            xyz(h_cmg_B))))
-        dH = H_O - nominal_momentum_O(nom, self.J_ctrl, self._J_known)
+        D = self.target_offset
+        dH = H_O - nom.H_O if D is None else H_O - (nom.H_O + D(t))
         adj = trajectory_adjustment(nom, dH, self.R, self.gains.k_a, n,
                                     active=self.strategy is not Strategy.TRADITIONAL)
         tau = self.env_model.modelled_B(sigma_BO, t, C_BO)

@@ -8,6 +8,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .mrp import dcm, principal_angle_between
+from .target import terminal_momentum_O
 
 __all__ = ["TERMINAL_METRIC_NAMES", "TerminalMetrics", "terminal_metrics"]
 
@@ -37,13 +38,12 @@ def terminal_metrics(sigma_BO: np.ndarray, omega_BI_B: np.ndarray, h_cmg_B: np.n
 
     ``nominal_tf`` has ``sigma_BO``, ``omega_BI_B``, ``h_cmg_B`` and ``H_O``
     (a :class:`zpm_models.nominal.NominalSample`). The total-momentum error compares the
-    actual momentum with that of the nominal motion with the actual inertia (see
-    :func:`zpm_models.guidance.nominal_momentum_O`); ``J_nominal`` is the planned inertia.
+    actual momentum with the required terminal momentum for the actual inertia,
+    ``R(s~_f)^T (J_true w~_f + h~_c(tf))`` (:func:`zpm_models.target.terminal_momentum_O`);
+    ``J_nominal`` is the planned inertia.
     """
-    from .guidance import nominal_momentum_O
-
     H_O = dcm(sigma_BO).T @ (J_true @ omega_BI_B + h_cmg_B)
-    H_nom = nominal_momentum_O(nominal_tf, J_true, J_nominal)
+    H_nom = terminal_momentum_O(nominal_tf, J_true, J_nominal)
     return TerminalMetrics(
         attitude_error_deg=math.degrees(principal_angle_between(sigma_BO, nominal_tf.sigma_BO)),
         omega_error=float(np.linalg.norm(omega_BI_B - nominal_tf.omega_BI_B)),
