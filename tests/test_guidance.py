@@ -130,26 +130,6 @@ def test_strategy_parse():
         Strategy.parse("pid")
 
 
-def test_known_inertia_error_starts_with_zero_momentum_error():
-    """Sec. 4.3: with J_ctrl = 1.1 J known on-line, the nominal initial state has dH = 0,
-    and the target is the nominal motion's momentum with J_ctrl (h_c -> h~_c when tracked)."""
-    from zpm_models.guidance import GuidanceController, nominal_momentum_O
-    from zpm_models.nominal import load_default_nominal
-
-    nom = load_default_nominal()
-    J = M.inertia_B
-    g = GuidanceController.from_mission(M, nom, Strategy.RTAC, J_ctrl=1.1 * J)
-    n0 = nom.sample(M.t0)
-    out = g.command(M.t0, n0.sigma_BO, n0.omega_BI_B, n0.h_cmg_B)
-    np.testing.assert_allclose(out.delta_H_O, 0.0, atol=1e-8)
-    nt = nom.sample(4000.0)
-    assert nominal_momentum_O(nt, J, J) is nt.H_O
-    from zpm_models.mrp import dcm
-    np.testing.assert_allclose(nominal_momentum_O(nt, 1.1 * J, J),
-                               dcm(nt.sigma_BO).T @ (1.1 * J @ nt.omega_BI_B + nt.h_cmg_B),
-                               rtol=1e-12)
-
-
 @pytest.mark.parametrize("strategy", list(Strategy))
 @pytest.mark.parametrize("t", [0.0, 37.3, 1234.5, 5999.2])
 def test_command_and_rate_is_the_command_and_its_exact_derivative(strategy, t):

@@ -98,13 +98,17 @@ class MomentumOffset:
     interpolation of the exact knot values and rates (C1, like ``H~^o`` itself)."""
 
     def __init__(self, coef: np.ndarray, locate: Any) -> None:
-        self._coef = coef  # (M-1, 4, 3) power basis in t - t_k
+        # (M-1, 4, 3) power basis in t - t_k, as Python floats: on three channels Horner in
+        # Python is faster than numpy's per-call overhead (hot path, see vec3.py).
+        self._coef = coef.tolist()
         self._locate = locate
 
     def __call__(self, t: float | complex) -> np.ndarray:
         """``D(t)`` (clamped to [t0, tf]); a complex ``t`` gives the complex-step value."""
         k, s = self._locate(t)
-        return np.array((1.0, s, s * s, s * s * s)) @ self._coef[k]
+        (a0, a1, a2), (b0, b1, b2), (c0, c1, c2), (d0, d1, d2) = self._coef[k]
+        return np.array((a0 + s * (b0 + s * (c0 + s * d0)), a1 + s * (b1 + s * (c1 + s * d1)),
+                         a2 + s * (b2 + s * (c2 + s * d2))))
 
 
 class MomentumTargetBasis:
