@@ -147,3 +147,19 @@ def test_rtac_reaches_the_terminal_states_for_other_inertias(nominal, mission, l
                        nominal)
     assert r.metrics.h_cmg_error < 2.0, r.metrics
     assert r.metrics.attitude_error_deg < 0.01, r.metrics
+
+
+def test_traditional_tracking_carries_the_initial_error_to_tf(nominal, mission):
+    """Eq. 12 with this target: along s~ with the known 1.1 J the station's momentum and H~'
+    obey the same Eq. 8, so the error is transported as a rotation and traditional tracking
+    ends with |h_c error| = |dH(t0)| (1253 Nms here; paper 1210). The previous target had
+    dH(t0) = 0 and the same terminal error: it could not tell the feedback in time."""
+    J_ctrl = 1.1 * mission.inertia_B
+    g = GuidanceController.from_mission(mission, nominal, Strategy.TRADITIONAL, J_ctrl=J_ctrl)
+    n0 = nominal.sample(mission.t0)
+    dH0 = np.linalg.norm(g.command(mission.t0, n0.sigma_BO, n0.omega_BI_B,
+                                   n0.h_cmg_B).delta_H_O)
+    r = simulate_truth(Case(mission=mission, strategy=Strategy.TRADITIONAL,
+                            inertia_true_B=J_ctrl), nominal)
+    assert r.metrics.h_cmg_error == pytest.approx(dH0, abs=0.5)
+    assert np.linalg.norm(r.series["delta_H_O"], axis=1) == pytest.approx(dH0, abs=0.5)
