@@ -25,7 +25,16 @@ def test_full_campaign_through_the_fmus(tmp_path, table):
     h = {st: stats.average[st]["h_cmg_error"] for st in spec.strategies}
     # What Section 4 shows in every table: the robust guidance removes most of the CMG
     # momentum error that traditional tracking keeps (RTAC / traditional: paper 4e-4, 4e-3,
-    # 7e-3; ours 4e-4, 4e-3, 0.18). Table 5 keeps more: the dispersed, known inertia acts as
-    # in Section 4.3, which we do not reproduce (docs/conventions.md).
+    # 7e-3; ours 4e-4, 4e-3, 0.07).
     assert h["rtac"] < h["ltac"] < h["traditional"], h
-    assert h["rtac"] < (0.25 if table == "table5" else 0.01) * h["traditional"], h
+    assert h["rtac"] < (0.1 if table == "table5" else 0.01) * h["traditional"], h
+    if table == "table5":
+        # Sec. 4.3 target (docs/conventions.md): LTAC average 1569 Nms (paper 1568); RTAC
+        # median 26 Nms and 98 of 100 samples within 141 Nms (paper average 38, maximum 383);
+        # two samples reach the CMG envelope early and do not recover.
+        with ResultStore(tmp_path / "r.db") as store:
+            rtac = sorted(r.metrics["h_cmg_error"] for r in store.samples(s.campaign.id, "ok")
+                          if r.strategy == "rtac")
+        assert 0.5 * 1568 < h["ltac"] < 2 * 1568, h
+        assert rtac[len(rtac) // 2] < 2 * 38.4, rtac
+        assert sum(e <= 383.0 for e in rtac) >= 97, rtac
