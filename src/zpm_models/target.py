@@ -31,6 +31,7 @@ import numpy as np
 
 from .environment import EnvironmentModel
 from .mrp import dcm
+from .nominal import _hermite_coeffs
 
 __all__ = [
     "INERTIA_COMPONENTS",
@@ -159,12 +160,13 @@ class MomentumTargetBasis:
             D[:, j] = D[:, j + 1] @ Phi_back[j].T - Q[:, j]
         self.D = D
         self.D_dot = n * D @ _K_EY.T + forcing(t)
-        # Cubic Hermite coefficients per component, (6, M-1, 4, 3).
-        y0, y1, m0, m1 = D[:, :-1], D[:, 1:], self.D_dot[:, :-1], self.D_dot[:, 1:]
-        hh = h[None, :, None]
-        dy = (y1 - y0) / hh
-        self._coef = np.stack((y0, m0, (3.0 * dy - 2.0 * m0 - m1) / hh,
-                               (m0 + m1 - 2.0 * dy) / hh**2), axis=2)
+        # Cubic Hermite coefficients, the nominal's own interpolation: (6, M-1, 4, 3).
+        M = t.size
+        coef = _hermite_coeffs(
+            t, D.transpose(1, 0, 2).reshape(M, 18),
+            self.D_dot[:, :-1].transpose(1, 0, 2).reshape(M - 1, 18),
+            self.D_dot[:, 1:].transpose(1, 0, 2).reshape(M - 1, 18)).reshape(M - 1, 4, 6, 3)
+        self._coef = np.ascontiguousarray(coef.transpose(2, 0, 1, 3))
 
     def offset(self, J_ctrl: np.ndarray) -> MomentumOffset:
         """``D(t)`` for the controller's inertia ``J_ctrl`` [kg m^2] (symmetric (3, 3)).
@@ -181,7 +183,7 @@ class MomentumTargetBasis:
                              f"got {J.tolist()}")
         dJ = J - self.J_nominal
         c = np.array([dJ[i, j] for i, j in INERTIA_COMPONENTS])
-        return MomentumOffset(np.einsum("k,kmpa->mpa", c, self._coef), self._locate)
+        return MomentumOffset(np.tensordot(c, self._coef, axes=1), self._locate)
 
 
 @functools.lru_cache(maxsize=4)
