@@ -2,7 +2,7 @@
 
 At the FMU's time ``t`` and the measured ``sigma_BO``, ``omega_BI_B``, ``h_cmg_B``:
 
-    dH   = R_o^b(sigma)^T (J_ctrl omega + h_c) - H~^o(t)              (Eq. 13)
+    dH   = R_o^b(sigma)^T (J_ctrl omega + h_c) - H~'(t)  (Eq. 13; zpm_models.target)
     ds   = -k_a C^T R dH, and its derivatives                          (Eq. 17-20)
     s^   = s~ + ds, ...                                                 (Eq. 21-23)
     u    = feedback-linearising tracking of s^                          (Eq. 24-30, 32)
