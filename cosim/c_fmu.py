@@ -39,6 +39,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
+from zpm_models.atomic import atomic_path
+
 __all__ = [
     "CFmuError",
     "CFmuSpec",
@@ -316,7 +318,6 @@ def build_c_fmu(folder: Path | str, dest: Path | str = DEFAULT_DEST, validate: b
         if proc.returncode != 0:
             raise CFmuError(f"{spec.folder.name}: gcc failed:\n{' '.join(cmd)}\n{proc.stderr}")
         target = dest / f"{spec.model_name}.fmu"
-        part = target.with_name(target.name + ".tmp")
         stamp = _dt.datetime(2026, 1, 1).timetuple()[:6]  # reproducible archives
 
         def add(zf: zipfile.ZipFile, arcname: str, data: bytes) -> None:
@@ -325,7 +326,7 @@ def build_c_fmu(folder: Path | str, dest: Path | str = DEFAULT_DEST, validate: b
             info.external_attr = 0o644 << 16
             zf.writestr(info, data)
 
-        with zipfile.ZipFile(part, "w") as zf:
+        with atomic_path(target) as part, zipfile.ZipFile(part, "w") as zf:
             add(zf, "modelDescription.xml", md_text.encode())
             add(zf, f"binaries/linux64/{spec.model_name}.so", so.read_bytes())
             for s in spec.sources:
@@ -333,7 +334,6 @@ def build_c_fmu(folder: Path | str, dest: Path | str = DEFAULT_DEST, validate: b
             add(zf, f"sources/{spec.header_name}", header.read_bytes())
             for d in spec.documentation:
                 add(zf, f"documentation/{Path(d).name}", (spec.folder / d).read_bytes())
-        part.replace(target)
     if validate:
         from fmpy.validation import validate_fmu
 

@@ -54,6 +54,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from zpm_models.atomic import atomic_path
+
 __all__ = [
     "BuildError",
     "FmuSpec",
@@ -348,9 +350,8 @@ def build_fmu(spec: FmuSpec, dest: Path = DEFAULT_DEST, validate: bool = True,
             raise BuildError(f"{spec.folder.name}: PythonFMU build failed:\n{proc.stderr}")
         built = Path(proc.stdout.strip().splitlines()[-1])
         target = dest / built.name
-        tmp_target = target.with_name(target.name + ".tmp")
-        shutil.copy2(built, tmp_target)
-        tmp_target.replace(target)
+        with atomic_path(target) as tmp_target:
+            shutil.copyfile(built, tmp_target)
     if validate:
         problems = check_fmu(target, spec)
         if problems:
@@ -421,9 +422,8 @@ def write_reference(path: Path, csv_path: Path) -> Path:
     names = res.dtype.names
     rows = np.column_stack([res[n].astype(float) for n in names])
     csv_path = Path(csv_path)
-    tmp = csv_path.with_name(csv_path.name + ".tmp")
-    np.savetxt(tmp, rows, delimiter=",", fmt="%.17g", header=",".join(names), comments="")
-    tmp.replace(csv_path)
+    with atomic_path(csv_path) as tmp:
+        np.savetxt(tmp, rows, delimiter=",", fmt="%.17g", header=",".join(names), comments="")
     return csv_path
 
 

@@ -17,6 +17,8 @@ from pathlib import Path
 from typing import Any
 from xml.etree import ElementTree as ET
 
+from zpm_models.atomic import atomic_path, atomic_write_bytes
+
 __all__ = [
     "Component",
     "Connection",
@@ -176,10 +178,7 @@ def write_ssd(system: SystemDescription, path: str | Path) -> Path:
     path = Path(path)
     xml = to_xml(system)
     validate_schema(xml, str(path))
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(xml)
-    tmp.replace(path)
-    return path
+    return atomic_write_bytes(path, xml)
 
 
 def _parse_value(p: ET.Element, where: str) -> float | int | bool:
@@ -285,13 +284,11 @@ def export_ssp(system: SystemDescription, fmu_files: dict[str, Path], path: str 
                                system.start_time, system.stop_time, system.step_size)
     xml = to_xml(packed)
     validate_schema(xml, str(path))
-    tmp = path.with_name(path.name + ".tmp")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+    with atomic_path(path) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("SystemStructure.ssd", xml)
         for name in sorted({Path(f).name: f for f in fmu_files.values()}):
             src = next(Path(f) for f in fmu_files.values() if Path(f).name == name)
             z.write(src, f"resources/{name}")
-    tmp.replace(path)
     return path
 
 

@@ -16,8 +16,6 @@ never points at a missing or half-written figure.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +25,7 @@ import numpy as np
 
 from cosim.campaign.store import CampaignInfo, ResultStore
 from cosim.tables import METRIC_LABELS, STRATEGY_LABELS, fmt
+from zpm_models.atomic import atomic_path, atomic_write_text
 from zpm_models.guidance import Strategy
 from zpm_models.metrics import TERMINAL_METRIC_NAMES
 
@@ -252,27 +251,8 @@ def _quantity(run: SingleRun | NominalSeries, nominal: NominalSeries, q: str) ->
 
 
 def _atomic_savefig(fig: Any, path: Path) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _atomic_write_text(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def plot_figure(spec: FigureSpec, runs: Mapping[Strategy, SingleRun], nominal: NominalSeries,
@@ -456,7 +436,7 @@ def write_report(out_dir: str | Path, store: ResultStore | None = None,
             md += [f"**||δH^o||** ({name}, not a figure of the paper)", "",
                    f"![dH {name}](figures/{fname})", ""]
     path = out / "report.md"
-    _atomic_write_text(path, "\n".join(md).rstrip() + "\n")
+    atomic_write_text(path, "\n".join(md).rstrip() + "\n")
     return path
 
 

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import tempfile
 from pathlib import Path
 
 NAME = "run"
@@ -27,10 +25,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _write_json(path: Path, data: object) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(data, f, indent=2)
-    os.replace(tmp, path)
+    from zpm_models.atomic import atomic_write_text
+
+    atomic_write_text(path, json.dumps(data, indent=2))
 
 
 def run(args: argparse.Namespace) -> int:

@@ -25,6 +25,7 @@ def run(args: argparse.Namespace) -> int:
 
     from cosim.scenario import load_scenario
     from cosim.tables import format_single_table
+    from zpm_models.atomic import atomic_write_text
     from zpm_models.guidance import Strategy
     from zpm_models.nominal import load_default_nominal
     from zpm_models.truth import SolverSettings, simulate_truth
@@ -51,7 +52,5 @@ def run(args: argparse.Namespace) -> int:
     print(format_single_table(sc.title + " (truth model)", ours, paper,
                               [s for s in strategies if s in ours]))
     if args.out:
-        tmp = args.out.with_name(args.out.name + ".tmp")
-        tmp.write_text(json.dumps({s.value: v for s, v in ours.items()}, indent=2))
-        tmp.replace(args.out)
+        atomic_write_text(args.out, json.dumps({s.value: v for s, v in ours.items()}, indent=2))
     return problems

@@ -317,9 +317,9 @@ class MissionData:
             text = tomli_w.dumps(self.to_dict())
         else:
             text = json.dumps(self.to_dict(), indent=2)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(text)
-        tmp.replace(path)
+        from .atomic import atomic_write_text  # not at import time: FMUs bundle this module
+
+        atomic_write_text(path, text)
 
     @classmethod
     def load(cls, path: str | Path) -> MissionData:

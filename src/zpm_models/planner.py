@@ -50,7 +50,6 @@ import dataclasses
 import io
 import json
 import math
-import os
 import time
 from collections.abc import Callable
 from contextlib import nullcontext
@@ -60,6 +59,7 @@ from typing import Any
 
 import numpy as np
 
+from .atomic import atomic_write_bytes
 from .environment import EnvironmentModel
 from .frames import dcm_OI
 from .mission import MissionData, paper_mission
@@ -875,10 +875,7 @@ def write_nominal_file(result: PlanResult, path: str | Path | None = None) -> Pa
     buf = io.BytesIO()
     np.savez_compressed(buf, metadata_json=np.array(json.dumps(result.metadata, sort_keys=True)),
                         **result.arrays)
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    tmp.write_bytes(buf.getvalue())
-    tmp.replace(path)
-    return path
+    return atomic_write_bytes(path, buf.getvalue())
 
 
 def plot_result(result: PlanResult, mission: MissionData, outdir: str | Path = "."
