@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
+from zpm_models.case import Case
 from zpm_models.guidance import NominalLike, Strategy
 from zpm_models.metrics import TerminalMetrics, terminal_metrics
 from zpm_models.nominal import load_default_nominal
-from zpm_models.truth import Case
 
 from .fmu_build import DEFAULT_DEST, FMUS_DIR, MODELS_DIR, build_all
 from .master import Master, MasterResult

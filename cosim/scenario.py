@@ -16,11 +16,11 @@ from typing import Any
 
 import numpy as np
 
+from zpm_models.case import Case
 from zpm_models.guidance import Strategy
 from zpm_models.metrics import TERMINAL_METRIC_NAMES
 from zpm_models.mission import MissionData, MissionDataError
 from zpm_models.mrp import mrp_from_axis_angle
-from zpm_models.truth import Case
 
 __all__ = ["SCENARIO_DIR", "Dispersion", "Scenario", "ScenarioError", "list_scenarios",
            "load_scenario"]

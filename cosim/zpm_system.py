@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from zpm_models.case import Case
 from zpm_models.guidance import NominalLike
-from zpm_models.truth import Case, initial_state
 
 from .ssp import (
     Component,
@@ -81,7 +81,7 @@ def case_parameters(case: Case, nominal: NominalLike, max_internal_step: float =
                     ) -> dict[str, dict[str, float | int | bool]]:
     """FMU parameter values that realise ``case`` (initial state = nominal + errors)."""
     m = case.mission
-    x0 = initial_state(case, nominal)
+    x0 = case.initial_state(nominal)
     a = m.aero
     g = m.gains
     return {

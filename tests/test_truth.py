@@ -4,10 +4,11 @@ import numpy as np
 import pytest
 
 from cosim.scenario import load_scenario
+from zpm_models.case import Case
 from zpm_models.guidance import Strategy
 from zpm_models.mission import GuidanceGains
 from zpm_models.nominal import load_default_nominal
-from zpm_models.truth import Case, SolverSettings, simulate_truth
+from zpm_models.truth import SolverSettings, simulate_truth
 
 SC = load_scenario("4.1")
 

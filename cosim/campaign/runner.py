@@ -26,8 +26,8 @@ import traceback
 from collections.abc import Mapping
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
+from zpm_models.case import Case
 from zpm_models.metrics import TERMINAL_METRIC_NAMES, TerminalMetrics
-from zpm_models.truth import Case
 
 __all__ = [
     "DEFAULT_ENGINE",

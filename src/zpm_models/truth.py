@@ -16,70 +16,19 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from .case import Case
 from .dynamics import sigma_dot
 from .environment import EnvironmentModel
-from .guidance import GuidanceController, NominalLike, Strategy
+from .guidance import GuidanceController, NominalLike
 from .metrics import TerminalMetrics, terminal_metrics
-from .mission import MissionData, MissionDataError
-from .mrp import cross, dcm, mrp_compose, shadow
+from .mrp import cross, dcm, shadow
 
-__all__ = ["Case", "SolverSettings", "TruthResult", "initial_state", "simulate_truth"]
-
-
-@dataclass(frozen=True)
-class Case:
-    """One closed-loop run at model level (what a scenario file describes).
-
-    Parameters
-    ----------
-    mission:
-        Mission data; its inertia is the nominal J the trajectory was planned with.
-    strategy:
-        Traditional tracking, LTAC or RTAC.
-    attitude_error_BO:
-        MRP of the initial attitude error, applied on top of the nominal: ``sigma(t0) =
-        attitude_error (+) sigma~(t0)``.
-    omega_error_B, h_cmg_error_B:
-        Initial errors in rate [rad/s] and CMG momentum [Nms], body frame.
-    inertia_true_B:
-        The plant's actual inertia (default: the mission's J).
-    inertia_ctrl_B:
-        The controller's inertia (default: the actual inertia, "obtained on-line", Sec. 4.3).
-    v_d_B:
-        Amplitude of the Eq. 33 disturbance [Nm], body frame; unknown to the guidance.
-    """
-
-    mission: MissionData
-    strategy: Strategy = Strategy.RTAC
-    attitude_error_BO: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    omega_error_B: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    h_cmg_error_B: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    inertia_true_B: np.ndarray | None = None
-    inertia_ctrl_B: np.ndarray | None = None
-    v_d_B: np.ndarray = field(default_factory=lambda: np.zeros(3))
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "strategy", Strategy.parse(self.strategy))
-        for name in ("attitude_error_BO", "omega_error_B", "h_cmg_error_B", "v_d_B"):
-            v = np.array(getattr(self, name), dtype=float)
-            if v.shape != (3,) or not np.all(np.isfinite(v)):
-                raise MissionDataError(f"{name}: expected 3 finite numbers, got {v.tolist()}")
-            object.__setattr__(self, name, v)
-
-    @property
-    def J_true(self) -> np.ndarray:
-        return np.array(self.mission.inertia_B if self.inertia_true_B is None
-                        else self.inertia_true_B, dtype=float)
-
-    @property
-    def J_ctrl(self) -> np.ndarray:
-        return self.J_true if self.inertia_ctrl_B is None else np.array(self.inertia_ctrl_B,
-                                                                         dtype=float)
+__all__ = ["SolverSettings", "TruthResult", "simulate_truth"]
 
 
 @dataclass(frozen=True)
@@ -107,14 +56,6 @@ class TruthResult:
     metrics: TerminalMetrics
     n_switches: int
     n_rhs: int
-
-
-def initial_state(case: Case, nominal: NominalLike) -> np.ndarray:
-    """``x(t0)``: the nominal initial state plus the case's errors."""
-    nom0 = nominal.sample(case.mission.t0)
-    sigma0 = mrp_compose(case.attitude_error_BO, nom0.sigma_BO)
-    return np.concatenate((sigma0, nom0.omega_BI_B + case.omega_error_B,
-                           nom0.h_cmg_B + case.h_cmg_error_B))
 
 
 class _Loop:
@@ -218,7 +159,7 @@ def simulate_truth(case: Case, nominal: NominalLike,
     settings = settings or SolverSettings()
     m = case.mission
     loop = _Loop(case, nominal)
-    x = initial_state(case, nominal)
+    x = case.initial_state(nominal)
     t = m.t0
     if t_out is None:
         k = math.floor(m.duration / settings.output_step + 1e-9)

@@ -14,8 +14,8 @@ from typing import ClassVar
 
 import numpy as np
 
+from zpm_models.case import Case
 from zpm_models.metrics import TerminalMetrics
-from zpm_models.truth import Case
 
 MODULE = "_campaign_runners"
 

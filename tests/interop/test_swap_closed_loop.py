@@ -14,9 +14,9 @@ from cosim.master import Master
 from cosim.run import RECORD
 from cosim.scenario import load_scenario
 from cosim.zpm_system import case_parameters, zpm_system
+from zpm_models.guidance import Strategy
 from zpm_models.metrics import terminal_metrics
 from zpm_models.nominal import load_default_nominal
-from zpm_models.truth import Strategy
 
 H = 1.0
 REPLACES = {"environment": "zpm_environment", "cmg": "zpm_cmg"}
