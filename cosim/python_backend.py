@@ -2,7 +2,8 @@
 
 :class:`PythonSlave` loads the slave class from an extracted FMU's ``resources`` and offers
 the small part of fmpy's ``FMU2Slave`` interface the master uses, including a ``dll`` whose
-``fmi2GetReal``/``fmi2SetReal``/``fmi2DoStep`` take the master's preallocated ctypes buffers.
+``fmi2Get*``/``fmi2Set*`` (Real, Integer, Boolean) and ``fmi2DoStep`` take the master's
+preallocated ctypes buffers.
 So the master loop is identical with either backend, and the ratio of their run times is the
 cost of FMI itself (ctypes, PythonFMU's C++ layer, the Python/C transitions).
 """
@@ -12,9 +13,15 @@ from __future__ import annotations
 import importlib
 import inspect
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
+
+# FMI type -> the conversion of a C buffer's values for the slave's setter (a c_int
+# buffer holds fmi2Boolean as 0/1; the other types arrive as the Python type they are)
+_FROM_C: dict[str, Callable[[Any], Any] | None] = {"Real": None, "Integer": None,
+                                                  "Boolean": bool}
 
 __all__ = ["PythonSlave"]
 
@@ -35,10 +42,11 @@ class PythonSlave:
         self._logger = logger
         self.component = None
         self._new()
-        self.dll = SimpleNamespace(fmi2GetReal=self._get_raw, fmi2SetReal=self._set_raw,
-                                   fmi2GetBoolean=self._get_raw, fmi2SetBoolean=self._set_raw,
-                                   fmi2GetInteger=self._get_raw, fmi2SetInteger=self._set_raw,
-                                   fmi2DoStep=self._do_step_raw)
+        raw: dict[str, Any] = {"fmi2DoStep": self._do_step_raw}
+        for typ, from_c in _FROM_C.items():
+            raw[f"fmi2Get{typ}"] = self._raw_getter(typ.lower())
+            raw[f"fmi2Set{typ}"] = self._raw_setter(typ.lower(), from_c)
+        self.dll = SimpleNamespace(**raw)
 
     def _new(self) -> None:
         self.obj = self._cls(instance_name=self._name, resources=self._res, visible=False)
@@ -90,15 +98,21 @@ class PythonSlave:
     def setInteger(self, vrs: list[int], values: list[int]) -> None:
         self.obj.set_integer(list(vrs), list(values))
 
-    # the raw calls of the master's fast path (buffers are ctypes arrays)
-    def _get_raw(self, _c: Any, vrs: Any, n: int, buf: Any) -> int:
-        buf[:] = self.obj.get_real(list(vrs)) if isinstance(buf[0], float) else \
-            [int(x) for x in self.obj.get_boolean(list(vrs))]
-        return 0
+    # the raw calls of the master's fast path (buffers are ctypes arrays; FMI passes
+    # Booleans as fmi2Boolean = int): each type goes to its own slave method, as in FMI
+    def _raw_getter(self, kind: str) -> Callable[..., int]:
+        def get(_c: Any, vrs: Any, n: int, buf: Any) -> int:
+            buf[:n] = getattr(self.obj, f"get_{kind}")(vrs[:n])
+            return 0
+        return get
 
-    def _set_raw(self, _c: Any, vrs: Any, n: int, buf: Any) -> int:
-        self.obj.set_real(list(vrs), list(buf))
-        return 0
+    def _raw_setter(self, kind: str, from_c: Callable[[Any], Any] | None
+                    ) -> Callable[..., int]:
+        def set_(_c: Any, vrs: Any, n: int, buf: Any) -> int:
+            values = buf[:n] if from_c is None else [from_c(x) for x in buf[:n]]
+            getattr(self.obj, f"set_{kind}")(vrs[:n], values)
+            return 0
+        return set_
 
     def _do_step_raw(self, _c: Any, t: float, h: float, _flag: int) -> int:
-        return 0 if self.obj.do_step(t, h) else 2
+        return 0 if self.obj.do_step(t, h) else 2  # fmi2Discard, as PythonFMU returns

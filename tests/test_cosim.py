@@ -1,12 +1,16 @@
 """The co-simulation of the four FMUs against the monolithic truth model (Section 4.1)."""
 
+import ctypes
 import dataclasses
 
 import numpy as np
 import pytest
+from fmpy.fmi2 import fmi2Error, fmi2Warning
 
+from cosim import slaves
 from cosim.master import CosimError, Master
 from cosim.scenario import load_scenario
+from cosim.slaves import FmuLog
 from cosim.ssp import Connection, SSPError
 from cosim.zpm_system import RECORD, zpm_system
 from zpm_models.guidance import Strategy
@@ -132,3 +136,54 @@ def test_master_reuses_instances_after_reset(nominal, fmu_dir):
         m.initialize()
         b = m.run(stop_time=200.0, record=["cmg.h_cmg_B"], record_every=50)
     np.testing.assert_array_equal(a.vector("cmg", "h_cmg_B"), b.vector("cmg", "h_cmg_B"))
+
+
+def test_an_fmu_error_is_known_by_its_log_status_not_by_its_words():
+    """PythonFMU's setters return fmi2OK even when they refuse a value, so the status of
+    the log message is the signal; a warning that happens to say "rejected" is not."""
+    log = FmuLog()
+    log(None, None, fmi2Warning, b"logStatusWarning", b"an old value was rejected")
+    assert log.errors == []
+    log(None, None, fmi2Error, b"logStatusError", b"x is a fixed parameter")
+    assert log.errors == ["x is a fixed parameter"]
+
+
+def test_a_refused_set_without_the_word_rejected_is_an_error(nominal, fmu_dir):
+    """Changing a fixed parameter after initialization: the FMU logs an error status with a
+    message that does not say "rejected" (missed by the master before)."""
+    system = zpm_system(SC.case("rtac"), nominal, fmu_dir=fmu_dir)
+    with Master(system) as m:
+        m.initialize()
+        plant = m.comps["plant"]
+        vr = plant.variables["orbit_rate"].valueReference
+        with pytest.raises(CosimError, match=r"plant at t = 0 s: orbit_rate is a fixed "
+                                             r"parameter.*after initialization"):
+            slaves.set_values(plant, [vr], [2e-3], "Real", 0.0, "orbit_rate")
+
+
+@pytest.mark.parametrize("backend", ["fmi", "python"])
+def test_raw_transfers_keep_every_variable_type(nominal, fmu_dir, backend):
+    """The stepping's raw calls (ctypes buffers) set and get Integer and Boolean variables
+    with their own FMI functions on both backends (the Python backend once sent them all
+    through set_real)."""
+    system = zpm_system(SC.case("rtac"), nominal, fmu_dir=fmu_dir)
+    cases = [("guidance", "strategy", "Integer", ctypes.c_int, 1),
+             ("plant", "quadratic_cmg_ramp", "Boolean", ctypes.c_int, 0),
+             ("environment", "rotating_atmosphere", "Boolean", ctypes.c_int, 0),
+             ("cmg", "extrapolation_order", "Integer", ctypes.c_int, 1),
+             ("plant", "orbit_rate", "Real", ctypes.c_double, 1.25e-3)]
+    with Master(system, backend=backend) as m:
+        m._instantiate()
+        got = {}
+        for comp_name, var, typ, ctype, value in cases:
+            comp = m.comps[comp_name]
+            s = comp.slave
+            s.setupExperiment(startTime=0.0)
+            s.enterInitializationMode()
+            vr = (ctypes.c_uint * 1)(comp.variables[var].valueReference)
+            assert getattr(s.dll, f"fmi2Set{typ}")(s.component, vr, 1, (ctype * 1)(value)) == 0
+            out = (ctype * 1)()
+            assert getattr(s.dll, f"fmi2Get{typ}")(s.component, vr, 1, out) == 0
+            got[var] = out[0]
+            assert comp.log.errors == [], comp.log.errors
+    assert got == {var: value for _, var, _, _, value in cases}
