@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from . import slaves
+from . import signals, slaves
 from .recording import MasterResult, Recorder
 from .slaves import CosimError
 from .ssp import SSPError, SystemDescription
@@ -103,8 +103,14 @@ class Master:
         for name in overrides:
             if name not in self.comps:
                 raise SSPError(f"parameters: unknown component {name!r}")
+        with signals.deferred():  # a signal inside an FMU's code waits for the next check
+            self._initialize(t0, overrides)
+        self.time = t0
+
+    def _initialize(self, t0: float, overrides: dict[str, dict[str, Any]]) -> None:
         self._instantiate()
         for c in self.system.components:
+            signals.check()
             comp = self.comps[c.name]
             comp.log.clear()  # errors of the previous run are not this one's
             if self._initialized:
@@ -119,7 +125,6 @@ class Master:
             slaves.call(comp, t0, "exitInitializationMode",
                         lambda s: s.exitInitializationMode())
         self._initialized = True
-        self.time = t0
 
     def close(self) -> None:
         """Terminate and free the FMUs, remove the extraction folders."""
@@ -153,7 +158,8 @@ class Master:
         n_steps = grid_steps(self.time, tf, h)
         assert h is not None
         recorder = Recorder(self.comps, record or [], record_every)
-        run_steps(self.wiring, self.time, h, n_steps, recorder, progress)
+        with signals.deferred():
+            run_steps(self.wiring, self.time, h, n_steps, recorder, progress)
         self.time = self.time + n_steps * h
         return recorder.result(h)
 

@@ -6,9 +6,11 @@ PythonFMU when it lands inside an FMU's Python code (it turns any exception ther
 ``fmi2Fatal``), so the run went on with the next strategy.
 
 :func:`interruptible` turns both signals into :class:`Interrupted` (a ``BaseException``, so
-no ``except Exception`` stops it). When the signal arrives inside an FMU, the FMU call
-fails instead; the master then asks :func:`pending` and raises :class:`Interrupted` in
-place of the FMU error (``cosim.slaves.FmiCalls.fail``).
+no ``except Exception`` stops it). Inside :func:`deferred` (the master while it calls
+FMUs) the handler only records the signal, and the master raises it at the next step
+boundary (:func:`check`): an exception raised inside an FMU's Python code is caught by
+PythonFMU, and the objects it leaves behind crash the interpreter at exit once fmpy has
+unloaded the FMU's library.
 """
 
 from __future__ import annotations
@@ -21,10 +23,12 @@ import threading
 from collections.abc import Callable, Iterator
 from typing import Any
 
-__all__ = ["Interrupted", "exits_on_signals", "interruptible", "pending"]
+__all__ = ["Interrupted", "check", "deferred", "exits_on_signals", "interruptible",
+           "pending"]
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 _pending: list[int] = []  # the signals received inside interruptible(), newest last
+_deferring = [0]  # depth of deferred() blocks
 
 
 class Interrupted(BaseException):
@@ -44,8 +48,27 @@ def pending() -> int | None:
 def _handler(signum: int, frame: Any) -> None:
     first = not _pending
     _pending.append(signum)
-    if first:  # a second signal must not break off the clean-up the first one started
+    # a second signal must not break off the clean-up the first one started
+    if first and not _deferring[0]:
         raise Interrupted(signum)
+
+
+def check() -> None:
+    """Raise :class:`Interrupted` if a termination signal arrived (a safe point)."""
+    if _pending:
+        raise Interrupted(_pending[-1])
+
+
+@contextlib.contextmanager
+def deferred() -> Iterator[None]:
+    """Inside the block a signal is only recorded; :func:`check` raises it (also at the
+    block's end)."""
+    _deferring[0] += 1
+    try:
+        yield
+    finally:
+        _deferring[0] -= 1
+    check()
 
 
 @contextlib.contextmanager

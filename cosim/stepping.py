@@ -21,6 +21,7 @@ import math
 from collections.abc import Callable
 from typing import Any
 
+from . import signals
 from .recording import Recorder
 from .slaves import check_log, fail
 from .ssp import SSPError
@@ -69,7 +70,10 @@ def run_steps(w: Wiring, t0: float, h: float, n_steps: int, record: Recorder,
                  w.comps[n].slave.dll.fmi2DoStep, w.comps[n].slave.component)
                 for n in w.step_order]
     every = record.every
+    interrupted = signals._pending  # a list filled by the signal handler (cosim.signals)
     for k in range(n_steps + 1):
+        if interrupted:
+            signals.check()
         t = t0 + k * h
         _move(resolve, t)
         if k % every == 0 or k == n_steps:

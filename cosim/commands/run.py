@@ -6,6 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+from cosim.signals import exits_on_signals
+
 NAME = "run"
 HELP = "co-simulate a Section 4 scenario (4.1, 4.2, 4.3) with the four FMUs"
 
@@ -30,6 +32,7 @@ def _write_json(path: Path, data: object) -> None:
     atomic_write_text(path, json.dumps(data, indent=2))
 
 
+@exits_on_signals  # SIGINT/SIGTERM: close the FMUs, remove their folder, exit 130/143
 def run(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
