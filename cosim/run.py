@@ -7,6 +7,10 @@ it, reset, for every case it runs — the per-worker object of a Monte-Carlo cam
 
 from __future__ import annotations
 
+import fnmatch
+import functools
+import tempfile
+import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,13 +20,14 @@ import numpy as np
 from zpm_models.case import Case
 from zpm_models.guidance import NominalLike, Strategy
 from zpm_models.metrics import TerminalMetrics, terminal_metrics
-from zpm_models.nominal import load_default_nominal
+from zpm_models.nominal import NominalTrajectory
 
 from .fmu_build import DEFAULT_DEST, FMUS_DIR, MODELS_DIR, build_all
 from .master import Master, MasterResult
 from .zpm_system import COMPONENT_FMUS, RECORD, case_parameters, zpm_system
 
-__all__ = ["DEFAULT_STEP", "CampaignRunner", "CosimRun", "CosimRunner", "ensure_fmus", "run_case"]
+__all__ = ["DEFAULT_STEP", "CampaignRunner", "CosimRun", "CosimRunner", "ensure_fmus",
+           "fmu_nominal", "run_case"]
 
 DEFAULT_STEP = 1.0  # [s] meets 1 Nms / 1e-3 deg against the truth model (tests/test_cosim.py)
 
@@ -42,6 +47,38 @@ def ensure_fmus(dest: Path = DEFAULT_DEST, rebuild: bool = False) -> Path:
         names = [f"zpm_{c}" for c in COMPONENT_FMUS]
         build_all(dest=dest, names=names)
     return dest
+
+
+# Where the guidance FMU bundles its nominal data file (fmus/zpm_guidance/fmu.toml 'data')
+_BUNDLED_NOMINAL = "resources/*_models/data/nominal_v*.npz"
+
+
+def fmu_nominal(fmu: str | Path) -> NominalTrajectory:
+    """The nominal trajectory bundled in a guidance FMU: the one its command tracks.
+
+    Read from the ``.fmu`` itself (and checked against its content hash), so the initial
+    states, the metrics and the recorded ``nominal_version`` are those of the FMU that
+    runs, not of the source tree's copy.
+    """
+    fmu = Path(fmu)
+    st = fmu.stat()
+    return _fmu_nominal(str(fmu.resolve()), st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=4)
+def _fmu_nominal(fmu: str, mtime_ns: int, size: int) -> NominalTrajectory:
+    with zipfile.ZipFile(fmu) as z:
+        members = [n for n in z.namelist() if fnmatch.fnmatch(n, _BUNDLED_NOMINAL)]
+        if len(members) != 1:
+            raise ValueError(f"{fmu}: expected one bundled nominal data file "
+                             f"({_BUNDLED_NOMINAL}), found {members}")
+        data = z.read(members[0])
+    with tempfile.TemporaryDirectory(prefix="zpm-nominal-") as d:
+        path = Path(d) / Path(members[0]).name
+        path.write_bytes(data)
+        nominal = NominalTrajectory.load(path)
+    nominal.path = None  # it lives inside the FMU
+    return nominal
 
 
 @dataclass
@@ -67,14 +104,23 @@ class CosimRunner:
     step_size:
         Communication step [s].
     nominal:
-        The nominal the guidance FMU carries (for initial states and metrics).
+        The nominal the guidance FMU carries (for initial states and metrics); default:
+        read from the FMU (:func:`fmu_nominal`). A nominal with another content hash than
+        the FMU's is refused.
     """
 
     def __init__(self, fmu_dir: str | Path | None = None, step_size: float = DEFAULT_STEP,
                  nominal: NominalLike | None = None) -> None:
         self.fmu_dir = Path(fmu_dir) if fmu_dir is not None else ensure_fmus()
         self.step_size = float(step_size)
-        self.nominal = nominal or load_default_nominal()
+        carried = fmu_nominal(self.fmu_dir / f"{COMPONENT_FMUS['guidance']}.fmu")
+        given = getattr(nominal, "metadata", {}).get("content_hash")
+        if nominal is not None and given != carried.metadata["content_hash"]:
+            raise ValueError(
+                f"nominal: content hash {str(given)[:12]}... "
+                f"is not that of the nominal the guidance FMU in {self.fmu_dir} carries "
+                f"({carried.metadata['content_hash'][:12]}...); rebuild the FMUs")
+        self.nominal: NominalLike = nominal or carried
         self._master: Master | None = None
 
     def setup(self) -> None:
@@ -151,10 +197,10 @@ class CampaignRunner:
         self._runner: CosimRunner | None = None
 
     def setup(self) -> None:
-        nominal = load_default_nominal()
-        self._runner = CosimRunner(self.fmu_dir or ensure_fmus(), self.step_size, nominal)
+        self._runner = CosimRunner(self.fmu_dir or ensure_fmus(), self.step_size)
         self._runner.setup()
-        self.nominal_version = f"{nominal.metadata['content_hash']}/h={self.step_size:g}"
+        carried = self._runner.nominal.metadata["content_hash"]  # the guidance FMU's own
+        self.nominal_version = f"{carried}/h={self.step_size:g}"
 
     def run(self, case: Case) -> TerminalMetrics:
         if self._runner is None:

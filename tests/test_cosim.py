@@ -187,3 +187,53 @@ def test_raw_transfers_keep_every_variable_type(nominal, fmu_dir, backend):
             got[var] = out[0]
             assert comp.log.errors == [], comp.log.errors
     assert got == {var: value for _, var, _, _, value in cases}
+
+
+def _guidance_with_another_nominal(fmu_dir, dest):
+    """A copy of the four FMUs whose guidance carries a (valid) nominal with other data."""
+    import io
+    import json
+    import shutil
+    import zipfile
+
+    from zpm_models.nominal import content_hash
+
+    dest.mkdir()
+    for f in fmu_dir.glob("*.fmu"):
+        shutil.copy(f, dest / f.name)
+    src = fmu_dir / "ZpmGuidance.fmu"
+    with zipfile.ZipFile(src) as z:
+        member = next(n for n in z.namelist() if n.endswith(".npz"))
+        with np.load(io.BytesIO(z.read(member))) as f:
+            arrays = {k: f[k] for k in f.files}
+        entries = {n: z.read(n) for n in z.namelist() if n != member}
+    meta = json.loads(str(arrays.pop("metadata_json")))
+    arrays["H_O"] = arrays["H_O"] + 1e-9  # a different plan, still a valid file
+    meta["content_hash"] = content_hash(arrays)
+    buf = io.BytesIO()
+    np.savez(buf, metadata_json=np.array(json.dumps(meta)), **arrays)
+    with zipfile.ZipFile(dest / "ZpmGuidance.fmu", "w") as z:
+        for n, data in entries.items():
+            z.writestr(n, data)
+        z.writestr(member, buf.getvalue())
+    return meta["content_hash"]
+
+
+def test_the_runner_uses_and_records_the_nominal_the_guidance_fmu_carries(nominal, fmu_dir,
+                                                                           tmp_path):
+    from cosim.run import CampaignRunner, CosimRunner
+
+    other = _guidance_with_another_nominal(fmu_dir, tmp_path / "fmus")
+    assert other != nominal.metadata["content_hash"]
+    runner = CosimRunner(tmp_path / "fmus")
+    assert runner.nominal.metadata["content_hash"] == other
+    assert np.array_equal(runner.nominal.sample(100.0).H_O, nominal.sample(100.0).H_O + 1e-9)
+    camp = CampaignRunner(step_size=2.0, fmu_dir=str(tmp_path / "fmus"))
+    camp.setup()
+    try:
+        assert camp.nominal_version == f"{other}/h=2"
+    finally:
+        camp.close()
+    with pytest.raises(ValueError, match=r"nominal: .*not that of the nominal the guidance "
+                                         r"FMU .* carries"):
+        CosimRunner(tmp_path / "fmus", nominal=nominal)
