@@ -21,8 +21,8 @@ def test_the_initial_state_is_the_nominal_rotated_by_the_attitude_error_plus_the
     nom0 = NOM.sample(M.t0)
     # sigma(t0) = err (+) sigma~(t0): the body frame is the nominal one turned by err
     assert np.allclose(dcm(x0[0:3]), dcm(err) @ dcm(nom0.sigma_BO), atol=1e-14)
-    assert np.array_equal(x0[3:6], nom0.omega_BI_B + [1e-4, 0.0, -2e-4])
-    assert np.array_equal(x0[6:9], nom0.h_cmg_B + [4500.0, 0.0, 0.0])
+    assert np.array_equal(x0[3:6], nom0.omega_BI_B + np.array([1e-4, 0.0, -2e-4]))
+    assert np.array_equal(x0[6:9], nom0.h_cmg_B + np.array([4500.0, 0.0, 0.0]))
     assert np.array_equal(Case(M).initial_state(NOM)[3:9],
                           np.concatenate((nom0.omega_BI_B, nom0.h_cmg_B)))
 

@@ -293,9 +293,14 @@ def test_planner_is_the_only_casadi_user():
 
 def test_progress_reports_phases_and_iterations():
     phases: list[str] = []
-    r = plan(M, COARSE, progress=True, on_phase=phases.append)
+    done: list[str] = []
+    reported: list[tuple[str, int, float, float]] = []
+    r = plan(M, COARSE, on_phase=phases.append, on_done=lambda k, s, e: done.append(k),
+             on_iteration=lambda *a: reported.append(a))
     assert phases[0].startswith("checking") and phases[-1].startswith("building")
     assert any(p.startswith("solving OCP") for p in phases)
+    assert done == list(r.timings) and done[-1] == "reference"
+    assert len(reported) == r.solution.iterations + 1 and reported[-1][0].startswith("solving")
     from zpm_models.planner import solve_ocp
 
     its: list[tuple[int, float, float]] = []

@@ -8,8 +8,15 @@ nominal data file (default: the shipped ``src/zpm_models/data/nominal_v1.npz``) 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
+from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from zpm_models.mission import MissionData
+    from zpm_models.planner import PlanResult
 
 NAME = "plan"
 HELP = "plan the momentum-optimal nominal trajectory (CasADi/IPOPT) and write its data file"
@@ -52,7 +59,8 @@ def run(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 2
     try:
-        result = plan(mission, settings, verbose=args.verbose, progress=not args.quiet)
+        with _progress(args.quiet) as callbacks:
+            result = plan(mission, settings, verbose=args.verbose, **callbacks)
     except PlannerError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
@@ -70,8 +78,90 @@ def run(args: argparse.Namespace) -> int:
         path = write_nominal_file(result, args.output)
         print(f"wrote {path}")
     if args.plot is not None:
-        from zpm_models.planner import plot_result
-
         for f in plot_result(result, mission, Path(args.plot)):
             print(f"wrote {f}")
     return 0
+
+
+@contextlib.contextmanager
+def _progress(quiet: bool) -> Iterator[dict[str, Any]]:
+    """The planner's callbacks as a rich status line and a log of the phases (stderr)."""
+    if quiet:
+        yield {}
+        return
+    from rich.console import Console
+
+    console = Console(stderr=True, log_path=False)
+    with console.status("planning") as st:
+        def iteration(label: str, k: int, f: float, viol: float) -> None:
+            st.update(f"[bold]{label}[/bold]: IPOPT iteration {k}, objective {f:.6g}, "
+                      f"constraint violation {viol:.1e}")
+
+        yield {"on_phase": lambda name: st.update(f"[bold]{name}[/bold]"),
+               "on_done": lambda name, s, extra: console.log(f"{name}: {s:.2f} s {extra}"),
+               "on_iteration": iteration}
+
+
+def plot_result(result: PlanResult, mission: MissionData, outdir: str | Path = "."
+                ) -> list[Path]:
+    """Write PNGs of sigma~, omega~, |h~_c| and |h~_c dot| against their limits.
+
+    Returns the paths written: ``nominal_sigma.png``, ``nominal_omega.png``,
+    ``nominal_h_norm.png``, ``nominal_hdot_norm.png`` in ``outdir``.
+    """
+    import matplotlib
+    import numpy as np
+
+    from zpm_models.atomic import atomic_path
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    a = result.arrays
+    t = a["t"]
+    sol = result.solution
+    obj = result.metadata["planner"]["settings"]["objective"]
+    r_plan = mission.plan_rate_factor * mission.cmg.hdot_max
+    written = []
+
+    def save(fig: Any, ax: Any, name: str) -> None:
+        ax.legend()
+        ax.grid(True)
+        fig.tight_layout()
+        with atomic_path(outdir / name) as tmp:
+            fig.savefig(tmp, dpi=120, format="png")
+        plt.close(fig)
+        written.append(outdir / name)
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for i in range(3):
+        ax.plot(t, a["sigma_BO"][:, i], label=f"σ{i + 1}")
+    ax.plot(sol.t_nodes, sol.x_nodes[:, 0:3], "k.", ms=1, alpha=0.4, label="_colloc")
+    ax.set(xlabel="t [s]", ylabel="σ_BO [-]", title=f"nominal attitude (MRP), objective {obj}")
+    save(fig, ax, "nominal_sigma.png")
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for i in range(3):
+        ax.plot(t, a["omega_BI_B"][:, i] * 1e3, label=f"ω{i + 1}")
+    ax.set(xlabel="t [s]", ylabel="ω_BI_B [mrad/s]", title="nominal body rate")
+    save(fig, ax, "nominal_omega.png")
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    ax.plot(t, np.linalg.norm(a["h_cmg_B"], axis=1), label="|h̃_c| (reference)")
+    ax.plot(sol.t_nodes, np.linalg.norm(sol.x_nodes[:, 6:9], axis=1), "k.", ms=1, alpha=0.4,
+            label="collocation")
+    ax.axhline(mission.cmg.h_max, color="r", ls="--", label="h_max")
+    ax.set(xlabel="t [s]", ylabel="|h_c| [Nms]", title="CMG momentum magnitude (Eq. 5)")
+    save(fig, ax, "nominal_h_norm.png")
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    ax.plot(t, np.linalg.norm(a["h_cmg_dot_B"], axis=1), label="|dh̃_c/dt| (reference)")
+    ax.plot(sol.t_nodes[1:], np.linalg.norm(sol.hdot, axis=1), "k.", ms=1, alpha=0.4,
+            label="collocation")
+    ax.axhline(r_plan, color="r", ls="--", label=f"{mission.plan_rate_factor:g} ḣ_max")
+    ax.axhline(mission.cmg.hdot_max, color="r", ls=":", label="ḣ_max")
+    ax.set(xlabel="t [s]", ylabel="|ḣ_c| [Nm]", title="CMG momentum rate (Eq. 6)")
+    save(fig, ax, "nominal_hdot_norm.png")
+    return written

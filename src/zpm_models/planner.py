@@ -52,7 +52,6 @@ import json
 import math
 import time
 from collections.abc import Callable
-from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -85,7 +84,6 @@ __all__ = [
     "content_hash",
     "default_data_path",
     "plan",
-    "plot_result",
     "solve_ocp",
     "write_nominal_file",
 ]
@@ -762,9 +760,14 @@ def _summary(mission: MissionData, a: dict[str, np.ndarray]) -> dict[str, float]
 
 
 def plan(mission: MissionData | None = None, settings: PlannerSettings | None = None, *,
-         verbose: bool = False, progress: bool = False,
-         on_phase: Callable[[str], None] | None = None) -> PlanResult:
+         verbose: bool = False, on_phase: Callable[[str], None] | None = None,
+         on_done: Callable[[str, float, str], None] | None = None,
+         on_iteration: Callable[[str, int, float, float], None] | None = None
+         ) -> PlanResult:
     """Plan the nominal ZPM trajectory and build the dense reference data.
+
+    The library prints nothing; a caller shows progress through the callbacks (``zpm
+    plan`` draws them with rich, :mod:`cosim.commands.plan`).
 
     Parameters
     ----------
@@ -774,10 +777,15 @@ def plan(mission: MissionData | None = None, settings: PlannerSettings | None = 
         Planner settings; default :class:`PlannerSettings` (min-peak objective).
     verbose:
         Show IPOPT's iteration output.
-    progress:
-        Show a rich progress display of the phases.
     on_phase:
-        Optional callback receiving the name of each phase as it starts.
+        Called with the description of each phase as it starts.
+    on_done:
+        Called when a phase ends with its key (``check``, ``coarse``, ``solve``,
+        ``reference``; also those of :attr:`PlanResult.timings`), its duration [s] and a
+        short note (iterations, status).
+    on_iteration:
+        Called after every IPOPT iteration of the main solve with the phase description,
+        the iteration, the objective and the largest constraint violation.
 
     Raises
     ------
@@ -792,55 +800,35 @@ def plan(mission: MissionData | None = None, settings: PlannerSettings | None = 
     settings = settings or PlannerSettings()
     timings: dict[str, float] = {}
 
-    if progress:
-        from rich.console import Console
+    def phase(name: str) -> float:
+        if on_phase is not None:
+            on_phase(name)
+        return time.perf_counter()
 
-        console = Console(stderr=True, log_path=False)
-        status_ctx = console.status("planning")
-    else:
-        console = None
-        status_ctx = nullcontext()
+    def done(name: str, tic: float, extra: str = "") -> None:
+        timings[name] = time.perf_counter() - tic
+        if on_done is not None:
+            on_done(name, timings[name], extra)
 
-    with status_ctx as st:
-        def phase(name: str) -> None:
-            if on_phase is not None:
-                on_phase(name)
-            if st is not None:
-                st.update(f"[bold]{name}[/bold]")
-
-        def done(name: str, tic: float, extra: str = "") -> None:
-            timings[name] = time.perf_counter() - tic
-            if console is not None:
-                console.log(f"{name}: {timings[name]:.2f} s {extra}")
-
-        tic = time.perf_counter()
-        phase("checking mission data")
-        check_mission(mission)
-        done("check", tic)
-        guess = None
-        if settings.warm_start_intervals:
-            tic = time.perf_counter()
-            phase(f"coarse solve ({settings.warm_start_intervals} intervals)")
-            guess = solve_ocp(mission, settings, n_intervals=settings.warm_start_intervals,
-                              uniform=True, verbose=verbose)
-            done("coarse", tic, f"({guess.iterations} iterations)")
-        tic = time.perf_counter()
-        phase(f"solving OCP (Radau {settings.degree}, objective {settings.objective})")
-        label = (f"solving OCP ({len(_mesh(settings, mission.duration)) - 1} intervals, "
-                 f"Radau {settings.degree}, objective {settings.objective})")
-
-        def on_iteration(k: int, f: float, viol: float) -> None:
-            if st is not None:
-                st.update(f"[bold]{label}[/bold]: IPOPT iteration {k}, objective {f:.6g}, "
-                          f"constraint violation {viol:.1e}")
-
-        sol = solve_ocp(mission, settings, guess=guess, verbose=verbose,
-                        on_iteration=on_iteration if st is not None else None)
-        done("solve", tic, f"({sol.iterations} iterations, {sol.status})")
-        tic = time.perf_counter()
-        phase("building the dense reference")
-        arrays = build_nominal_data(mission, sol, settings)
-        done("reference", tic)
+    tic = phase("checking mission data")
+    check_mission(mission)
+    done("check", tic)
+    guess = None
+    if settings.warm_start_intervals:
+        tic = phase(f"coarse solve ({settings.warm_start_intervals} intervals)")
+        guess = solve_ocp(mission, settings, n_intervals=settings.warm_start_intervals,
+                          uniform=True, verbose=verbose)
+        done("coarse", tic, f"({guess.iterations} iterations)")
+    tic = phase(f"solving OCP (Radau {settings.degree}, objective {settings.objective})")
+    label = (f"solving OCP ({len(_mesh(settings, mission.duration)) - 1} intervals, "
+             f"Radau {settings.degree}, objective {settings.objective})")
+    report = None if on_iteration is None else (
+        lambda k, f, viol: on_iteration(label, k, f, viol))
+    sol = solve_ocp(mission, settings, guess=guess, verbose=verbose, on_iteration=report)
+    done("solve", tic, f"({sol.iterations} iterations, {sol.status})")
+    tic = phase("building the dense reference")
+    arrays = build_nominal_data(mission, sol, settings)
+    done("reference", tic)
 
     metadata: dict[str, Any] = {
         "format": "zpm-cosim nominal trajectory",
@@ -876,72 +864,3 @@ def write_nominal_file(result: PlanResult, path: str | Path | None = None) -> Pa
     np.savez_compressed(buf, metadata_json=np.array(json.dumps(result.metadata, sort_keys=True)),
                         **result.arrays)
     return atomic_write_bytes(path, buf.getvalue())
-
-
-def plot_result(result: PlanResult, mission: MissionData, outdir: str | Path = "."
-                ) -> list[Path]:
-    """Write PNGs of sigma~, omega~, |h~_c| and |h~_c dot| against their limits.
-
-    Returns the paths written: ``nominal_sigma.png``, ``nominal_omega.png``,
-    ``nominal_h_norm.png``, ``nominal_hdot_norm.png`` in ``outdir``.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
-    a = result.arrays
-    t = a["t"]
-    sol = result.solution
-    obj = result.metadata["planner"]["settings"]["objective"]
-    h_max = mission.cmg.h_max
-    r_plan = mission.plan_rate_factor * mission.cmg.hdot_max
-    written = []
-
-    def save(fig: Any, name: str) -> None:
-        p = outdir / name
-        fig.tight_layout()
-        fig.savefig(p, dpi=120)
-        plt.close(fig)
-        written.append(p)
-
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    for i in range(3):
-        ax.plot(t, a["sigma_BO"][:, i], label=f"σ{i + 1}")
-    ax.plot(sol.t_nodes, sol.x_nodes[:, 0:3], "k.", ms=1, alpha=0.4, label="_colloc")
-    ax.set(xlabel="t [s]", ylabel="σ_BO [-]", title=f"nominal attitude (MRP), objective {obj}")
-    ax.legend()
-    ax.grid(True)
-    save(fig, "nominal_sigma.png")
-
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    for i in range(3):
-        ax.plot(t, a["omega_BI_B"][:, i] * 1e3, label=f"ω{i + 1}")
-    ax.set(xlabel="t [s]", ylabel="ω_BI_B [mrad/s]", title="nominal body rate")
-    ax.legend()
-    ax.grid(True)
-    save(fig, "nominal_omega.png")
-
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    ax.plot(t, np.linalg.norm(a["h_cmg_B"], axis=1), label="|h̃_c| (reference)")
-    ax.plot(sol.t_nodes, np.linalg.norm(sol.x_nodes[:, 6:9], axis=1), "k.", ms=1, alpha=0.4,
-            label="collocation")
-    ax.axhline(h_max, color="r", ls="--", label="h_max")
-    ax.set(xlabel="t [s]", ylabel="|h_c| [Nms]", title="CMG momentum magnitude (Eq. 5)")
-    ax.legend()
-    ax.grid(True)
-    save(fig, "nominal_h_norm.png")
-
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    ax.plot(t, np.linalg.norm(a["h_cmg_dot_B"], axis=1), label="|dh̃_c/dt| (reference)")
-    ax.plot(sol.t_nodes[1:], np.linalg.norm(sol.hdot, axis=1), "k.", ms=1, alpha=0.4,
-            label="collocation")
-    ax.axhline(r_plan, color="r", ls="--", label=f"{mission.plan_rate_factor:g} ḣ_max")
-    ax.axhline(mission.cmg.hdot_max, color="r", ls=":", label="ḣ_max")
-    ax.set(xlabel="t [s]", ylabel="|ḣ_c| [Nm]", title="CMG momentum rate (Eq. 6)")
-    ax.legend()
-    ax.grid(True)
-    save(fig, "nominal_hdot_norm.png")
-    return written
