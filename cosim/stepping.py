@@ -33,14 +33,17 @@ _CTYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c
 
 
 def grid_steps(t0: float, tf: float, h: float | None) -> int:
-    """The number of steps of size ``h`` from ``t0`` to ``tf``; they must fit exactly."""
-    if h is None or not (h > 0.0 and math.isfinite(h)):
-        raise SSPError(f"step_size: must be a positive number of seconds, got {h!r}")
-    n_steps = round((tf - t0) / h)
-    if n_steps < 1 or abs(t0 + n_steps * h - tf) > 1e-9 * max(1.0, abs(tf)):
-        raise SSPError(f"step_size: {h!r} s does not divide the interval "
-                       f"[{t0:g}, {tf:g}] s into whole steps")
-    return n_steps
+    """The number of steps of size ``h`` [s] from ``t0`` to ``tf``; they must fit exactly
+    (to 1e-9 relative), as on the grid ``t_k = t0 + k h``."""
+    if h is None or not (math.isfinite(h) and h > 0.0):
+        raise SSPError(f"step_size = {h!r} s: must be positive and finite")
+    if not tf > t0:
+        raise SSPError(f"stop_time = {tf!r} s must be after the start time {t0!r} s")
+    n = round((tf - t0) / h)
+    if n < 1 or abs(t0 + n * h - tf) > 1e-9 * max(1.0, abs(tf)):
+        raise SSPError(f"stop_time - start_time = {tf - t0!r} s is not a whole number of "
+                       f"steps of {h!r} s")
+    return n
 
 
 def _raw(w: Wiring, tr: Transfer) -> tuple[Any, ...]:

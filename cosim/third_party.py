@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from .ssp import SystemDescription, read_ssd
+from .stepping import grid_steps
 
 __all__ = [
     "fmpy_parameter_set",
@@ -63,18 +64,6 @@ def _collect(expanded: dict[str, list[str]], rows: dict[str, np.ndarray], time: 
         cols = [np.asarray(rows[s], dtype=float) for s in scalars]
         res[name] = cols[0] if len(cols) == 1 else np.stack(cols, axis=1)
     return res
-
-
-def _whole_steps(start: float, stop: float, step: float) -> int:
-    if not (math.isfinite(step) and step > 0.0):
-        raise ValueError(f"step_size = {step!r} s: must be positive and finite")
-    if not stop > start:
-        raise ValueError(f"stop_time = {stop!r} s must be after the start time {start!r} s")
-    n = round((stop - start) / step)
-    if n < 1 or abs(start + n * step - stop) > 1e-9 * max(1.0, abs(stop)):
-        raise ValueError(f"stop_time - start_time = {stop - start!r} s is not a whole number "
-                         f"of steps of {step!r} s")
-    return n
 
 
 # ----------------------------------------------------------------------------- fmpy.ssp
@@ -146,7 +135,7 @@ def run_fmpy_ssp(ssp_path: str | Path, stop_time: float, step_size: float,
     ssp_path = Path(ssp_path)
     system = read_ssd(ssp_path)
     start = system.start_time
-    n = _whole_steps(start, stop_time, step_size)
+    n = grid_steps(start, stop_time, step_size)  # the master's grid, the same checks
     # fmpy advances with ``time += step_size`` while ``time < stop_time``: count its steps
     # first (with h = 0.1 it would make one step too many)
     t, steps = start, 0
@@ -216,15 +205,7 @@ def run_libcosim(ssp_path: str | Path, stop_time: float, step_size: float,
 
     ssp_path = Path(ssp_path)
     system = read_ssd(ssp_path)
-    start_ns = to_nanoseconds(system.start_time, "start_time")
-    stop_ns = to_nanoseconds(stop_time, "stop_time")
-    step_ns = to_nanoseconds(step_size, "step_size", positive=True)
-    if stop_ns <= start_ns:
-        raise ValueError(f"stop_time = {stop_time!r} s must be after the start time "
-                         f"{system.start_time!r} s")
-    if (stop_ns - start_ns) % step_ns:
-        raise ValueError(f"stop_time - start_time = {(stop_ns - start_ns)} ns is not a whole "
-                         f"number of steps of {step_ns} ns (step_size = {step_size!r} s)")
+    start_ns, stop_ns, step_ns = _grid_ns(system.start_time, stop_time, step_size)
     n = (stop_ns - start_ns) // step_ns
     log_output_level(CosimLogLevel[log_level])
     # libcosim reads the .ssp archive itself (and applies its ParameterBindings)
@@ -280,6 +261,20 @@ def run_libcosim(ssp_path: str | Path, stop_time: float, step_size: float,
     table = np.array(samples, dtype=float)
     cols = {s: table[:, j] for j, s in enumerate(scalars)}
     return _collect(expanded, cols, np.array(times, dtype=float) * 1e-9)
+
+
+def _grid_ns(start_time: float, stop_time: float, step_size: float) -> tuple[int, int, int]:
+    """Start, stop and step in whole nanoseconds (libcosim's time), checked."""
+    start_ns = to_nanoseconds(start_time, "start_time")
+    stop_ns = to_nanoseconds(stop_time, "stop_time")
+    step_ns = to_nanoseconds(step_size, "step_size", positive=True)
+    if stop_ns <= start_ns:
+        raise ValueError(f"stop_time = {stop_time!r} s must be after the start time "
+                         f"{start_time!r} s")
+    if (stop_ns - start_ns) % step_ns:
+        raise ValueError(f"stop_time - start_time = {(stop_ns - start_ns)} ns is not a whole "
+                         f"number of steps of {step_ns} ns (step_size = {step_size!r} s)")
+    return start_ns, stop_ns, step_ns
 
 
 def _libcosim_error(what: str) -> str:

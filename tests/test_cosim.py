@@ -237,3 +237,35 @@ def test_the_runner_uses_and_records_the_nominal_the_guidance_fmu_carries(nomina
     with pytest.raises(ValueError, match=r"nominal: .*not that of the nominal the guidance "
                                          r"FMU .* carries"):
         CosimRunner(tmp_path / "fmus", nominal=nominal)
+
+
+def test_a_step_that_does_not_fit_the_interval_is_refused_naming_it(nominal, fmu_dir):
+    system = zpm_system(SC.case("rtac"), nominal, fmu_dir=fmu_dir)
+    with Master(system) as m:
+        with pytest.raises(SSPError, match=r"7\.0 s is not a whole number of steps of 0\.3 s"):
+            m.run(stop_time=7.0, step_size=0.3)
+        with pytest.raises(SSPError, match=r"step_size = -1\.0 s: must be positive"):
+            m.run(stop_time=7.0, step_size=-1.0)
+        assert m.run(stop_time=7.0, step_size=0.5, record=["plant.sigma_BO"]).time[-1] == 7.0
+
+
+def test_the_master_is_split_by_concern_into_short_functions():
+    """Master (life cycle) stays under 200 lines; no function of the master's modules, the
+    runner or the backends is longer than 80 lines."""
+    import ast
+    from pathlib import Path
+
+    import cosim
+
+    root = Path(cosim.__file__).parent
+    files = ["master.py", "wiring.py", "slaves.py", "stepping.py", "recording.py",
+             "python_backend.py", "signals.py", "run.py", "third_party.py"]
+    long = []
+    for name in files:
+        for node in ast.walk(ast.parse((root / name).read_text())):
+            n = (node.end_lineno or 0) - getattr(node, "lineno", 0) + 1
+            if isinstance(node, ast.FunctionDef) and n > 80:
+                long.append(f"{name}:{node.name} ({n} lines)")
+            if isinstance(node, ast.ClassDef) and node.name == "Master":
+                assert n < 200, n
+    assert long == []
