@@ -263,7 +263,9 @@ def test_the_master_is_split_by_concern_into_short_functions():
     long = []
     for name in files:
         for node in ast.walk(ast.parse((root / name).read_text())):
-            n = (node.end_lineno or 0) - getattr(node, "lineno", 0) + 1
+            if not isinstance(node, ast.FunctionDef | ast.ClassDef):
+                continue
+            n = node.end_lineno - node.lineno + 1
             if isinstance(node, ast.FunctionDef) and n > 80:
                 long.append(f"{name}:{node.name} ({n} lines)")
             if isinstance(node, ast.ClassDef) and node.name == "Master":
