@@ -18,14 +18,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from cosim.run import DEFAULT_STEP, ensure_fmus
+    from cosim.run import DEFAULT_STEP, ensure_fmus, fmu_nominal
     from cosim.scenario import load_scenario
-    from cosim.zpm_system import export_zpm_ssp
-    from zpm_models.nominal import load_default_nominal
+    from cosim.zpm_system import COMPONENT_FMUS, export_zpm_ssp
 
     sc = load_scenario(args.scenario)
     out = args.out or Path(f"zpm_{sc.name}_{args.strategy}.ssp")
-    path = export_zpm_ssp(sc.case(args.strategy), load_default_nominal(), ensure_fmus(), out,
+    fmu_dir = ensure_fmus()
+    nominal = fmu_nominal(fmu_dir / f"{COMPONENT_FMUS['guidance']}.fmu")  # the one it carries
+    path = export_zpm_ssp(sc.case(args.strategy), nominal, fmu_dir, out,
                           step_size=args.step or DEFAULT_STEP)
     print(f"wrote {path}")
     return 0
