@@ -128,12 +128,13 @@ class Master:
 
     def close(self) -> None:
         """Terminate and free the FMUs, remove the extraction folders."""
-        for comp in self.comps.values():
-            slaves.release(comp)
-        for d in [self._tmp, *self._cleanup]:
-            if d is not None:
-                shutil.rmtree(d, ignore_errors=True)
-        self._tmp, self._cleanup, self._initialized = None, [], False
+        with signals.deferred():  # a signal now is raised once all is cleaned up
+            for comp in self.comps.values():
+                slaves.release(comp)
+            for d in [self._tmp, *self._cleanup]:
+                if d is not None:
+                    shutil.rmtree(d, ignore_errors=True)
+            self._tmp, self._cleanup, self._initialized = None, [], False
 
     def __enter__(self) -> Master:
         return self
@@ -166,8 +167,9 @@ class Master:
     def get(self, comp: str, name: str) -> np.ndarray | float:
         """Current value of ``comp.name`` (a vector for ``name[1..3]``)."""
         c = self.comps[comp]
-        if name in c.variables:
-            v = c.variables[name]
-            return float(slaves.get_values(c, [v.valueReference], v.type, self.time)[0])
-        vrs = [c.variables[f"{name}[{i}]"].valueReference for i in (1, 2, 3)]
-        return np.array(slaves.get_values(c, vrs, "Real", self.time))
+        with signals.deferred():
+            if name in c.variables:
+                v = c.variables[name]
+                return float(slaves.get_values(c, [v.valueReference], v.type, self.time)[0])
+            vrs = [c.variables[f"{name}[{i}]"].valueReference for i in (1, 2, 3)]
+            return np.array(slaves.get_values(c, vrs, "Real", self.time))

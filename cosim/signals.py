@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import os
 import signal
 import sys
 import threading
@@ -96,6 +97,13 @@ def exits_on_signals(run: Callable[..., int]) -> Callable[..., int]:
                 return run(*args, **kwargs)
         except Interrupted as exc:
             print(f"{exc}; cleaned up", file=sys.stderr)
-            return exc.exit_code
+            code = exc.exit_code
+        # Everything is cleaned up: end the process now. Finalizing the interpreter after
+        # FMU instances were freed in the middle of a run occasionally corrupted the heap
+        # (2 in about 70 interrupted runs under load, "corrupted double-linked list" at
+        # exit), turning 130/143 into a crash.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
 
     return wrapper
