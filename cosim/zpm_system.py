@@ -16,9 +16,9 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+from zpm_models.case import Case
 from zpm_models.guidance import NominalLike
 from zpm_models.interfaces import INTERFACES
-from zpm_models.truth import Case, initial_state
 
 from .ssp import (
     Component,
@@ -77,7 +77,7 @@ def case_parameters(case: Case, nominal: NominalLike, max_internal_step: float =
     the environment the true inertia, the guidance its estimate), plus the few parameters
     no mission field holds."""
     m = case.mission
-    x0 = initial_state(case, nominal)
+    x0 = case.initial_state(nominal)
     start = m.replace(boundary=dataclasses.replace(
         m.boundary, sigma0_BO=x0[0:3], omega0_BI_B=x0[3:6], h0_cmg_B=x0[6:9]))
     seen = {"plant": start.replace(inertia_B=case.J_true),

@@ -1,12 +1,16 @@
 """The co-simulation of the four FMUs against the monolithic truth model (Section 4.1)."""
 
+import ctypes
 import dataclasses
 
 import numpy as np
 import pytest
+from fmpy.fmi2 import fmi2Error, fmi2Warning
 
+from cosim import slaves
 from cosim.master import CosimError, Master
 from cosim.scenario import load_scenario
+from cosim.slaves import FmuLog
 from cosim.ssp import Connection, SSPError
 from cosim.zpm_system import RECORD, zpm_system
 from zpm_models.guidance import Strategy
@@ -132,3 +136,138 @@ def test_master_reuses_instances_after_reset(nominal, fmu_dir):
         m.initialize()
         b = m.run(stop_time=200.0, record=["cmg.h_cmg_B"], record_every=50)
     np.testing.assert_array_equal(a.vector("cmg", "h_cmg_B"), b.vector("cmg", "h_cmg_B"))
+
+
+def test_an_fmu_error_is_known_by_its_log_status_not_by_its_words():
+    """PythonFMU's setters return fmi2OK even when they refuse a value, so the status of
+    the log message is the signal; a warning that happens to say "rejected" is not."""
+    log = FmuLog()
+    log(None, None, fmi2Warning, b"logStatusWarning", b"an old value was rejected")
+    assert log.errors == []
+    log(None, None, fmi2Error, b"logStatusError", b"x is a fixed parameter")
+    assert log.errors == ["x is a fixed parameter"]
+
+
+def test_a_refused_set_without_the_word_rejected_is_an_error(nominal, fmu_dir):
+    """Changing a fixed parameter after initialization: the FMU logs an error status with a
+    message that does not say "rejected" (missed by the master before)."""
+    system = zpm_system(SC.case("rtac"), nominal, fmu_dir=fmu_dir)
+    with Master(system) as m:
+        m.initialize()
+        plant = m.comps["plant"]
+        vr = plant.variables["orbit_rate"].valueReference
+        with pytest.raises(CosimError, match=r"plant at t = 0 s: orbit_rate is a fixed "
+                                             r"parameter.*after initialization"):
+            slaves.set_values(plant, [vr], [2e-3], "Real", 0.0, "orbit_rate")
+
+
+@pytest.mark.parametrize("backend", ["fmi", "python"])
+def test_raw_transfers_keep_every_variable_type(nominal, fmu_dir, backend):
+    """The stepping's raw calls (ctypes buffers) set and get Integer and Boolean variables
+    with their own FMI functions on both backends (the Python backend once sent them all
+    through set_real)."""
+    system = zpm_system(SC.case("rtac"), nominal, fmu_dir=fmu_dir)
+    cases = [("guidance", "strategy", "Integer", ctypes.c_int, 1),
+             ("plant", "quadratic_cmg_ramp", "Boolean", ctypes.c_int, 0),
+             ("environment", "rotating_atmosphere", "Boolean", ctypes.c_int, 0),
+             ("cmg", "extrapolation_order", "Integer", ctypes.c_int, 1),
+             ("plant", "orbit_rate", "Real", ctypes.c_double, 1.25e-3)]
+    with Master(system, backend=backend) as m:
+        m._instantiate()
+        got = {}
+        for comp_name, var, typ, ctype, value in cases:
+            comp = m.comps[comp_name]
+            s = comp.slave
+            s.setupExperiment(startTime=0.0)
+            s.enterInitializationMode()
+            vr = (ctypes.c_uint * 1)(comp.variables[var].valueReference)
+            assert getattr(s.dll, f"fmi2Set{typ}")(s.component, vr, 1, (ctype * 1)(value)) == 0
+            out = (ctype * 1)()
+            assert getattr(s.dll, f"fmi2Get{typ}")(s.component, vr, 1, out) == 0
+            got[var] = out[0]
+            assert comp.log.errors == [], comp.log.errors
+    assert got == {var: value for _, var, _, _, value in cases}
+
+
+def _guidance_with_another_nominal(fmu_dir, dest):
+    """A copy of the four FMUs whose guidance carries a (valid) nominal with other data."""
+    import io
+    import json
+    import shutil
+    import zipfile
+
+    from zpm_models.nominal import content_hash
+
+    dest.mkdir()
+    for f in fmu_dir.glob("*.fmu"):
+        shutil.copy(f, dest / f.name)
+    src = fmu_dir / "ZpmGuidance.fmu"
+    with zipfile.ZipFile(src) as z:
+        member = next(n for n in z.namelist() if n.endswith(".npz"))
+        with np.load(io.BytesIO(z.read(member))) as f:
+            arrays = {k: f[k] for k in f.files}
+        entries = {n: z.read(n) for n in z.namelist() if n != member}
+    meta = json.loads(str(arrays.pop("metadata_json")))
+    arrays["H_O"] = arrays["H_O"] + 1e-9  # a different plan, still a valid file
+    meta["content_hash"] = content_hash(arrays)
+    buf = io.BytesIO()
+    np.savez(buf, metadata_json=np.array(json.dumps(meta)), **arrays)
+    with zipfile.ZipFile(dest / "ZpmGuidance.fmu", "w") as z:
+        for n, data in entries.items():
+            z.writestr(n, data)
+        z.writestr(member, buf.getvalue())
+    return meta["content_hash"]
+
+
+def test_the_runner_uses_and_records_the_nominal_the_guidance_fmu_carries(nominal, fmu_dir,
+                                                                           tmp_path):
+    from cosim.run import CampaignRunner, CosimRunner
+
+    other = _guidance_with_another_nominal(fmu_dir, tmp_path / "fmus")
+    assert other != nominal.metadata["content_hash"]
+    runner = CosimRunner(tmp_path / "fmus")
+    assert runner.nominal.metadata["content_hash"] == other
+    assert np.array_equal(runner.nominal.sample(100.0).H_O, nominal.sample(100.0).H_O + 1e-9)
+    camp = CampaignRunner(step_size=2.0, fmu_dir=str(tmp_path / "fmus"))
+    camp.setup()
+    try:
+        assert camp.nominal_version == f"{other}/h=2"
+    finally:
+        camp.close()
+    with pytest.raises(ValueError, match=r"nominal: .*not that of the nominal the guidance "
+                                         r"FMU .* carries"):
+        CosimRunner(tmp_path / "fmus", nominal=nominal)
+
+
+def test_a_step_that_does_not_fit_the_interval_is_refused_naming_it(nominal, fmu_dir):
+    system = zpm_system(SC.case("rtac"), nominal, fmu_dir=fmu_dir)
+    with Master(system) as m:
+        with pytest.raises(SSPError, match=r"7\.0 s is not a whole number of steps of 0\.3 s"):
+            m.run(stop_time=7.0, step_size=0.3)
+        with pytest.raises(SSPError, match=r"step_size = -1\.0 s: must be positive"):
+            m.run(stop_time=7.0, step_size=-1.0)
+        assert m.run(stop_time=7.0, step_size=0.5, record=["plant.sigma_BO"]).time[-1] == 7.0
+
+
+def test_the_master_is_split_by_concern_into_short_functions():
+    """Master (life cycle) stays under 200 lines; no function of the master's modules, the
+    runner or the backends is longer than 80 lines."""
+    import ast
+    from pathlib import Path
+
+    import cosim
+
+    root = Path(cosim.__file__).parent
+    files = ["master.py", "wiring.py", "slaves.py", "stepping.py", "recording.py",
+             "python_backend.py", "signals.py", "run.py", "third_party.py"]
+    long = []
+    for name in files:
+        for node in ast.walk(ast.parse((root / name).read_text())):
+            if not isinstance(node, ast.FunctionDef | ast.ClassDef):
+                continue
+            n = node.end_lineno - node.lineno + 1
+            if isinstance(node, ast.FunctionDef) and n > 80:
+                long.append(f"{name}:{node.name} ({n} lines)")
+            if isinstance(node, ast.ClassDef) and node.name == "Master":
+                assert n < 200, n
+    assert long == []

@@ -6,10 +6,10 @@ import argparse
 import json
 import math
 import os
-import tempfile
 from pathlib import Path
 
 from cosim.cli import seconds
+from cosim.signals import exits_on_signals
 
 NAME = "run"
 HELP = "co-simulate a Section 4 scenario (4.1, 4.2, 4.3) with the four FMUs"
@@ -36,14 +36,9 @@ def _finite_or_none(metrics: dict[str, float]) -> dict[str, float | None]:
 
 
 def _write_json(path: Path, data: object) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(data, f, indent=2, allow_nan=False)
-    except BaseException:
-        os.unlink(tmp)
-        raise
-    os.replace(tmp, path)
+    from zpm_models.atomic import atomic_write_text
+
+    atomic_write_text(path, json.dumps(data, indent=2, allow_nan=False))
 
 
 def output_folder(out: Path) -> Path:
@@ -59,6 +54,7 @@ def output_folder(out: Path) -> Path:
     return out
 
 
+@exits_on_signals  # SIGINT/SIGTERM: close the FMUs, remove their folder, exit 130/143
 def run(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
