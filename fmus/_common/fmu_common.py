@@ -37,6 +37,7 @@ from __future__ import annotations
 import math
 import sys
 import traceback
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, ClassVar, NamedTuple
 from xml.etree.ElementTree import Element, SubElement
@@ -45,9 +46,12 @@ from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 from pythonfmu.variables import Boolean, Integer, Real
 
-__all__ = ["UNITS", "Var", "ZpmSlave"]
+__all__ = ["MAX_SUBSTEPS", "UNITS", "StepRefusedError", "Var", "ZpmSlave"]
 
 INF = math.inf
+# Internal steps one doStep may take: bounds the time of one call (doStep(0, 1e12) with 1 s
+# internal steps is refused, not run for days). 1e5 RK4 steps take seconds in Python.
+MAX_SUBSTEPS = 100_000
 # Rewritten by the build to this FMU's private package name (e.g. "zpm_plant_models").
 MODELS_PACKAGE = "zpm_models"
 
@@ -83,6 +87,10 @@ class Var(NamedTuple):
     hi: float
     lo_open: bool
     depends: tuple[str, ...] | None  # outputs: names of the inputs they depend on directly
+
+
+class StepRefusedError(Exception):
+    """A doStep that is refused for a reason the message states (no traceback is logged)."""
 
 
 def _fmt(x: float) -> str:
@@ -231,6 +239,45 @@ class ZpmSlave(Fmi2Slave):
 
     def evaluate(self) -> None:
         """Recompute direct-feedthrough outputs from the current inputs (lazy, on get)."""
+
+    # ------------------------------------------------------------------ integration
+    @staticmethod
+    def rk4(f: Callable[[list[float], float, Any], list[float]], y: list[float], h: float,
+            dt_max: float, mode: Callable[[list[float]], Any] | None = None,
+            after: Callable[[list[float]], list[float]] | None = None) -> list[float]:
+        """``y`` after one communication step ``h`` of ``y' = f(y, c, m)``: classical RK4 in
+        ``ceil(h / dt_max)`` equal sub-steps (the common integrator of plant and CMG FMUs).
+
+        ``c`` is the time since the step start. ``m = mode(y)`` is decided at the start of
+        each sub-step and kept for its four stages (e.g. on the momentum envelope or not, as
+        an event-driven integrator would); ``after(y)`` maps the state after each sub-step
+        (shadow MRP set, projection onto the envelope). Raises :class:`StepRefusedError`, before
+        any work, if more than :data:`MAX_SUBSTEPS` sub-steps would be needed.
+        """
+        ratio = h / dt_max
+        if not ratio <= MAX_SUBSTEPS:
+            raise StepRefusedError(f"step_size = {h!r} s would need {ratio:.3g} internal steps of "
+                              f"at most max_internal_step = {dt_max!r} s; at most "
+                              f"{MAX_SUBSTEPS} are allowed per doStep: take smaller "
+                              "communication steps or a larger max_internal_step")
+        nsub = max(1, math.ceil(ratio - 1e-9))
+        dt = h / nsub
+        half = 0.5 * dt
+        w = dt / 6.0
+        m = None
+        for j in range(nsub):
+            c0 = j * dt
+            if mode is not None:
+                m = mode(y)
+            k1 = f(y, c0, m)
+            k2 = f([x + half * k for x, k in zip(y, k1, strict=True)], c0 + half, m)
+            k3 = f([x + half * k for x, k in zip(y, k2, strict=True)], c0 + half, m)
+            k4 = f([x + dt * k for x, k in zip(y, k3, strict=True)], c0 + dt, m)
+            y = [x + w * (a + 2.0 * (b + c) + e)
+                 for x, a, b, c, e in zip(y, k1, k2, k3, k4, strict=True)]
+            if after is not None:
+                y = after(y)
+        return y
 
     # ------------------------------------------------------------------ logging
     def error(self, key: str, msg: str) -> None:
@@ -417,6 +464,9 @@ class ZpmSlave(Fmi2Slave):
             return False
         try:
             self.step(current_time, step_size)
+        except StepRefusedError as exc:
+            self.log(f"doStep at t = {current_time!r} s refused: {exc}", Fmi2Status.error)
+            return False
         except Exception as exc:
             tb = traceback.format_exc(limit=4)
             self.log(f"doStep at t = {current_time!r} s failed: {exc!r}\n{tb}",

@@ -25,7 +25,10 @@ from cmg_interface import declare_cmg_array, input_curvature
 from fmu_common import ZpmSlave
 from pythonfmu.default_experiment import DefaultExperiment
 
+from zpm_models.cmg import limit_cmg_kernel, limit_h_dot
+from zpm_models.elementary import norm3
 from zpm_models.mission import paper_mission
+from zpm_models.vec3 import cross, sub, xyz
 
 _M = paper_mission()
 _ENVELOPE_TOL = 1e-12  # relative: |h| >= h_max (1 - tol) counts as on the envelope
@@ -73,105 +76,67 @@ class ZpmCmg(ZpmSlave):
         self._curv = [0.0] * 6
         self._outputs(0.0, self._h)
 
-    def step(self, t: float, h: float) -> None:
+    def _inputs_at(self, c: float, q: list[float]) -> tuple[tuple[float, ...], ...]:
+        """``u_cmd_B`` and ``omega_BI_B`` extrapolated to offset ``c`` in the step."""
         v = self._v
         u1, u2, u3 = v[self.vr_u:self.vr_u + 3]
         ud1, ud2, ud3 = v[self.vr_ud:self.vr_ud + 3]
         w1, w2, w3 = v[self.vr_w:self.vr_w + 3]
         wd1, wd2, wd3 = v[self.vr_wd:self.vr_wd + 3]
-        q = input_curvature((ud1, ud2, ud3, wd1, wd2, wd3), self._prev, self._order)
-        self._curv = q
         uq1, uq2, uq3, wq1, wq2, wq3 = q
+        cc = c * c
+        return ((u1 + ud1 * c + uq1 * cc, u2 + ud2 * c + uq2 * cc, u3 + ud3 * c + uq3 * cc),
+                (w1 + wd1 * c + wq1 * cc, w2 + wd2 * c + wq2 * cc, w3 + wd3 * c + wq3 * cc))
+
+    def step(self, t: float, h: float) -> None:
+        v = self._v
+        rates = v[self.vr_ud:self.vr_ud + 3] + v[self.vr_wd:self.vr_wd + 3]
+        q = self._curv = input_curvature(rates, self._prev, self._order)
         hmax = self._hmax
         hsat2 = (hmax * (1.0 - _ENVELOPE_TOL)) ** 2
         hdmax = self._hdmax
+        inputs_at = self._inputs_at
 
-        def f(x1: float, x2: float, x3: float, c: float, sat: bool
-              ) -> tuple[float, float, float]:
-            cc = c * c
-            a1, a2, a3 = w1 + wd1 * c + wq1 * cc, w2 + wd2 * c + wq2 * cc, w3 + wd3 * c + wq3 * cc
-            e1 = u1 + ud1 * c + uq1 * cc - (a2 * x3 - a3 * x2)
-            e2 = u2 + ud2 * c + uq2 * cc - (a3 * x1 - a1 * x3)
-            e3 = u3 + ud3 * c + uq3 * cc - (a1 * x2 - a2 * x1)
-            if sat:
-                hn = math.sqrt(x1 * x1 + x2 * x2 + x3 * x3)
-                rad = (e1 * x1 + e2 * x2 + e3 * x3) / hn
-                if rad > 0.0:
-                    g = rad / hn
-                    e1, e2, e3 = e1 - g * x1, e2 - g * x2, e3 - g * x3
-            rate = math.sqrt(e1 * e1 + e2 * e2 + e3 * e3)
-            if rate > hdmax:
-                g = hdmax / rate
-                e1, e2, e3 = e1 * g, e2 * g, e3 * g
-            return e1, e2, e3
+        def f(x: list[float], c: float, sat: bool) -> list[float]:
+            u, w = inputs_at(c, q)
+            return list(limit_h_dot(sub(u, cross(w, x)), x, hmax, hdmax, sat)[0])
 
-        x1, x2, x3 = self._h
-        nsub = max(1, math.ceil(h / self._dt_max - 1e-9))
-        dt = h / nsub
-        half = 0.5 * dt
-        for j in range(nsub):
-            c0 = j * dt
-            # on the envelope or not is decided once per sub-step (as an event-driven
-            # integrator would): RK4 stage points straddle the sphere
-            sat = x1 * x1 + x2 * x2 + x3 * x3 >= hsat2
-            k1 = f(x1, x2, x3, c0, sat)
-            k2 = f(x1 + half * k1[0], x2 + half * k1[1], x3 + half * k1[2], c0 + half, sat)
-            k3 = f(x1 + half * k2[0], x2 + half * k2[1], x3 + half * k2[2], c0 + half, sat)
-            k4 = f(x1 + dt * k3[0], x2 + dt * k3[1], x3 + dt * k3[2], c0 + dt, sat)
-            w = dt / 6.0
-            x1 += w * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
-            x2 += w * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
-            x3 += w * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
-            hn = math.sqrt(x1 * x1 + x2 * x2 + x3 * x3)
-            if hn > hmax:  # back onto the envelope
-                g = hmax / hn
-                x1, x2, x3 = x1 * g, x2 * g, x3 * g
+        def on_envelope(x: list[float]) -> bool:
+            # decided once per sub-step (as an event-driven integrator would): RK4 stage
+            # points straddle the sphere
+            return x[0] * x[0] + x[1] * x[1] + x[2] * x[2] >= hsat2
+
+        def onto_envelope(x: list[float]) -> list[float]:
+            hn = norm3(*x)
+            return [x[0] * (hmax / hn), x[1] * (hmax / hn), x[2] * (hmax / hn)] \
+                if hn > hmax else x
+
+        h_old = self._h
+        x1, x2, x3 = self.rk4(f, h_old, h, self._dt_max, mode=on_envelope,
+                              after=onto_envelope)
         chk = x1 + x2 + x3
         if chk - chk != 0.0:  # NaN or overflow: refuse the step, keep state and outputs
             raise FloatingPointError(f"h_cmg_B not finite after the step: {[x1, x2, x3]} "
                                      "(inputs too large)")
-        h_old = self._h
         self._h = [x1, x2, x3]
         i = self.vr_hdm
         v[i:i + 3] = [(x1 - h_old[0]) / h, (x2 - h_old[1]) / h, (x3 - h_old[2]) / h]
-        self._prev = [h, ud1, ud2, ud3, wd1, wd2, wd3]
+        self._prev = [h, *rates]
         self._outputs(h, self._h)
 
     def _outputs(self, c: float, hv: list[float]) -> None:
         """h, limited h_dot, delivered u and flags at the communication point (offset c)."""
         v = self._v
-        x1, x2, x3 = hv
-        u1, u2, u3 = v[self.vr_u:self.vr_u + 3]
-        ud1, ud2, ud3 = v[self.vr_ud:self.vr_ud + 3]
-        w1, w2, w3 = v[self.vr_w:self.vr_w + 3]
-        wd1, wd2, wd3 = v[self.vr_wd:self.vr_wd + 3]
-        uq1, uq2, uq3, wq1, wq2, wq3 = self._curv if c > 0.0 else (0.0,) * 6
-        cc = c * c
-        a1, a2, a3 = w1 + wd1 * c + wq1 * cc, w2 + wd2 * c + wq2 * cc, w3 + wd3 * c + wq3 * cc
-        c1, c2, c3 = u1 + ud1 * c + uq1 * cc, u2 + ud2 * c + uq2 * cc, u3 + ud3 * c + uq3 * cc
-        g1 = a2 * x3 - a3 * x2
-        g2 = a3 * x1 - a1 * x3
-        g3 = a1 * x2 - a2 * x1
-        e1, e2, e3 = c1 - g1, c2 - g2, c3 - g3
-        hn = math.sqrt(x1 * x1 + x2 * x2 + x3 * x3)
-        env = False
-        if hn >= self._hmax * (1.0 - _ENVELOPE_TOL) and hn > 0.0:
-            rad = (e1 * x1 + e2 * x2 + e3 * x3) / hn
-            if rad > 0.0:
-                g = rad / hn
-                e1, e2, e3 = e1 - g * x1, e2 - g * x2, e3 - g * x3
-                env = True
-        rate = math.sqrt(e1 * e1 + e2 * e2 + e3 * e3)
-        rate_active = rate > self._hdmax
-        if rate_active:
-            g = self._hdmax / rate
-            e1, e2, e3 = e1 * g, e2 * g, e3 * g
+        u, w = self._inputs_at(c, self._curv if c > 0.0 else [0.0] * 6)
+        x = xyz(hv)
+        u_B, h_dot, env, rate = limit_cmg_kernel(u, x, w, self._hmax * (1.0 - _ENVELOPE_TOL),
+                                                 self._hdmax)
         i = self.vr_h
-        v[i:i + 3] = [x1, x2, x3]
+        v[i:i + 3] = x
         i = self.vr_hd
-        v[i:i + 3] = [e1, e2, e3]
+        v[i:i + 3] = h_dot
         i = self.vr_uB
-        v[i:i + 3] = ([e1 + g1, e2 + g2, e3 + g3] if (env or rate_active) else [c1, c2, c3])
+        v[i:i + 3] = u_B
         v[self.vr_env] = env
-        v[self.vr_rate] = rate_active
-        v[self.vr_hn] = hn
+        v[self.vr_rate] = rate
+        v[self.vr_hn] = norm3(*x)

@@ -165,21 +165,8 @@ class ZpmDgcmg(ZpmSlave):
                 (w1 + c * wd1 + cc * wq1, w2 + c * wd2 + cc * wq2, w3 + c * wd3 + cc * wq3),
                 sat)[0]
 
-        d = list(self._delta)
-        h_old = momentum_kernel(p, d)
-        nsub = max(1, math.ceil(h / self._dt_max - 1e-9))
-        dt = h / nsub
-        half = 0.5 * dt
-        for j in range(nsub):
-            c0 = j * dt
-            sat = self._on_envelope(d)
-            k1 = f(d, c0, sat)
-            k2 = f([x + half * k for x, k in zip(d, k1, strict=True)], c0 + half, sat)
-            k3 = f([x + half * k for x, k in zip(d, k2, strict=True)], c0 + half, sat)
-            k4 = f([x + dt * k for x, k in zip(d, k3, strict=True)], c0 + dt, sat)
-            w = dt / 6.0
-            d = [x + w * (a + 2.0 * (b + c) + e)
-                 for x, a, b, c, e in zip(d, k1, k2, k3, k4, strict=True)]
+        h_old = momentum_kernel(p, self._delta)
+        d = self.rk4(f, list(self._delta), h, self._dt_max, mode=self._on_envelope)
         chk = sum(d)
         if chk - chk != 0.0:  # NaN or overflow: refuse the step, keep state and outputs
             raise FloatingPointError(f"gimbal angles not finite after the step: {d} "

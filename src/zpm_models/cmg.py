@@ -9,18 +9,23 @@ From a commanded torque ``u_cmd`` the array delivers ``u`` such that, with
 
 ``omega x h`` is normal to ``h``, so step 1 acts on the radial part of ``u`` alone and keeps
 ``|h|`` from growing; step 2 only shrinks ``h_dot`` and so keeps step 1's guarantee.
+
+:func:`limit_h_dot` and :func:`limit_cmg_kernel` are the one implementation of these limits
+(scalar kernels on 3-tuples of floats, complex numbers or CasADi symbols, see
+:mod:`zpm_models.elementary`), used by :func:`limit_cmg_torque`, the double-gimbal array, the
+truth model and the CMG FMUs.
 """
 
 from __future__ import annotations
 
-import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from .mrp import cross
+from .elementary import ge, gt, if_else, logic_and, logic_or, norm3
+from .vec3 import Vec, add, cross, dot, scale, sub, xyz
 
-__all__ = ["CMGOutput", "limit_cmg_torque"]
+__all__ = ["CMGOutput", "limit_cmg_kernel", "limit_cmg_torque", "limit_h_dot"]
 
 
 class CMGOutput(NamedTuple):
@@ -32,10 +37,52 @@ class CMGOutput(NamedTuple):
     rate_active: bool  # |h_dot| clipped to hdot_max
 
 
+def limit_h_dot(h_dot_B: Vec, h_cmg_B: Vec, h_max: Any, hdot_max: Any,
+                on_envelope: Any = None, sliding: Any = False) -> tuple[Vec, Any, Any]:
+    """Eq. 5-6 on the unlimited rate ``h_dot_B = u_cmd - omega x h`` [Nm].
+
+    Returns ``(h_dot_limited_B, envelope_active, rate_active)``.
+
+    ``on_envelope`` forces the envelope test (an integrator that decides it once per step,
+    or follows it by events); ``None`` decides from ``|h| >= h_max``. On the envelope the
+    radial part ``(h_dot . h) / |h|^2 h`` is removed when it points outward, or whatever its
+    sign with ``sliding`` (an event-driven integrator that holds ``|h| = h_max`` until the
+    command turns inward). Norms are taken without overflow (:func:`norm3`), so a 1e155 Nm
+    command saturates to ``hdot_max`` in its direction.
+    """
+    h1, h2, h3 = h_cmg_B
+    hn = norm3(h1, h2, h3)
+    sat = ge(hn, h_max) if on_envelope is None else on_envelope
+    nonzero = gt(hn, 0.0)
+    hn_safe = if_else(nonzero, hn, 1.0)
+    radial = dot(h_dot_B, h_cmg_B) / hn_safe
+    env = logic_and(logic_and(sat, nonzero), logic_or(sliding, gt(radial, 0.0)))
+    e = if_else(env, sub(h_dot_B, scale(radial / hn_safe, h_cmg_B)), h_dot_B)
+    rate = norm3(*e)
+    rate_active = gt(rate, hdot_max)
+    e = if_else(rate_active, scale(hdot_max / if_else(rate_active, rate, 1.0), e), e)
+    return e, env, rate_active
+
+
+def limit_cmg_kernel(u_cmd_B: Vec, h_cmg_B: Vec, omega_BI_B: Vec, h_max: Any, hdot_max: Any,
+                     on_envelope: Any = None, sliding: Any = False
+                     ) -> tuple[Vec, Vec, Any, Any]:
+    """Eq. 4-6: ``(u_B, h_dot_B, envelope_active, rate_active)`` from a commanded torque.
+
+    ``h_dot = limit(u_cmd - omega x h)`` (:func:`limit_h_dot`) and ``u = h_dot + omega x h``;
+    when no limit acts ``u`` is ``u_cmd`` bit for bit.
+    """
+    gyro = cross(omega_BI_B, h_cmg_B)
+    h_dot, env, rate = limit_h_dot(sub(u_cmd_B, gyro), h_cmg_B, h_max, hdot_max, on_envelope,
+                                   sliding)
+    return if_else(logic_or(env, rate), add(h_dot, gyro), u_cmd_B), h_dot, env, rate
+
+
 def limit_cmg_torque(u_cmd_B: np.ndarray, h_cmg_B: np.ndarray, omega_BI_B: np.ndarray,
                      h_max: float, hdot_max: float,
                      on_envelope: bool | None = None) -> CMGOutput:
-    """Apply the momentum and rate limits of Eq. 5-6 to a commanded torque.
+    """Apply the momentum and rate limits of Eq. 5-6 to a commanded torque (numpy arrays;
+    :func:`limit_cmg_kernel`).
 
     Parameters
     ----------
@@ -49,21 +96,7 @@ def limit_cmg_torque(u_cmd_B: np.ndarray, h_cmg_B: np.ndarray, omega_BI_B: np.nd
         Force the envelope test (used by an event-driven integrator that knows it is sliding
         on the envelope); ``None`` decides from ``|h| >= h_max``.
     """
-    gyro = cross(omega_BI_B, h_cmg_B)
-    h_dot = u_cmd_B - gyro
-    h_norm = math.sqrt(float(h_cmg_B @ h_cmg_B))
-    saturated = h_norm >= h_max if on_envelope is None else on_envelope
-    envelope_active = False
-    if saturated and h_norm > 0.0:
-        e_h = h_cmg_B / h_norm
-        radial = float(h_dot @ e_h)
-        if radial > 0.0:
-            h_dot = h_dot - radial * e_h
-            envelope_active = True
-    rate = math.sqrt(float(h_dot @ h_dot))
-    rate_active = rate > hdot_max
-    if rate_active:
-        h_dot = h_dot * (hdot_max / rate)
-    if not (envelope_active or rate_active):  # pass the command through bit for bit
-        return CMGOutput(np.array(u_cmd_B, dtype=float), h_dot, False, False)
-    return CMGOutput(h_dot + gyro, h_dot, envelope_active, rate_active)
+    u, h_dot, env, rate = limit_cmg_kernel(xyz(np.asarray(u_cmd_B, dtype=float)),
+                                           xyz(h_cmg_B), xyz(omega_BI_B), h_max, hdot_max,
+                                           on_envelope)
+    return CMGOutput(np.array(u, dtype=float), np.array(h_dot), bool(env), bool(rate))

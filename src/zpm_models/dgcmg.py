@@ -57,8 +57,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .cmg import limit_cmg_torque
+from .cmg import limit_cmg_torque, limit_h_dot
 from .mrp import cross
+from .vec3 import cross as cross3
 
 __all__ = ["DGCMGArray", "DGCMGOutput", "SteeringOutput", "command_kernel",
            "momentum_kernel", "tetrahedron_axes"]
@@ -327,23 +328,9 @@ def command_kernel(p: tuple[float, ...], delta: list[float], u: tuple[float, flo
         cols[i] = (cb * (ca * b1 - sa * a1), cb * (ca * b2 - sa * a2), cb * (ca * b3 - sa * a3))
         cols[4 + i] = (cb * o1 - sb * c1, cb * o2 - sb * c2, cb * o3 - sb * c3)
     h1, h2, h3 = hw * h1, hw * h2, hw * h3
-    w1, w2, w3 = w
-    g1, g2, g3 = w2 * h3 - w3 * h2, w3 * h1 - w1 * h3, w1 * h2 - w2 * h1
-    e1, e2, e3 = u[0] - g1, u[1] - g2, u[2] - g3
-    hn = math.sqrt(h1 * h1 + h2 * h2 + h3 * h3)
-    sat = hn >= hmax if on_envelope is None else on_envelope
-    env = False
-    if sat and hn > 0.0:
-        rad = (e1 * h1 + e2 * h2 + e3 * h3) / hn
-        if rad > 0.0:
-            k = rad / hn
-            e1, e2, e3 = e1 - k * h1, e2 - k * h2, e3 - k * h3
-            env = True
-    rate = math.sqrt(e1 * e1 + e2 * e2 + e3 * e3)
-    rate_active = rate > hdmax
-    if rate_active:
-        k = hdmax / rate
-        e1, e2, e3 = e1 * k, e2 * k, e3 * k
+    g1, g2, g3 = cross3(w, (h1, h2, h3))
+    (e1, e2, e3), env, rate_active = limit_h_dot(
+        (u[0] - g1, u[1] - g2, u[2] - g3), (h1, h2, h3), hmax, hdmax, on_envelope)
     m11 = m12 = m13 = m22 = m23 = m33 = 0.0
     for x1, x2, x3 in cols:
         m11 += x1 * x1

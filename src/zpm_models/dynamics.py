@@ -14,41 +14,77 @@ State vectors of this module's right-hand sides:
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from .frames import omega_OI_O
-from .mrp import T_times, cross, dcm
-from .vec3 import sub, xyz
+from .mrp import T_times, cross, dcm, dcm_rows
+from .vec3 import Mat, Vec, mv, rows, sub, xyz
+from .vec3 import cross as cross3
 
 __all__ = [
     "H_O_dot",
     "cmg_momentum_dot",
+    "h_dot_kernel",
     "omega_dot",
+    "omega_dot_kernel",
+    "plant_rhs_kernel",
     "rhs_full",
     "rhs_total_momentum",
     "sigma_dot",
+    "sigma_dot_kernel",
     "total_momentum_B",
     "total_momentum_O",
 ]
 
 
-def sigma_dot(sigma_BO: np.ndarray, omega_BI_B: np.ndarray, n: float) -> np.ndarray:
+# ---------------------------------------------------------------- kernels (3-tuples)
+# Floats, complex numbers or CasADi symbols (zpm_models.elementary); matrices are rows.
+def sigma_dot_kernel(s: Vec, w: Vec, n: Any) -> Vec:
     """Eq. 2: ``sigma_dot = T(sigma) (omega - omega_o)``, ``omega_o = -n [BO][:, 1]``."""
-    c1, c2, c3 = dcm(sigma_BO)[:, 1].tolist()
-    w_o = (-n * c1, -n * c2, -n * c3)
-    return np.array(T_times(xyz(sigma_BO), sub(xyz(omega_BI_B), w_o)))
+    C = dcm_rows(s)
+    return T_times(s, sub(w, (-n * C[0][1], -n * C[1][1], -n * C[2][1])))
+
+
+def omega_dot_kernel(w: Vec, J: Mat, J_inv: Mat, tau_env_B: Vec, u_B: Vec) -> Vec:
+    """Eq. 3: ``omega_dot = J^-1 (tau_e - u - omega x (J omega))``."""
+    return mv(J_inv, sub(sub(tau_env_B, u_B), cross3(w, mv(J, w))))
+
+
+def h_dot_kernel(h_cmg_B: Vec, w: Vec, u_B: Vec) -> Vec:
+    """Eq. 4: ``h_dot = u - omega x h`` (body-frame derivative of the CMG momentum)."""
+    return sub(u_B, cross3(w, h_cmg_B))
+
+
+def plant_rhs_kernel(s: Vec, H_B: Vec, h_cmg_B: Vec, tau_env_B: Vec, J_inv: Mat, n: Any
+                     ) -> tuple[Vec, Vec, Vec]:
+    """The plant in total-momentum form: ``(sigma_dot, H_B_dot, omega_BI_B)``.
+
+    ``omega = J^-1 (H_B - h_c)`` (Eq. 7), ``sigma_dot`` from Eq. 2 and
+    ``H_dot_B = tau_e - omega x H_B`` (the sum of Eq. 3 and 4: the CMG only moves momentum).
+    """
+    w = mv(J_inv, sub(H_B, h_cmg_B))
+    return sigma_dot_kernel(s, w, n), sub(tau_env_B, cross3(w, H_B)), w
+
+
+# ---------------------------------------------------------------- numpy forms
+def sigma_dot(sigma_BO: np.ndarray, omega_BI_B: np.ndarray, n: float) -> np.ndarray:
+    """Eq. 2 on arrays (:func:`sigma_dot_kernel`)."""
+    return np.array(sigma_dot_kernel(xyz(sigma_BO), xyz(omega_BI_B), n))
 
 
 def omega_dot(omega_BI_B: np.ndarray, J: np.ndarray, tau_env_B: np.ndarray, u_B: np.ndarray,
               J_inv: np.ndarray | None = None) -> np.ndarray:
-    """Eq. 3: ``omega_dot = J^-1 (tau_e - u - omega x (J omega))``."""
-    rhs = tau_env_B - u_B - cross(omega_BI_B, J @ omega_BI_B)
-    return (J_inv @ rhs) if J_inv is not None else np.linalg.solve(J, rhs)
+    """Eq. 3 on arrays (:func:`omega_dot_kernel`)."""
+    J_inv = np.linalg.inv(J) if J_inv is None else J_inv
+    return np.array(omega_dot_kernel(xyz(omega_BI_B), rows(J), rows(J_inv), xyz(tau_env_B),
+                                     xyz(u_B)))
 
 
 def cmg_momentum_dot(h_cmg_B: np.ndarray, omega_BI_B: np.ndarray, u_B: np.ndarray) -> np.ndarray:
-    """Eq. 4: ``h_dot = u - omega x h`` (body-frame derivative of the CMG momentum)."""
-    return u_B - cross(omega_BI_B, h_cmg_B)
+    """Eq. 4 on arrays (:func:`h_dot_kernel`)."""
+    return np.array(h_dot_kernel(xyz(h_cmg_B), xyz(omega_BI_B), xyz(u_B)))
 
 
 def total_momentum_B(omega_BI_B: np.ndarray, h_cmg_B: np.ndarray, J: np.ndarray) -> np.ndarray:
@@ -77,11 +113,8 @@ def rhs_full(x: np.ndarray, u_B: np.ndarray, tau_env_B: np.ndarray, J: np.ndarra
 
 def rhs_total_momentum(y: np.ndarray, h_cmg_B: np.ndarray, tau_env_B: np.ndarray,
                        J_inv: np.ndarray, n: float) -> np.ndarray:
-    """Plant in total-momentum form: ``y = [sigma_BO, H_B]``.
-
-    ``omega = J^-1 (H_B - h_c)``, ``sigma_dot`` from Eq. 2 and
-    ``H_dot_B = tau_e - omega x H_B`` (sum of Eq. 3 and 4).
-    """
-    s, H = y[0:3], y[3:6]
-    w = J_inv @ (H - h_cmg_B)
-    return np.concatenate((sigma_dot(s, w, n), tau_env_B - cross(w, H)))
+    """Plant in total-momentum form on arrays, ``y = [sigma_BO, H_B]``
+    (:func:`plant_rhs_kernel`)."""
+    sd, Hd, _ = plant_rhs_kernel(xyz(y[0:3]), xyz(y[3:6]), xyz(h_cmg_B), xyz(tau_env_B),
+                                 rows(J_inv), n)
+    return np.array((*sd, *Hd))

@@ -13,24 +13,100 @@
 
 from __future__ import annotations
 
-import cmath
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Any, NamedTuple
 
 import numpy as np
 
+from .dynamics import sigma_dot_kernel
+from .elementary import cos, norm3
 from .mission import MissionData, MissionDataError
-from .mrp import dcm
-from .vec3 import Mat, Vec, add, cross, dot, mv, rows, scale, xyz
+from .mrp import dcm, dcm_rows
+from .vec3 import Mat, Vec, add, cross, lin, mv, rows, scale, xyz
 
-__all__ = ["EnvironmentModel", "disturbance_profile"]
+__all__ = ["EnvParams", "EnvironmentModel", "aero_torque_kernel", "disturbance_kernel",
+           "disturbance_profile", "drag_force_kernel", "environment_rate_kernel",
+           "environment_torques_kernel", "gravity_gradient_kernel", "relative_wind_kernel"]
+
+_COMPLEX_STEP = 1e-20  # imaginary step of environment_rate_kernel (no cancellation: any tiny)
 
 
-def disturbance_profile(t: float, t0: float, tf: float) -> float:
+class EnvParams(NamedTuple):
+    """The constants of the environment kernels (SI; floats, or CasADi symbols)."""
+
+    n: Any  # [rad/s] orbit rate
+    J_B: Mat  # [kg m2] inertia of the gravity-gradient model, rows
+    q: Any  # [kg/m] 1/2 rho Cd A
+    r_cp_B: Vec  # [m] centre of pressure
+    orbit_radius: Any  # [m]
+    earth_rate: Any  # [rad/s] omega_E of the co-rotating air; 0: air at rest (inertial)
+    cos_i: Any  # cos and sin of the inclination
+    sin_i: Any
+    arg_latitude0: Any  # [rad] argument of latitude at t0
+    t0: Any  # [s] maneuver start and end (Eq. 33)
+    tf: Any
+    v_d_B: Vec  # [Nm] amplitude of the Eq. 33 disturbance
+
+
+# ---------------------------------------------------------------- kernels (3-tuples)
+def disturbance_profile(t: Any, t0: Any, tf: Any) -> Any:
     """Scalar shape of Eq. 33: ``(2 s)^6 (2 s - 2)^6``, ``s = (t - t0)/(tf - t0)``; 1 at mid."""
     s = (t - t0) / (tf - t0)
     return (2.0 * s) ** 6 * (2.0 * s - 2.0) ** 6
+
+
+def disturbance_kernel(t: Any, p: EnvParams) -> Vec:
+    """Eq. 33 disturbance ``v_d (2 s)^6 (2 s - 2)^6`` [Nm], body frame."""
+    return scale(disturbance_profile(t, p.t0, p.tf), p.v_d_B)
+
+
+def gravity_gradient_kernel(C: Mat, n: Any, J_B: Mat) -> Vec:
+    """``tau_gg = 3 n^2 z x (J z)`` [Nm], ``z = [BO] [0, 0, 1]`` (third column of ``C``)."""
+    z = (C[0][2], C[1][2], C[2][2])
+    return scale(3.0 * n**2, cross(z, mv(J_B, z)))
+
+
+def relative_wind_kernel(t: Any, p: EnvParams) -> Vec:
+    """Velocity of the station relative to the air [m/s], orbit frame:
+    ``[n r, 0, 0] - omega_E r [cos i, cos u sin i, 0]``, ``u = u0 + n (t - t0)``."""
+    r = p.orbit_radius
+    u = p.arg_latitude0 + p.n * (t - p.t0)
+    we_r = p.earth_rate * r
+    return p.n * r - we_r * p.cos_i, -we_r * cos(u) * p.sin_i, 0.0
+
+
+def drag_force_kernel(C: Mat, t: Any, p: EnvParams) -> Vec:
+    """Drag ``F = -1/2 rho Cd A |v| v`` [N] in body components, ``v = [BO] v_rel_O``."""
+    v_B = mv(C, relative_wind_kernel(t, p))
+    return scale(-p.q * norm3(*v_B), v_B)
+
+
+def aero_torque_kernel(C: Mat, t: Any, p: EnvParams) -> Vec:
+    """Aerodynamic torque ``r_cp x F`` [Nm], body frame."""
+    return cross(p.r_cp_B, drag_force_kernel(C, t, p))
+
+
+def environment_torques_kernel(s: Vec, t: Any, p: EnvParams) -> tuple[Vec, Vec, Vec]:
+    """``(tau_gg_B, tau_aero_B, tau_dist_B)`` [Nm] at attitude ``s = sigma_BO`` and time t."""
+    C = dcm_rows(s)
+    return (gravity_gradient_kernel(C, p.n, p.J_B), aero_torque_kernel(C, t, p),
+            disturbance_kernel(t, p))
+
+
+def environment_rate_kernel(s: Vec, omega_BI_B: Vec, t: float, p: EnvParams
+                            ) -> tuple[tuple[Vec, Vec, Vec], Vec]:
+    """The three torques (as :func:`environment_torques_kernel`) and the time derivative of
+    their sum along the motion, ``d tau_env_B / dt`` [Nm/s], by one complex step:
+    ``Im tau(s + i e sigma_dot, t + i e) / e`` (floats only)."""
+    e = _COMPLEX_STEP
+    sd = sigma_dot_kernel(s, omega_BI_B, p.n)
+    gg, aero, dist = environment_torques_kernel(
+        lin(1.0, s, 1j * e, sd), complex(t, e), p)
+    tot = add(add(gg, aero), dist)
+    re = tuple(tuple(x.real for x in v) for v in (gg, aero, dist))
+    return re, (tot[0].imag / e, tot[1].imag / e, tot[2].imag / e)  # type: ignore[return-value]
 
 
 @dataclass(frozen=True)
@@ -79,34 +155,23 @@ class EnvironmentModel:
 
     # ------------------------------------------------------------------ pieces
     @cached_property
-    def _J_rows(self) -> Mat:
-        return rows(self.J_B)
-
-    @cached_property
-    def _r_cp(self) -> Vec:
-        return xyz(self.r_cp_B)
+    def params(self) -> EnvParams:
+        """The constants of the kernels."""
+        return EnvParams(
+            n=self.n, J_B=rows(self.J_B), q=0.5 * self.density * self.drag_coefficient * self.area,
+            r_cp_B=xyz(self.r_cp_B), orbit_radius=self.orbit_radius,
+            earth_rate=self.earth_rate if self.rotating_atmosphere else 0.0,
+            cos_i=math.cos(self.inclination), sin_i=math.sin(self.inclination),
+            arg_latitude0=self.arg_latitude0, t0=self.t0, tf=self.tf, v_d_B=xyz(self.v_d_B))
 
     def _gg(self, C: Mat) -> Vec:
-        z = (C[0][2], C[1][2], C[2][2])
-        return scale(3.0 * self.n**2, cross(z, mv(self._J_rows, z)))
-
-    def _wind_O(self, t: float) -> Vec:
-        r = self.orbit_radius
-        if not self.rotating_atmosphere:
-            return self.n * r, 0.0, 0.0
-        u = self.arg_latitude0 + self.n * (t - self.t0)
-        cos_u = cmath.cos(u) if isinstance(u, complex) else math.cos(u)  # complex step
-        we_r = self.earth_rate * r
-        return (self.n * r - we_r * math.cos(self.inclination),
-                -we_r * cos_u * math.sin(self.inclination), 0.0)
+        return gravity_gradient_kernel(C, self.n, self.params.J_B)
 
     def _drag(self, C: Mat, t: float) -> Vec:
-        v_B = mv(C, self._wind_O(t))
-        q = 0.5 * self.density * self.drag_coefficient * self.area
-        return scale(-q * dot(v_B, v_B) ** 0.5, v_B)  # not abs(): analytic for complex steps
+        return drag_force_kernel(C, t, self.params)
 
     def _modelled(self, C: Mat, t: float) -> Vec:
-        return add(self._gg(C), cross(self._r_cp, self._drag(C, t)))
+        return add(self._gg(C), aero_torque_kernel(C, t, self.params))
 
     def gravity_gradient_B(self, sigma_BO: np.ndarray, C_BO: np.ndarray | None = None
                            ) -> np.ndarray:
@@ -115,7 +180,7 @@ class EnvironmentModel:
 
     def relative_wind_O(self, t: float) -> np.ndarray:
         """Velocity of the station relative to the air [m/s], orbit frame."""
-        return np.array(self._wind_O(t))
+        return np.array(relative_wind_kernel(t, self.params))
 
     def drag_force_B(self, sigma_BO: np.ndarray, t: float, C_BO: np.ndarray | None = None
                      ) -> np.ndarray:
@@ -126,11 +191,11 @@ class EnvironmentModel:
                ) -> np.ndarray:
         """Aerodynamic torque ``r_cp x F`` [Nm], body frame."""
         C = rows(dcm(sigma_BO) if C_BO is None else C_BO)
-        return np.array(cross(self._r_cp, self._drag(C, t)))
+        return np.array(aero_torque_kernel(C, t, self.params))
 
     def disturbance_B(self, t: float) -> np.ndarray:
         """Eq. 33 disturbance [Nm], body frame."""
-        return self.v_d_B * disturbance_profile(t, self.t0, self.tf)
+        return np.array(disturbance_kernel(t, self.params))
 
     # ------------------------------------------------------------------ totals
     def modelled_B(self, sigma_BO: np.ndarray, t: float, C_BO: np.ndarray | None = None

@@ -9,13 +9,15 @@ So ``[OI](t)`` is a rotation about the common y axis by angle ``-n (t - t0)``.
 
 from __future__ import annotations
 
-import math
+from typing import Any
 
 import numpy as np
 
+from .elementary import cos, sin
 from .mrp import dcm
+from .vec3 import Mat
 
-__all__ = ["dcm_OI", "omega_OI_B", "omega_OI_O", "to_inertial"]
+__all__ = ["dcm_OI", "dcm_OI_rows", "omega_OI_B", "omega_OI_O", "to_inertial"]
 
 
 def omega_OI_O(n: float) -> np.ndarray:
@@ -28,14 +30,20 @@ def omega_OI_B(sigma_BO: np.ndarray, n: float) -> np.ndarray:
     return dcm(sigma_BO) @ omega_OI_O(n)
 
 
+def dcm_OI_rows(t: Any, n: Any, t0: Any = 0.0) -> Mat:
+    """Kernel of :func:`dcm_OI`: the rows of ``[OI](t)``, a rotation about y by
+    ``-n (t - t0)``."""
+    a = -n * (t - t0)
+    c, s = cos(a), sin(a)
+    return (c, 0.0, -s), (0.0, 1.0, 0.0), (s, 0.0, c)
+
+
 def dcm_OI(t: float, n: float, t0: float = 0.0) -> np.ndarray:
     """``[OI](t)``: maps inertial components to orbit components.
 
     Satisfies ``d[OI]/dt = -[omega_OI_O x] [OI]`` with ``omega_OI_O = [0, -n, 0]``.
     """
-    a = -n * (t - t0)
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]])
+    return np.array(dcm_OI_rows(t, n, t0))
 
 
 def to_inertial(v_B: np.ndarray, sigma_BO: np.ndarray, t: float, n: float,

@@ -16,9 +16,12 @@ Convention (Schaub and Junkins 2003, used everywhere in zpm-cosim):
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
-from .vec3 import Vec, add, dot, lin, scale, xyz
+from .elementary import gt, if_else
+from .vec3 import Mat, Vec, add, dot, lin, scale, xyz
 from .vec3 import cross as cross3
 
 __all__ = [
@@ -29,6 +32,7 @@ __all__ = [
     "T_times",
     "cross",
     "dcm",
+    "dcm_rows",
     "mrp_compose",
     "mrp_from_axis_angle",
     "mrp_from_dcm",
@@ -39,6 +43,7 @@ __all__ = [
     "quat_from_mrp",
     "shadow",
     "short_set",
+    "short_set_kernel",
     "skew",
 ]
 
@@ -55,20 +60,35 @@ def skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
-def dcm(sigma: np.ndarray) -> np.ndarray:
-    """Direction cosine matrix ``[BO] = R_o^b`` of the MRP ``sigma = sigma_BO`` (real or
-    complex)."""
-    s1, s2, s3 = xyz(sigma)
+def dcm_rows(s: Vec) -> Mat:
+    """Kernel of :func:`dcm`: the rows of ``[BO] = R_o^b`` of the MRP ``s`` (3-tuple of
+    floats, complex numbers or CasADi symbols)."""
+    s1, s2, s3 = s
     ss = s1 * s1 + s2 * s2 + s3 * s3
     d = 1.0 / (1.0 + ss) ** 2
     a = 8.0 * d  # [s x]^2 = s s^T - ss I
     b = 4.0 * (1.0 - ss) * d
     diag = 1.0 - a * ss
-    return np.array([
-        [diag + a * s1 * s1, a * s1 * s2 + b * s3, a * s1 * s3 - b * s2],
-        [a * s2 * s1 - b * s3, diag + a * s2 * s2, a * s2 * s3 + b * s1],
-        [a * s3 * s1 + b * s2, a * s3 * s2 - b * s1, diag + a * s3 * s3],
-    ])
+    return (
+        (diag + a * s1 * s1, a * s1 * s2 + b * s3, a * s1 * s3 - b * s2),
+        (a * s2 * s1 - b * s3, diag + a * s2 * s2, a * s2 * s3 + b * s1),
+        (a * s3 * s1 + b * s2, a * s3 * s2 - b * s1, diag + a * s3 * s3),
+    )
+
+
+def dcm(sigma: np.ndarray) -> np.ndarray:
+    """Direction cosine matrix ``[BO] = R_o^b`` of the MRP ``sigma = sigma_BO`` (real or
+    complex); :func:`dcm_rows` as an array."""
+    return np.array(dcm_rows(xyz(sigma)))
+
+
+def short_set_kernel(s: Vec) -> tuple[Vec, Any]:
+    """Kernel of :func:`short_set`: ``(s or its shadow -s / |s|^2, switched)`` with
+    ``switched = |s| > 1``."""
+    ss = dot(s, s)
+    switched = gt(ss, 1.0)
+    d = if_else(switched, ss, 1.0)
+    return if_else(switched, (-s[0] / d, -s[1] / d, -s[2] / d), s), switched
 
 
 def mrp_from_dcm(C: np.ndarray) -> np.ndarray:

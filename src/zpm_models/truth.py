@@ -21,12 +21,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from .cmg import limit_h_dot
 from .dynamics import sigma_dot
 from .environment import EnvironmentModel
 from .guidance import GuidanceController, NominalLike, Strategy
 from .metrics import TerminalMetrics, terminal_metrics
 from .mission import MissionData, MissionDataError
 from .mrp import cross, dcm, mrp_compose, shadow
+from .vec3 import xyz
 
 __all__ = ["Case", "SolverSettings", "TruthResult", "initial_state", "simulate_truth"]
 
@@ -145,13 +147,9 @@ class _Loop:
         u_cmd = self.guidance.command(t, s, w, h).u_cmd_B
         gyro = cross(w, h)
         hd_raw = u_cmd - gyro
-        hd = hd_raw
-        if self.envelope:
-            e = h / np.linalg.norm(h)
-            hd = hd - (hd @ e) * e
-        rate = float(np.linalg.norm(hd))
-        if rate > self.hdot_max:  # continuous saturation (Eq. 6)
-            hd = hd * (self.hdot_max / rate)
+        # Eq. 5-6; the envelope mode is followed by events, so on it the projection slides
+        hd = np.array(limit_h_dot(xyz(hd_raw), xyz(h), self.h_max, self.hdot_max,
+                                  self.envelope, sliding=True)[0])
         u = hd + gyro
         tau = self.env.total_B(s, t)
         w_dot = self.J_inv @ (tau - u - cross(w, self.J @ w))
@@ -180,8 +178,8 @@ class _Loop:
         self._key = None
         h = x[6:9]
         hd_raw = self.evaluate(t, x)[2]
-        if np.linalg.norm(h) >= self.h_max * (1 - 1e-12) and hd_raw @ h > 0.0:
-            self.envelope = True
+        if limit_h_dot(xyz(hd_raw), xyz(h), self.h_max * (1 - 1e-12), self.hdot_max)[1]:
+            self.envelope = True  # on the envelope and the command points outward
         self._key = None
 
     def events(self) -> list[Callable[[float, np.ndarray], float]]:
@@ -295,10 +293,8 @@ def _record(loop: _Loop, states: list[tuple[np.ndarray, bool]], t_out: np.ndarra
     for tk, (x, env_mode) in zip(t_out.tolist(), states, strict=True):
         loop.envelope, loop._key = env_mode, None
         _, u_cmd, hd_raw, hd, tau = loop.evaluate(tk, x)
-        if env_mode:
-            e = x[6:9] / np.linalg.norm(x[6:9])
-            hd_raw = hd_raw - (hd_raw @ e) * e
-        rate_mode = bool(np.linalg.norm(hd_raw) > loop.hdot_max)
+        rate_mode = bool(limit_h_dot(xyz(hd_raw), xyz(x[6:9]), loop.h_max, loop.hdot_max,
+                                     env_mode, sliding=True)[2])
         g = loop.guidance.command(tk, x[0:3], x[3:6], x[6:9])
         s, w, h = x[0:3], x[3:6], x[6:9]
         out["x"].append(x)

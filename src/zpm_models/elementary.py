@@ -1,0 +1,161 @@
+"""Elementary functions chosen from the argument's type, so that one kernel runs on three
+kinds of number:
+
+* ``float`` (and ``int``, numpy scalars): :mod:`math`, the FMU hot path;
+* ``complex``: :mod:`cmath`, for exact derivatives by complex step (``f'(x) =
+  Im f(x + i h) / h``); comparisons use the real part;
+* CasADi ``SX``/``MX``/``DM``: :mod:`casadi`, for planning and code generation. CasADi is
+  imported only when a symbol is met, so the FMUs never load it.
+
+The kernels of :mod:`zpm_models` call these functions (and :mod:`zpm_models.vec3`) instead of
+:mod:`math`, and express every data-dependent branch with :func:`if_else` and the comparison
+and logic functions here, which a symbolic trace can follow: with a Python ``bool`` condition
+:func:`if_else` returns one of its (already computed) arguments, with a symbolic one it
+returns ``casadi.if_else``. Both arguments are always evaluated, so a branch that must not
+divide by zero guards its denominator itself.
+"""
+
+from __future__ import annotations
+
+import cmath
+import math
+from typing import Any
+
+__all__ = ["atan2", "cos", "exp", "fabs", "fmax", "ge", "gt", "if_else", "is_symbolic",
+           "logic_and", "logic_or", "norm3", "sin", "sqrt"]
+
+_REAL = (float, int)
+_SAFE_LO, _SAFE_HI = 1e-290, 1e290  # x^2 + y^2 + z^2 neither under- nor overflows here
+
+
+def _casadi() -> Any:
+    import casadi
+
+    return casadi
+
+
+def is_symbolic(x: Any) -> bool:
+    """True for a CasADi expression (``SX``, ``MX``, ``DM``)."""
+    return type(x).__module__.startswith("casadi")
+
+
+def sqrt(x: Any) -> Any:
+    """Square root (principal branch for complex)."""
+    if isinstance(x, _REAL):
+        return math.sqrt(x)
+    if isinstance(x, complex):
+        return cmath.sqrt(x)
+    return _casadi().sqrt(x)
+
+
+def sin(x: Any) -> Any:
+    """Sine."""
+    if isinstance(x, _REAL):
+        return math.sin(x)
+    if isinstance(x, complex):
+        return cmath.sin(x)
+    return _casadi().sin(x)
+
+
+def cos(x: Any) -> Any:
+    """Cosine."""
+    if isinstance(x, _REAL):
+        return math.cos(x)
+    if isinstance(x, complex):
+        return cmath.cos(x)
+    return _casadi().cos(x)
+
+
+def exp(x: Any) -> Any:
+    """Exponential."""
+    if isinstance(x, _REAL):
+        return math.exp(x)
+    if isinstance(x, complex):
+        return cmath.exp(x)
+    return _casadi().exp(x)
+
+
+def atan2(y: Any, x: Any) -> Any:
+    """Four-quadrant arctangent. Complex arguments get its first-order expansion
+    ``atan2(Re y, Re x) + i (Re x Im y - Re y Im x) / (Re x^2 + Re y^2)``, all a complex step
+    with a tiny imaginary part needs."""
+    if isinstance(y, _REAL) and isinstance(x, _REAL):
+        return math.atan2(y, x)
+    if isinstance(y, complex) or isinstance(x, complex):
+        yc, xc = complex(y), complex(x)
+        d = (xc.real * yc.imag - yc.real * xc.imag) / (xc.real ** 2 + yc.real ** 2)
+        return complex(math.atan2(yc.real, xc.real), d)
+    return _casadi().atan2(y, x)
+
+
+def fabs(x: Any) -> Any:
+    """Absolute value; for complex the analytic ``x sign(Re x)`` (complex step), not the
+    modulus."""
+    if isinstance(x, _REAL):
+        return abs(x)
+    if isinstance(x, complex):
+        return -x if x.real < 0.0 else x
+    return _casadi().fabs(x)
+
+
+def gt(a: Any, b: Any) -> Any:
+    """``a > b`` (real parts for complex; symbolic for CasADi)."""
+    if isinstance(a, complex) or isinstance(b, complex):
+        return complex(a).real > complex(b).real
+    return a > b
+
+
+def ge(a: Any, b: Any) -> Any:
+    """``a >= b`` (real parts for complex; symbolic for CasADi)."""
+    if isinstance(a, complex) or isinstance(b, complex):
+        return complex(a).real >= complex(b).real
+    return a >= b
+
+
+def logic_and(a: Any, b: Any) -> Any:
+    """``a and b`` of two conditions (Python bools or CasADi expressions)."""
+    if is_symbolic(a) or is_symbolic(b):
+        return _casadi().logic_and(a, b)
+    return bool(a) and bool(b)
+
+
+def logic_or(a: Any, b: Any) -> Any:
+    """``a or b`` of two conditions (Python bools or CasADi expressions)."""
+    if is_symbolic(a) or is_symbolic(b):
+        return _casadi().logic_or(a, b)
+    return bool(a) or bool(b)
+
+
+def if_else(cond: Any, a: Any, b: Any) -> Any:
+    """``a if cond else b``; ``a`` and ``b`` may be numbers or tuples of numbers.
+
+    A Python (or numpy) bool selects without arithmetic, so the result is ``a`` or ``b`` bit
+    for bit; a CasADi condition gives ``casadi.if_else``, element by element for tuples."""
+    if not is_symbolic(cond):
+        return a if cond else b
+    ca = _casadi()
+    if isinstance(a, tuple):
+        return tuple(ca.if_else(cond, x, y) for x, y in zip(a, b, strict=True))
+    return ca.if_else(cond, a, b)
+
+
+def fmax(a: Any, b: Any) -> Any:
+    """``max(a, b)`` (by real part for complex)."""
+    if is_symbolic(a) or is_symbolic(b):
+        return _casadi().fmax(a, b)
+    return a if ge(a, b) else b
+
+
+def norm3(x: Any, y: Any, z: Any) -> Any:
+    """``sqrt(x^2 + y^2 + z^2)`` that neither overflows nor underflows for floats.
+
+    In the usual range the plain formula (bit for bit what the models computed before);
+    outside it ``math.hypot``, which scales first: a 1e155 vector has norm 1.7e155, not inf
+    (issue 15 item 6). Complex: the analytic ``sqrt(x x + y y + z z)`` (no conjugation, for
+    the complex step); symbolic: the plain formula."""
+    s = x * x + y * y + z * z
+    if isinstance(s, _REAL):
+        if _SAFE_LO < s < _SAFE_HI or s == 0.0:
+            return math.sqrt(s)
+        return math.hypot(x, y, z)
+    return sqrt(s)
