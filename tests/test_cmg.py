@@ -57,3 +57,20 @@ def test_forced_envelope_mode():
                            on_envelope=True)
     assert out.envelope_active
     assert out.h_dot_B == pytest.approx(np.zeros(3))
+
+
+@pytest.mark.parametrize("magnitude", [1e155, 1e200, 1e300])
+def test_huge_commands_saturate_instead_of_vanishing(magnitude):
+    """Issue 15 item 6: |u_cmd|^2 overflows, yet the rate limit delivers hdot_max along the
+    command (the norm is taken without overflow), off and on the envelope."""
+    d = np.array([1.0, -2.0, 2.0]) / 3.0
+    w = np.array([1e-3, 0.0, 0.0])
+    off = limit_cmg_torque(magnitude * d, np.array([1000.0, 0, 0]), w, H_MAX, HDOT_MAX)
+    assert off.rate_active
+    np.testing.assert_allclose(off.h_dot_B, HDOT_MAX * d, rtol=1e-12)
+    # on the envelope along x the outward part goes first, then the rate limit
+    h = np.array([H_MAX, 0.0, 0.0])
+    on = limit_cmg_torque(magnitude * d, h, w, H_MAX, HDOT_MAX)
+    assert on.envelope_active and on.rate_active
+    tangential = np.array([0.0, d[1], d[2]]) / np.linalg.norm(d[1:])
+    np.testing.assert_allclose(on.h_dot_B, HDOT_MAX * tangential, rtol=1e-12, atol=1e-9)

@@ -201,3 +201,19 @@ def test_invalid_parameters_are_refused():
         DGCMGArray(sr_mu=-1.0)
     with pytest.raises(ValueError, match="outer_axes_B"):
         DGCMGArray(outer_axes_B=np.zeros((4, 3)))
+
+
+def test_a_huge_command_saturates_the_commanded_rate():
+    """Issue 15 item 6 in the double-gimbal array: a 1e155 Nm command is limited to
+    |h_dot_cmd| = hdot_max along itself (it used to overflow to a zero command)."""
+    arr = DGCMGArray()
+    d = arr.default_angles()
+    e = np.array([2.0, 1.0, -2.0]) / 3.0
+    out = arr.command(d, 1e155 * e, np.zeros(3))
+    assert out.rate_active
+    np.testing.assert_allclose(out.h_dot_cmd_B, arr.hdot_max * e, rtol=1e-12)
+    # the scalar kernel of the FMU: the same limited command, hence the same gimbal rates
+    dd, r = command_kernel(arr.kernel_params(), d.tolist(), tuple((1e155 * e).tolist()),
+                           (0.0, 0.0, 0.0))
+    assert r[12]  # rate_active
+    np.testing.assert_allclose(dd, out.delta_dot, rtol=1e-12, atol=1e-15)

@@ -89,7 +89,11 @@ def _cmg(u, h, w):
 
 
 def _env_parts(s, t):
-    return environment_torques_kernel(s, t, ENV)
+    return environment_torques_kernel(dcm_rows(s), t, ENV)
+
+
+def _env_rate(s, w, t):
+    return environment_rate_kernel(dcm_rows(s), w, t, ENV)
 
 
 s1, s2 = (0.1, -0.2, 0.3), (0.5, 0.6, -0.7)  # inside and outside the short set
@@ -123,6 +127,7 @@ CASES: dict[str, tuple[Kernel, list[tuple[Any, ...]]]] = {
                            [(s1, 100.0), (s2, 3000.0)]),
     "disturbance_kernel": (lambda t: disturbance_kernel(t, ENV), [(700.0,), (4500.0,)]),
     "environment_torques_kernel": (_env_parts, [(s1, 100.0), (s2, 3000.0)]),
+    "environment_rate_kernel": (_env_rate, [(s1, w1, 100.0), (s2, w1, 3000.0)]),
     # every branch of the limiter: free, rate limit, envelope out / in, both, sliding
     "limit_h_dot": (_limit, [(small_e, inner), (out_e, inner), (out_e, on), (in_e, on),
                              (tuple(5 * x for x in out_e), on), (small_e, on)]),
@@ -199,20 +204,18 @@ def test_float_kernels_need_no_casadi_import():
             assert not el.is_symbolic(o), name
 
 
-def test_environment_rate_is_the_derivative_along_the_motion():
-    """environment_rate_kernel's complex-step rate = central difference of the torque along
-    sigma(t) = sigma + t sigma_dot at fixed omega."""
-    s, w, t = s1, w1, 2500.0
-    (gg, aero, dist), rate = environment_rate_kernel(s, w, t, ENV)
-    sd = sigma_dot_kernel(s, w, M.orbit_rate)
-
-    def tau(k: float) -> np.ndarray:
-        parts = environment_torques_kernel(tuple(a + k * b for a, b in zip(s, sd, strict=True)),
-                                           t + k, ENV)
-        return np.sum(np.array(parts), axis=0)
-
-    np.testing.assert_allclose(np.array(gg) + aero + dist, tau(0.0), rtol=1e-15)
-    np.testing.assert_allclose(rate, (tau(1e-2) - tau(-1e-2)) / 2e-2, rtol=1e-6)
+@pytest.mark.parametrize("s", [s1, s2])
+@pytest.mark.parametrize("t", [100.0, 2500.0, 5100.0])
+def test_environment_rate_is_the_complex_step_derivative_along_the_motion(s, t):
+    """environment_rate_kernel = Im tau(sigma + i e sigma_dot, t + i e) / e: the exact
+    derivative of the torque kernels along sigma_dot = T (omega - omega_o) (Eq. 2)."""
+    e = 1e-20
+    sd = sigma_dot_kernel(s, w1, M.orbit_rate)
+    sc = tuple(complex(a, e * b) for a, b in zip(s, sd, strict=True))
+    parts = environment_torques_kernel(dcm_rows(sc), complex(t, e), ENV)
+    d_cs = np.imag(np.sum(np.array(parts), axis=0)) / e
+    rate = environment_rate_kernel(dcm_rows(s), w1, t, ENV)
+    np.testing.assert_allclose(rate, d_cs, rtol=1e-12, atol=1e-15 * np.abs(d_cs).max())
 
 
 @pytest.mark.parametrize("x", [(3.0, 4.0, 12.0), (1e155, -2e155, 2e155), (1e-160, 0.0, 0.0),

@@ -34,10 +34,11 @@ Messages are only delivered when the instance was created with ``loggingOn = fmi
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, ClassVar, NamedTuple
 from xml.etree.ElementTree import Element, SubElement
@@ -91,6 +92,39 @@ class Var(NamedTuple):
 
 class StepRefusedError(Exception):
     """A doStep that is refused for a reason the message states (no traceback is logged)."""
+
+
+@functools.cache
+def _rk4_loop(n: int) -> Callable[..., tuple[float, ...]]:
+    """The sub-step loop of :meth:`ZpmSlave.rk4` for states of ``n`` floats, unrolled into
+    local variables: on a few floats, indexing and comprehensions cost more than the RK4
+    arithmetic itself in CPython 3.11. The arithmetic is that of the textbook loop."""
+    i = range(n)
+    y = ", ".join(f"y{j}" for j in i)
+
+    def stage(a: str, k: str) -> str:
+        return "(" + ", ".join(f"y{j} + {a} * {k}{j}" for j in i) + ",)"
+
+    src = "\n".join([
+        "def loop(f, y, nsub, dt, half, w, mode, after):",
+        f"    {y}, = y",
+        "    m = None",
+        "    for j in range(nsub):",
+        "        tc = j * dt",
+        "        if mode is not None:",
+        f"            m = mode(({y},))",
+        f"        {', '.join(f'a{j}' for j in i)}, = f(({y},), tc, m)",
+        f"        {', '.join(f'b{j}' for j in i)}, = f({stage('half', 'a')}, tc + half, m)",
+        f"        {', '.join(f'c{j}' for j in i)}, = f({stage('half', 'b')}, tc + half, m)",
+        f"        {', '.join(f'd{j}' for j in i)}, = f({stage('dt', 'c')}, tc + dt, m)",
+        *(f"        y{j} = y{j} + w * (a{j} + 2.0 * (b{j} + c{j}) + d{j})" for j in i),
+        "        if after is not None:",
+        f"            {y}, = after(({y},))",
+        f"    return ({y},)",
+    ])
+    scope: dict[str, Any] = {}
+    exec(compile(src, f"<rk4 loop, n = {n}>", "exec"), scope)
+    return scope["loop"]
 
 
 def _fmt(x: float) -> str:
@@ -242,8 +276,8 @@ class ZpmSlave(Fmi2Slave):
 
     # ------------------------------------------------------------------ integration
     @staticmethod
-    def rk4(f: Callable[[list[float], float, Any], list[float]], y: list[float], h: float,
-            dt_max: float, mode: Callable[[list[float]], Any] | None = None,
+    def rk4(f: Callable[[list[float], float, Any], Sequence[float]], y: Sequence[float],
+            h: float, dt_max: float, mode: Callable[[list[float]], Any] | None = None,
             after: Callable[[list[float]], list[float]] | None = None) -> list[float]:
         """``y`` after one communication step ``h`` of ``y' = f(y, c, m)``: classical RK4 in
         ``ceil(h / dt_max)`` equal sub-steps (the common integrator of plant and CMG FMUs).
@@ -256,28 +290,15 @@ class ZpmSlave(Fmi2Slave):
         """
         ratio = h / dt_max
         if not ratio <= MAX_SUBSTEPS:
-            raise StepRefusedError(f"step_size = {h!r} s would need {ratio:.3g} internal steps of "
-                              f"at most max_internal_step = {dt_max!r} s; at most "
-                              f"{MAX_SUBSTEPS} are allowed per doStep: take smaller "
-                              "communication steps or a larger max_internal_step")
+            raise StepRefusedError(f"step_size = {h!r} s would need {ratio:.3g} internal steps "
+                                   f"of at most max_internal_step = {dt_max!r} s; at most "
+                                   f"{MAX_SUBSTEPS} are allowed per doStep: take smaller "
+                                   "communication steps or a larger max_internal_step")
         nsub = max(1, math.ceil(ratio - 1e-9))
         dt = h / nsub
         half = 0.5 * dt
         w = dt / 6.0
-        m = None
-        for j in range(nsub):
-            c0 = j * dt
-            if mode is not None:
-                m = mode(y)
-            k1 = f(y, c0, m)
-            k2 = f([x + half * k for x, k in zip(y, k1, strict=True)], c0 + half, m)
-            k3 = f([x + half * k for x, k in zip(y, k2, strict=True)], c0 + half, m)
-            k4 = f([x + dt * k for x, k in zip(y, k3, strict=True)], c0 + dt, m)
-            y = [x + w * (a + 2.0 * (b + c) + e)
-                 for x, a, b, c, e in zip(y, k1, k2, k3, k4, strict=True)]
-            if after is not None:
-                y = after(y)
-        return y
+        return list(_rk4_loop(len(y))(f, y, nsub, dt, half, w, mode, after))
 
     # ------------------------------------------------------------------ logging
     def error(self, key: str, msg: str) -> None:

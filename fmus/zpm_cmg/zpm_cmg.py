@@ -28,7 +28,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from zpm_models.cmg import limit_cmg_kernel, limit_h_dot
 from zpm_models.elementary import norm3
 from zpm_models.mission import paper_mission
-from zpm_models.vec3 import cross, sub, xyz
+from zpm_models.vec3 import Vec, cross, sub, xyz
 
 _M = paper_mission()
 _ENVELOPE_TOL = 1e-12  # relative: |h| >= h_max (1 - tol) counts as on the envelope
@@ -76,17 +76,22 @@ class ZpmCmg(ZpmSlave):
         self._curv = [0.0] * 6
         self._outputs(0.0, self._h)
 
-    def _inputs_at(self, c: float, q: list[float]) -> tuple[tuple[float, ...], ...]:
-        """``u_cmd_B`` and ``omega_BI_B`` extrapolated to offset ``c`` in the step."""
+    def _extrapolation(self, q: list[float]) -> Any:
+        """``at(c) -> (u_cmd_B, omega_BI_B)``: the inputs extrapolated to offset ``c`` in the
+        step, with half curvatures ``q``."""
         v = self._v
         u1, u2, u3 = v[self.vr_u:self.vr_u + 3]
         ud1, ud2, ud3 = v[self.vr_ud:self.vr_ud + 3]
         w1, w2, w3 = v[self.vr_w:self.vr_w + 3]
         wd1, wd2, wd3 = v[self.vr_wd:self.vr_wd + 3]
         uq1, uq2, uq3, wq1, wq2, wq3 = q
-        cc = c * c
-        return ((u1 + ud1 * c + uq1 * cc, u2 + ud2 * c + uq2 * cc, u3 + ud3 * c + uq3 * cc),
-                (w1 + wd1 * c + wq1 * cc, w2 + wd2 * c + wq2 * cc, w3 + wd3 * c + wq3 * cc))
+
+        def at(c: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+            cc = c * c
+            return ((u1 + ud1 * c + uq1 * cc, u2 + ud2 * c + uq2 * cc, u3 + ud3 * c + uq3 * cc),
+                    (w1 + wd1 * c + wq1 * cc, w2 + wd2 * c + wq2 * cc, w3 + wd3 * c + wq3 * cc))
+
+        return at
 
     def step(self, t: float, h: float) -> None:
         v = self._v
@@ -95,11 +100,11 @@ class ZpmCmg(ZpmSlave):
         hmax = self._hmax
         hsat2 = (hmax * (1.0 - _ENVELOPE_TOL)) ** 2
         hdmax = self._hdmax
-        inputs_at = self._inputs_at
+        at = self._extrapolation(q)
 
-        def f(x: list[float], c: float, sat: bool) -> list[float]:
-            u, w = inputs_at(c, q)
-            return list(limit_h_dot(sub(u, cross(w, x)), x, hmax, hdmax, sat)[0])
+        def f(x: list[float], c: float, sat: bool) -> Vec:
+            u, w = at(c)
+            return limit_h_dot(sub(u, cross(w, x)), x, hmax, hdmax, sat)[0]
 
         def on_envelope(x: list[float]) -> bool:
             # decided once per sub-step (as an event-driven integrator would): RK4 stage
@@ -127,7 +132,7 @@ class ZpmCmg(ZpmSlave):
     def _outputs(self, c: float, hv: list[float]) -> None:
         """h, limited h_dot, delivered u and flags at the communication point (offset c)."""
         v = self._v
-        u, w = self._inputs_at(c, self._curv if c > 0.0 else [0.0] * 6)
+        u, w = self._extrapolation(self._curv if c > 0.0 else [0.0] * 6)(c)
         x = xyz(hv)
         u_B, h_dot, env, rate = limit_cmg_kernel(u, x, w, self._hmax * (1.0 - _ENVELOPE_TOL),
                                                  self._hdmax)

@@ -10,8 +10,7 @@ or a step is taken (direct feedthrough):
 
 and their time derivative along the motion, ``tau_env_dot_B`` (d[BO]/dt = -[omega_BO x][BO]),
 so that a master can ramp or extrapolate the torque over a step. The kernels of
-zpm_models.environment (``environment_rate_kernel``: the torques, and their rate by one
-complex step, exact to rounding).
+zpm_models.environment (``environment_torques_kernel``, ``environment_rate_kernel``).
 """
 
 from __future__ import annotations
@@ -23,8 +22,13 @@ import numpy as np
 from fmu_common import ZpmSlave
 from pythonfmu.default_experiment import DefaultExperiment
 
-from zpm_models.environment import EnvParams, environment_rate_kernel
+from zpm_models.environment import (
+    EnvParams,
+    environment_rate_kernel,
+    environment_torques_kernel,
+)
 from zpm_models.mission import paper_mission
+from zpm_models.mrp import dcm_rows
 from zpm_models.vec3 import add, xyz
 
 _M = paper_mission()
@@ -151,7 +155,10 @@ class ZpmEnvironment(ZpmSlave):
         s = xyz(v[self.vr_sigma:self.vr_sigma + 3])
         w = xyz(v[self.vr_omega:self.vr_omega + 3])
         t = self._time
-        (gg, aero, dist), rate = environment_rate_kernel(s, w, t, self._kernel_params())
+        p = self._kernel_params()
+        C = dcm_rows(s)
+        gg, aero, dist = environment_torques_kernel(C, t, p)
+        rate = environment_rate_kernel(C, w, t, p)
         mod = add(gg, aero)
         tau = add(mod, dist)
         chk = sum(tau) + sum(rate)

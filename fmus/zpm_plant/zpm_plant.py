@@ -179,12 +179,12 @@ class ZpmPlant(ZpmSlave):
         Ji = self._J_inv()
         n = self._n
 
-        def f(y: list[float], c: float, _: Any) -> list[float]:
+        def f(y: list[float], c: float, _: Any) -> tuple[float, ...]:
             # h_cmg and tau ramped over the step, then Eq. 2 and H_dot = tau - omega x H
             hc = (h1 + (b1 + g1 * c) * c, h2 + (b2 + g2 * c) * c, h3 + (b3 + g3 * c) * c)
             sd, Hd, _w = plant_rhs_kernel((y[0], y[1], y[2]), (y[3], y[4], y[5]), hc,
                                           (q1 + qd1 * c, q2 + qd2 * c, q3 + qd3 * c), Ji, n)
-            return [*sd, *Hd]
+            return sd + Hd
 
         def short_set(y: list[float]) -> list[float]:
             s, switched = short_set_kernel((y[0], y[1], y[2]))

@@ -50,16 +50,20 @@ def limit_h_dot(h_dot_B: Vec, h_cmg_B: Vec, h_max: Any, hdot_max: Any,
     command turns inward). Norms are taken without overflow (:func:`norm3`), so a 1e155 Nm
     command saturates to ``hdot_max`` in its direction.
     """
-    h1, h2, h3 = h_cmg_B
-    hn = norm3(h1, h2, h3)
-    sat = ge(hn, h_max) if on_envelope is None else on_envelope
-    nonzero = gt(hn, 0.0)
-    hn_safe = if_else(nonzero, hn, 1.0)
-    radial = dot(h_dot_B, h_cmg_B) / hn_safe
-    env = logic_and(logic_and(sat, nonzero), logic_or(sliding, gt(radial, 0.0)))
-    e = if_else(env, sub(h_dot_B, scale(radial / hn_safe, h_cmg_B)), h_dot_B)
+    if on_envelope is False:  # known to be off the envelope (the FMUs' usual case)
+        e, env = h_dot_B, False
+    else:
+        hn = norm3(*h_cmg_B)
+        sat = ge(hn, h_max) if on_envelope is None else on_envelope
+        nonzero = gt(hn, 0.0)
+        hn_safe = if_else(nonzero, hn, 1.0)
+        radial = dot(h_dot_B, h_cmg_B) / hn_safe
+        env = logic_and(logic_and(sat, nonzero), logic_or(sliding, gt(radial, 0.0)))
+        e = if_else(env, sub(h_dot_B, scale(radial / hn_safe, h_cmg_B)), h_dot_B)
     rate = norm3(*e)
     rate_active = gt(rate, hdot_max)
+    if rate_active is False:  # a concrete answer: nothing to select (the hot path)
+        return e, env, False
     e = if_else(rate_active, scale(hdot_max / if_else(rate_active, rate, 1.0), e), e)
     return e, env, rate_active
 

@@ -43,8 +43,8 @@ __all__ = [
 # Floats, complex numbers or CasADi symbols (zpm_models.elementary); matrices are rows.
 def sigma_dot_kernel(s: Vec, w: Vec, n: Any) -> Vec:
     """Eq. 2: ``sigma_dot = T(sigma) (omega - omega_o)``, ``omega_o = -n [BO][:, 1]``."""
-    C = dcm_rows(s)
-    return T_times(s, sub(w, (-n * C[0][1], -n * C[1][1], -n * C[2][1])))
+    (_, c1, _), (_, c2, _), (_, c3, _) = dcm_rows(s)
+    return T_times(s, (w[0] - -n * c1, w[1] - -n * c2, w[2] - -n * c3))
 
 
 def omega_dot_kernel(w: Vec, J: Mat, J_inv: Mat, tau_env_B: Vec, u_B: Vec) -> Vec:
@@ -64,8 +64,16 @@ def plant_rhs_kernel(s: Vec, H_B: Vec, h_cmg_B: Vec, tau_env_B: Vec, J_inv: Mat,
     ``omega = J^-1 (H_B - h_c)`` (Eq. 7), ``sigma_dot`` from Eq. 2 and
     ``H_dot_B = tau_e - omega x H_B`` (the sum of Eq. 3 and 4: the CMG only moves momentum).
     """
-    w = mv(J_inv, sub(H_B, h_cmg_B))
-    return sigma_dot_kernel(s, w, n), sub(tau_env_B, cross3(w, H_B)), w
+    (a11, a12, a13), (a21, a22, a23), (a31, a32, a33) = J_inv
+    H1, H2, H3 = H_B
+    e1, e2, e3 = H1 - h_cmg_B[0], H2 - h_cmg_B[1], H3 - h_cmg_B[2]
+    w1 = a11 * e1 + a12 * e2 + a13 * e3
+    w2 = a21 * e1 + a22 * e2 + a23 * e3
+    w3 = a31 * e1 + a32 * e2 + a33 * e3
+    w = (w1, w2, w3)
+    return (sigma_dot_kernel(s, w, n),
+            (tau_env_B[0] - (w2 * H3 - w3 * H2), tau_env_B[1] - (w3 * H1 - w1 * H3),
+             tau_env_B[2] - (w1 * H2 - w2 * H1)), w)
 
 
 # ---------------------------------------------------------------- numpy forms

@@ -100,20 +100,26 @@ def fabs(x: Any) -> Any:
 
 def gt(a: Any, b: Any) -> Any:
     """``a > b`` (real parts for complex; symbolic for CasADi)."""
-    if isinstance(a, complex) or isinstance(b, complex):
+    try:
+        return a > b
+    except TypeError:  # complex
         return complex(a).real > complex(b).real
-    return a > b
 
 
 def ge(a: Any, b: Any) -> Any:
     """``a >= b`` (real parts for complex; symbolic for CasADi)."""
-    if isinstance(a, complex) or isinstance(b, complex):
+    try:
+        return a >= b
+    except TypeError:  # complex
         return complex(a).real >= complex(b).real
-    return a >= b
 
 
 def logic_and(a: Any, b: Any) -> Any:
     """``a and b`` of two conditions (Python bools or CasADi expressions)."""
+    if a is False or b is False:  # identity tests first: the float hot path
+        return False
+    if a is True and b is True:
+        return True
     if is_symbolic(a) or is_symbolic(b):
         return _casadi().logic_and(a, b)
     return bool(a) and bool(b)
@@ -121,6 +127,10 @@ def logic_and(a: Any, b: Any) -> Any:
 
 def logic_or(a: Any, b: Any) -> Any:
     """``a or b`` of two conditions (Python bools or CasADi expressions)."""
+    if a is True or b is True:
+        return True
+    if a is False and b is False:
+        return False
     if is_symbolic(a) or is_symbolic(b):
         return _casadi().logic_or(a, b)
     return bool(a) or bool(b)
@@ -131,7 +141,9 @@ def if_else(cond: Any, a: Any, b: Any) -> Any:
 
     A Python (or numpy) bool selects without arithmetic, so the result is ``a`` or ``b`` bit
     for bit; a CasADi condition gives ``casadi.if_else``, element by element for tuples."""
-    if not is_symbolic(cond):
+    if cond is True:
+        return a
+    if cond is False or not is_symbolic(cond):
         return a if cond else b
     ca = _casadi()
     if isinstance(a, tuple):

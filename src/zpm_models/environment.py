@@ -20,18 +20,15 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .dynamics import sigma_dot_kernel
-from .elementary import cos, norm3
+from .elementary import cos, gt, if_else, norm3, sin
 from .mission import MissionData, MissionDataError
-from .mrp import dcm, dcm_rows
-from .vec3 import Mat, Vec, add, cross, lin, mv, rows, scale, xyz
+from .mrp import dcm
+from .vec3 import Mat, Vec, add, cross, mv, rows, scale, xyz
 
 __all__ = ["EnvParams", "EnvironmentModel", "aero_torque_kernel", "disturbance_kernel",
-           "disturbance_profile", "drag_force_kernel", "environment_rate_kernel",
-           "environment_torques_kernel", "gravity_gradient_kernel", "relative_wind_kernel"]
-
-_COMPLEX_STEP = 1e-20  # imaginary step of environment_rate_kernel (no cancellation: any tiny)
-
+           "disturbance_profile", "disturbance_profile_rate", "drag_force_kernel",
+           "environment_rate_kernel", "environment_torques_kernel", "gravity_gradient_kernel",
+           "relative_wind_kernel"]
 
 class EnvParams(NamedTuple):
     """The constants of the environment kernels (SI; floats, or CasADi symbols)."""
@@ -57,6 +54,14 @@ def disturbance_profile(t: Any, t0: Any, tf: Any) -> Any:
     return (2.0 * s) ** 6 * (2.0 * s - 2.0) ** 6
 
 
+def disturbance_profile_rate(t: Any, t0: Any, tf: Any) -> Any:
+    """Time derivative of :func:`disturbance_profile`: with ``g = (2 s)(2 s - 2) = 4 s^2 -
+    4 s``, ``d g^6 / dt = 6 g^5 (8 s - 4) / (tf - t0)``."""
+    T = tf - t0
+    s = (t - t0) / T
+    return 6.0 * (4.0 * s * s - 4.0 * s) ** 5 * (8.0 * s - 4.0) / T
+
+
 def disturbance_kernel(t: Any, p: EnvParams) -> Vec:
     """Eq. 33 disturbance ``v_d (2 s)^6 (2 s - 2)^6`` [Nm], body frame."""
     return scale(disturbance_profile(t, p.t0, p.tf), p.v_d_B)
@@ -64,8 +69,13 @@ def disturbance_kernel(t: Any, p: EnvParams) -> Vec:
 
 def gravity_gradient_kernel(C: Mat, n: Any, J_B: Mat) -> Vec:
     """``tau_gg = 3 n^2 z x (J z)`` [Nm], ``z = [BO] [0, 0, 1]`` (third column of ``C``)."""
-    z = (C[0][2], C[1][2], C[2][2])
-    return scale(3.0 * n**2, cross(z, mv(J_B, z)))
+    z1, z2, z3 = C[0][2], C[1][2], C[2][2]
+    (j11, j12, j13), (j21, j22, j23), (j31, j32, j33) = J_B
+    y1 = j11 * z1 + j12 * z2 + j13 * z3  # written out: the FMU hot path
+    y2 = j21 * z1 + j22 * z2 + j23 * z3
+    y3 = j31 * z1 + j32 * z2 + j33 * z3
+    g = 3.0 * n**2
+    return g * (z2 * y3 - z3 * y2), g * (z3 * y1 - z1 * y3), g * (z1 * y2 - z2 * y1)
 
 
 def relative_wind_kernel(t: Any, p: EnvParams) -> Vec:
@@ -79,34 +89,60 @@ def relative_wind_kernel(t: Any, p: EnvParams) -> Vec:
 
 def drag_force_kernel(C: Mat, t: Any, p: EnvParams) -> Vec:
     """Drag ``F = -1/2 rho Cd A |v| v`` [N] in body components, ``v = [BO] v_rel_O``."""
-    v_B = mv(C, relative_wind_kernel(t, p))
-    return scale(-p.q * norm3(*v_B), v_B)
+    vx, vy, _ = relative_wind_kernel(t, p)  # no z component
+    b1 = C[0][0] * vx + C[0][1] * vy
+    b2 = C[1][0] * vx + C[1][1] * vy
+    b3 = C[2][0] * vx + C[2][1] * vy
+    k = -p.q * norm3(b1, b2, b3)
+    return k * b1, k * b2, k * b3
 
 
 def aero_torque_kernel(C: Mat, t: Any, p: EnvParams) -> Vec:
     """Aerodynamic torque ``r_cp x F`` [Nm], body frame."""
-    return cross(p.r_cp_B, drag_force_kernel(C, t, p))
+    f1, f2, f3 = drag_force_kernel(C, t, p)
+    r1, r2, r3 = p.r_cp_B
+    return r2 * f3 - r3 * f2, r3 * f1 - r1 * f3, r1 * f2 - r2 * f1
 
 
-def environment_torques_kernel(s: Vec, t: Any, p: EnvParams) -> tuple[Vec, Vec, Vec]:
-    """``(tau_gg_B, tau_aero_B, tau_dist_B)`` [Nm] at attitude ``s = sigma_BO`` and time t."""
-    C = dcm_rows(s)
+def environment_torques_kernel(C: Mat, t: Any, p: EnvParams) -> tuple[Vec, Vec, Vec]:
+    """``(tau_gg_B, tau_aero_B, tau_dist_B)`` [Nm] at attitude ``C = [BO]`` and time t."""
     return (gravity_gradient_kernel(C, p.n, p.J_B), aero_torque_kernel(C, t, p),
             disturbance_kernel(t, p))
 
 
-def environment_rate_kernel(s: Vec, omega_BI_B: Vec, t: float, p: EnvParams
-                            ) -> tuple[tuple[Vec, Vec, Vec], Vec]:
-    """The three torques (as :func:`environment_torques_kernel`) and the time derivative of
-    their sum along the motion, ``d tau_env_B / dt`` [Nm/s], by one complex step:
-    ``Im tau(s + i e sigma_dot, t + i e) / e`` (floats only)."""
-    e = _COMPLEX_STEP
-    sd = sigma_dot_kernel(s, omega_BI_B, p.n)
-    gg, aero, dist = environment_torques_kernel(
-        lin(1.0, s, 1j * e, sd), complex(t, e), p)
-    tot = add(add(gg, aero), dist)
-    re = tuple(tuple(x.real for x in v) for v in (gg, aero, dist))
-    return re, (tot[0].imag / e, tot[1].imag / e, tot[2].imag / e)  # type: ignore[return-value]
+def environment_rate_kernel(C: Mat, omega_BI_B: Vec, t: Any, p: EnvParams) -> Vec:
+    """``d tau_env_B / dt`` [Nm/s] along the motion: the rate of gg + aero + Eq. 33 with
+    ``d[BO]/dt = -[omega_BO x] [BO]``, ``omega_BO = omega - omega_o`` (Eq. 2), and the time
+    dependence of the wind and of the disturbance (tests check it against the complex step
+    of :func:`environment_torques_kernel`)."""
+    n = p.n
+    c11, c12, c13 = C[0]
+    c21, c22, c23 = C[1]
+    c31, c32, c33 = C[2]
+    o1, o2, o3 = omega_BI_B[0] + n * c12, omega_BI_B[1] + n * c22, omega_BI_B[2] + n * c32
+    # gravity gradient: z_dot = -omega_BO x z, tau_gg_dot = 3 n^2 (z_dot x J z + z x J z_dot)
+    z1, z2, z3 = c13, c23, c33
+    zd1, zd2, zd3 = -(o2 * z3 - o3 * z2), -(o3 * z1 - o1 * z3), -(o1 * z2 - o2 * z1)
+    y1, y2, y3 = mv(p.J_B, (z1, z2, z3))
+    x1, x2, x3 = mv(p.J_B, (zd1, zd2, zd3))
+    g = 3.0 * n**2
+    ggd = (g * ((zd2 * y3 - zd3 * y2) + (z2 * x3 - z3 * x2)),
+           g * ((zd3 * y1 - zd1 * y3) + (z3 * x1 - z1 * x3)),
+           g * ((zd1 * y2 - zd2 * y1) + (z1 * x2 - z2 * x1)))
+    # drag: v_B = [BO] v_O, v_B_dot = -omega_BO x v_B + [BO] v_O_dot
+    vx, vy, _ = relative_wind_kernel(t, p)
+    vyd = p.earth_rate * p.orbit_radius * n * sin(p.arg_latitude0 + n * (t - p.t0)) * p.sin_i
+    b1, b2, b3 = c11 * vx + c12 * vy, c21 * vx + c22 * vy, c31 * vx + c32 * vy
+    bd1 = -(o2 * b3 - o3 * b2) + c12 * vyd
+    bd2 = -(o3 * b1 - o1 * b3) + c22 * vyd
+    bd3 = -(o1 * b2 - o2 * b1) + c32 * vyd
+    vn = norm3(b1, b2, b3)
+    moving = gt(vn, 0.0)
+    vnd = if_else(moving, (b1 * bd1 + b2 * bd2 + b3 * bd3) / if_else(moving, vn, 1.0), 0.0)
+    q = -p.q
+    fd = (q * (vn * bd1 + vnd * b1), q * (vn * bd2 + vnd * b2), q * (vn * bd3 + vnd * b3))
+    pd = disturbance_profile_rate(t, p.t0, p.tf)
+    return add(add(ggd, cross(p.r_cp_B, fd)), scale(pd, p.v_d_B))
 
 
 @dataclass(frozen=True)

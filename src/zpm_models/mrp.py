@@ -163,8 +163,13 @@ def T_matrix(sigma: np.ndarray) -> np.ndarray:
 
 def T_times(s: Vec, x: Vec) -> Vec:
     """``T(s) x = 1/4 [(1 - s^2) x + 2 s x x + 2 (s . x) s]`` on 3-tuples (vec3 hot path)."""
-    ss = dot(s, s)
-    return scale(0.25, add(lin(1.0 - ss, x, 2.0, cross3(s, x)), scale(2.0 * dot(s, x), s)))
+    s1, s2, s3 = s
+    x1, x2, x3 = x
+    m = 1.0 - (s1 * s1 + s2 * s2 + s3 * s3)
+    k = 2.0 * (s1 * x1 + s2 * x2 + s3 * x3)
+    return (0.25 * (m * x1 + 2.0 * (s2 * x3 - s3 * x2) + k * s1),
+            0.25 * (m * x2 + 2.0 * (s3 * x1 - s1 * x3) + k * s2),
+            0.25 * (m * x3 + 2.0 * (s1 * x2 - s2 * x1) + k * s3))
 
 
 def T_inverse_times(s: Vec, x: Vec) -> Vec:
