@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import cmath
 import math
+from collections.abc import Callable
 from typing import Any
 
 __all__ = ["atan2", "cos", "exp", "fabs", "fmax", "ge", "gt", "if_else", "is_symbolic",
@@ -39,40 +40,26 @@ def is_symbolic(x: Any) -> bool:
     return type(x).__module__.startswith("casadi")
 
 
-def sqrt(x: Any) -> Any:
-    """Square root (principal branch for complex)."""
-    if isinstance(x, _REAL):
-        return math.sqrt(x)
-    if isinstance(x, complex):
-        return cmath.sqrt(x)
-    return _casadi().sqrt(x)
+def _unary(name: str, doc: str) -> Callable[[Any], Any]:
+    """The function ``name`` of math, cmath or casadi, chosen by the argument's type."""
+    real, cplx = getattr(math, name), getattr(cmath, name)
+
+    def f(x: Any) -> Any:
+        if isinstance(x, _REAL):
+            return real(x)
+        if isinstance(x, complex):
+            return cplx(x)
+        return getattr(_casadi(), name)(x)
+
+    f.__name__ = f.__qualname__ = name
+    f.__doc__ = doc
+    return f
 
 
-def sin(x: Any) -> Any:
-    """Sine."""
-    if isinstance(x, _REAL):
-        return math.sin(x)
-    if isinstance(x, complex):
-        return cmath.sin(x)
-    return _casadi().sin(x)
-
-
-def cos(x: Any) -> Any:
-    """Cosine."""
-    if isinstance(x, _REAL):
-        return math.cos(x)
-    if isinstance(x, complex):
-        return cmath.cos(x)
-    return _casadi().cos(x)
-
-
-def exp(x: Any) -> Any:
-    """Exponential."""
-    if isinstance(x, _REAL):
-        return math.exp(x)
-    if isinstance(x, complex):
-        return cmath.exp(x)
-    return _casadi().exp(x)
+sqrt = _unary("sqrt", "Square root (principal branch for complex).")
+sin = _unary("sin", "Sine.")
+cos = _unary("cos", "Cosine.")
+exp = _unary("exp", "Exponential.")
 
 
 def atan2(y: Any, x: Any) -> Any:
@@ -114,26 +101,24 @@ def ge(a: Any, b: Any) -> Any:
         return complex(a).real >= complex(b).real
 
 
-def logic_and(a: Any, b: Any) -> Any:
-    """``a and b`` of two conditions (Python bools or CasADi expressions)."""
-    if a is False or b is False:  # identity tests first: the float hot path
-        return False
-    if a is True and b is True:
-        return True
+def _logic(a: Any, b: Any, absorbing: bool, name: str) -> Any:
+    if a is absorbing or b is absorbing:  # identity tests first: the float hot path
+        return absorbing
+    if a is (not absorbing) and b is (not absorbing):
+        return not absorbing
     if is_symbolic(a) or is_symbolic(b):
-        return _casadi().logic_and(a, b)
-    return bool(a) and bool(b)
+        return getattr(_casadi(), name)(a, b)
+    return absorbing if absorbing in (bool(a), bool(b)) else not absorbing
+
+
+def logic_and(a: Any, b: Any) -> Any:
+    """``a and b`` of two conditions (Python or numpy bools, or CasADi expressions)."""
+    return _logic(a, b, False, "logic_and")
 
 
 def logic_or(a: Any, b: Any) -> Any:
-    """``a or b`` of two conditions (Python bools or CasADi expressions)."""
-    if a is True or b is True:
-        return True
-    if a is False and b is False:
-        return False
-    if is_symbolic(a) or is_symbolic(b):
-        return _casadi().logic_or(a, b)
-    return bool(a) or bool(b)
+    """``a or b`` of two conditions (Python or numpy bools, or CasADi expressions)."""
+    return _logic(a, b, True, "logic_or")
 
 
 def if_else(cond: Any, a: Any, b: Any) -> Any:
