@@ -74,7 +74,7 @@ def gravity_gradient_kernel(C: Mat, n: Any, J_B: Mat) -> Vec:
     y1 = j11 * z1 + j12 * z2 + j13 * z3  # written out: the FMU hot path
     y2 = j21 * z1 + j22 * z2 + j23 * z3
     y3 = j31 * z1 + j32 * z2 + j33 * z3
-    g = 3.0 * n * n
+    g = 3.0 * n**2
     return g * (z2 * y3 - z3 * y2), g * (z3 * y1 - z1 * y3), g * (z1 * y2 - z2 * y1)
 
 
@@ -84,7 +84,7 @@ def relative_wind_kernel(t: Any, p: EnvParams) -> Vec:
     r = p.orbit_radius
     u = p.arg_latitude0 + p.n * (t - p.t0)
     we_r = p.earth_rate * r
-    return p.n * r - we_r * p.cos_i, -(we_r * p.sin_i) * cos(u), 0.0
+    return p.n * r - we_r * p.cos_i, -we_r * cos(u) * p.sin_i, 0.0
 
 
 def drag_force_kernel(C: Mat, t: Any, p: EnvParams) -> Vec:
@@ -125,13 +125,13 @@ def environment_rate_kernel(C: Mat, omega_BI_B: Vec, t: Any, p: EnvParams) -> Ve
     zd1, zd2, zd3 = -(o2 * z3 - o3 * z2), -(o3 * z1 - o1 * z3), -(o1 * z2 - o2 * z1)
     y1, y2, y3 = mv(p.J_B, (z1, z2, z3))
     x1, x2, x3 = mv(p.J_B, (zd1, zd2, zd3))
-    g = 3.0 * n * n
+    g = 3.0 * n**2
     ggd = (g * ((zd2 * y3 - zd3 * y2) + (z2 * x3 - z3 * x2)),
            g * ((zd3 * y1 - zd1 * y3) + (z3 * x1 - z1 * x3)),
            g * ((zd1 * y2 - zd2 * y1) + (z1 * x2 - z2 * x1)))
     # drag: v_B = [BO] v_O, v_B_dot = -omega_BO x v_B + [BO] v_O_dot
     vx, vy, _ = relative_wind_kernel(t, p)
-    vyd = p.earth_rate * p.orbit_radius * p.sin_i * n * sin(p.arg_latitude0 + n * (t - p.t0))
+    vyd = p.earth_rate * p.orbit_radius * n * sin(p.arg_latitude0 + n * (t - p.t0)) * p.sin_i
     b1, b2, b3 = c11 * vx + c12 * vy, c21 * vx + c22 * vy, c31 * vx + c32 * vy
     bd1 = -(o2 * b3 - o3 * b2) + c12 * vyd
     bd2 = -(o3 * b1 - o1 * b3) + c22 * vyd

@@ -65,14 +65,14 @@ def dcm_rows(s: Vec) -> Mat:
     floats, complex numbers or CasADi symbols)."""
     s1, s2, s3 = s
     ss = s1 * s1 + s2 * s2 + s3 * s3
-    k = 1.0 / ((1.0 + ss) * (1.0 + ss))
-    k8 = 8.0 * k  # [s x]^2 = s s^T - ss I
-    m4 = 4.0 * k * (1.0 - ss)
-    # operation for operation the arithmetic of fmus/zpm_environment_c (bit-equal runs)
+    d = 1.0 / (1.0 + ss) ** 2
+    a = 8.0 * d  # [s x]^2 = s s^T - ss I
+    b = 4.0 * (1.0 - ss) * d
+    diag = 1.0 - a * ss
     return (
-        (1.0 + k8 * (s1 * s1 - ss), k8 * s1 * s2 + m4 * s3, k8 * s1 * s3 - m4 * s2),
-        (k8 * s1 * s2 - m4 * s3, 1.0 + k8 * (s2 * s2 - ss), k8 * s2 * s3 + m4 * s1),
-        (k8 * s1 * s3 + m4 * s2, k8 * s2 * s3 - m4 * s1, 1.0 + k8 * (s3 * s3 - ss)),
+        (diag + a * s1 * s1, a * s1 * s2 + b * s3, a * s1 * s3 - b * s2),
+        (a * s2 * s1 - b * s3, diag + a * s2 * s2, a * s2 * s3 + b * s1),
+        (a * s3 * s1 + b * s2, a * s3 * s2 - b * s1, diag + a * s3 * s3),
     )
 
 

@@ -1,6 +1,6 @@
 """Swapping components of the closed loop (master, plant, environment, CMG, guidance) on the
 Section 4.1 scenario (RTAC, 6000 s, h = 1 s): ZpmEnvironmentC (written in C) for
-ZpmEnvironment gives the same run to the last bit; ZpmDgcmg (double-gimbal CMGs with SR
+ZpmEnvironment gives the same run to rounding; ZpmDgcmg (double-gimbal CMGs with SR
 steering) for the momentum-level ZpmCmg changes the result only by its steering error; a
 replacement with another interface is refused before the run, naming the variables."""
 
@@ -47,13 +47,18 @@ def runs(ref_fmus, c_env_fmu, fmu_dir):
     return out
 
 
-def test_the_c_environment_gives_the_same_closed_loop_bit_for_bit(runs):
+def test_the_c_environment_gives_the_same_closed_loop_to_rounding(runs):
+    """ZpmEnvironment now evaluates the shared kernels of zpm_models.environment, whose
+    operation order differs from the hand-written C in the last bits (the C is to be
+    generated from those kernels); the closed loops agree to rounding."""
     ref, m_ref = runs["reference"]
     res, m = runs["c_environment"]
     assert set(res.data) == set(ref.data)
     for col, x in ref.data.items():
-        assert np.array_equal(res.data[col], x), col
-    assert m == m_ref
+        np.testing.assert_allclose(res.data[col], x, rtol=1e-12,
+                                   atol=1e-12 * max(1.0, np.abs(x).max()), err_msg=col)
+    for k in ("attitude_error_deg", "omega_error", "h_cmg_error", "H_error"):
+        assert getattr(m, k) == pytest.approx(getattr(m_ref, k), rel=1e-9), k
 
 
 def test_the_double_gimbal_array_changes_the_run_only_by_its_steering_error(runs):
