@@ -209,10 +209,15 @@ class EnvironmentModel:
     def _modelled(self, C: Mat, t: float) -> Vec:
         return add(self._gg(C), aero_torque_kernel(C, t, self.params))
 
+    @staticmethod
+    def _C(sigma_BO: np.ndarray, C_BO: np.ndarray | None) -> Mat:
+        """``[BO]`` as rows: the given one, or that of ``sigma_BO``."""
+        return rows(dcm(sigma_BO) if C_BO is None else C_BO)
+
     def gravity_gradient_B(self, sigma_BO: np.ndarray, C_BO: np.ndarray | None = None
                            ) -> np.ndarray:
         """``tau_gg = 3 n^2 z x (J z)`` [Nm], body frame."""
-        return np.array(self._gg(rows(dcm(sigma_BO) if C_BO is None else C_BO)))
+        return np.array(self._gg(self._C(sigma_BO, C_BO)))
 
     def relative_wind_O(self, t: float) -> np.ndarray:
         """Velocity of the station relative to the air [m/s], orbit frame."""
@@ -221,13 +226,12 @@ class EnvironmentModel:
     def drag_force_B(self, sigma_BO: np.ndarray, t: float, C_BO: np.ndarray | None = None
                      ) -> np.ndarray:
         """Drag force [N] in body components."""
-        return np.array(self._drag(rows(dcm(sigma_BO) if C_BO is None else C_BO), t))
+        return np.array(self._drag(self._C(sigma_BO, C_BO), t))
 
     def aero_B(self, sigma_BO: np.ndarray, t: float, C_BO: np.ndarray | None = None
                ) -> np.ndarray:
         """Aerodynamic torque ``r_cp x F`` [Nm], body frame."""
-        C = rows(dcm(sigma_BO) if C_BO is None else C_BO)
-        return np.array(aero_torque_kernel(C, t, self.params))
+        return np.array(aero_torque_kernel(self._C(sigma_BO, C_BO), t, self.params))
 
     def disturbance_B(self, t: float) -> np.ndarray:
         """Eq. 33 disturbance [Nm], body frame."""
@@ -237,7 +241,7 @@ class EnvironmentModel:
     def modelled_B(self, sigma_BO: np.ndarray, t: float, C_BO: np.ndarray | None = None
                    ) -> np.ndarray:
         """Gravity gradient + aerodynamic torque: the model of planner and guidance."""
-        return np.array(self._modelled(rows(dcm(sigma_BO) if C_BO is None else C_BO), t))
+        return np.array(self._modelled(self._C(sigma_BO, C_BO), t))
 
     def total_B(self, sigma_BO: np.ndarray, t: float, C_BO: np.ndarray | None = None
                 ) -> np.ndarray:
