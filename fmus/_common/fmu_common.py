@@ -45,10 +45,12 @@ Messages are only delivered when the instance was created with ``loggingOn = fmi
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import sys
 import traceback
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, ClassVar, NamedTuple
 from xml.etree.ElementTree import Element, SubElement
@@ -58,9 +60,12 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 from pythonfmu.variables import Boolean, Integer, Real
 
-__all__ = ["UNITS", "Var", "ZpmSlave"]
+__all__ = ["MAX_SUBSTEPS", "UNITS", "StepRefusedError", "Var", "ZpmSlave"]
 
 INF = math.inf
+# Internal steps one doStep may take: bounds the time of one call (doStep(0, 1e12) with 1 s
+# internal steps is refused, not run for days). 1e5 RK4 steps take seconds in Python.
+MAX_SUBSTEPS = 100_000
 # Rewritten by the build to this FMU's private package name (e.g. "zpm_plant_models").
 MODELS_PACKAGE = "zpm_models"
 
@@ -96,6 +101,43 @@ class Var(NamedTuple):
     hi: float
     lo_open: bool
     depends: tuple[str, ...] | None  # outputs: names of the inputs they depend on directly
+
+
+class StepRefusedError(Exception):
+    """A doStep that is refused for a reason the message states (no traceback is logged)."""
+
+
+@functools.cache
+def _rk4_loop(n: int) -> Callable[..., tuple[float, ...]]:
+    """The sub-step loop of :meth:`ZpmSlave.rk4` for states of ``n`` floats, unrolled into
+    local variables: on a few floats, indexing and comprehensions cost more than the RK4
+    arithmetic itself in CPython 3.11. The arithmetic is that of the textbook loop."""
+    i = range(n)
+    y = ", ".join(f"y{j}" for j in i)
+
+    def stage(a: str, k: str) -> str:
+        return "(" + ", ".join(f"y{j} + {a} * {k}{j}" for j in i) + ",)"
+
+    src = "\n".join([
+        "def loop(f, y, nsub, dt, half, w, mode, after):",
+        f"    {y}, = y",
+        "    m = None",
+        "    for j in range(nsub):",
+        "        tc = j * dt",
+        "        if mode is not None:",
+        f"            m = mode(({y},))",
+        f"        {', '.join(f'a{j}' for j in i)}, = f(({y},), tc, m)",
+        f"        {', '.join(f'b{j}' for j in i)}, = f({stage('half', 'a')}, tc + half, m)",
+        f"        {', '.join(f'c{j}' for j in i)}, = f({stage('half', 'b')}, tc + half, m)",
+        f"        {', '.join(f'd{j}' for j in i)}, = f({stage('dt', 'c')}, tc + dt, m)",
+        *(f"        y{j} = y{j} + w * (a{j} + 2.0 * (b{j} + c{j}) + d{j})" for j in i),
+        "        if after is not None:",
+        f"            {y}, = after(({y},))",
+        f"    return ({y},)",
+    ])
+    scope: dict[str, Any] = {}
+    exec(compile(src, f"<rk4 loop, n = {n}>", "exec"), scope)
+    return scope["loop"]
 
 
 def _fmt(x: float) -> str:
@@ -295,6 +337,32 @@ class ZpmSlave(Fmi2Slave):
     def evaluate(self) -> None:
         """Recompute direct-feedthrough outputs from the current inputs (lazy, on get)."""
 
+    # ------------------------------------------------------------------ integration
+    @staticmethod
+    def rk4(f: Callable[[list[float], float, Any], Sequence[float]], y: Sequence[float],
+            h: float, dt_max: float, mode: Callable[[list[float]], Any] | None = None,
+            after: Callable[[list[float]], list[float]] | None = None) -> list[float]:
+        """``y`` after one communication step ``h`` of ``y' = f(y, c, m)``: classical RK4 in
+        ``ceil(h / dt_max)`` equal sub-steps (the common integrator of plant and CMG FMUs).
+
+        ``c`` is the time since the step start. ``m = mode(y)`` is decided at the start of
+        each sub-step and kept for its four stages (e.g. on the momentum envelope or not, as
+        an event-driven integrator would); ``after(y)`` maps the state after each sub-step
+        (shadow MRP set, projection onto the envelope). Raises :class:`StepRefusedError`, before
+        any work, if more than :data:`MAX_SUBSTEPS` sub-steps would be needed.
+        """
+        ratio = h / dt_max
+        if not ratio <= MAX_SUBSTEPS:
+            raise StepRefusedError(f"step_size = {h!r} s would need {ratio:.3g} internal steps "
+                                   f"of at most max_internal_step = {dt_max!r} s; at most "
+                                   f"{MAX_SUBSTEPS} are allowed per doStep: take smaller "
+                                   "communication steps or a larger max_internal_step")
+        nsub = max(1, math.ceil(ratio - 1e-9))
+        dt = h / nsub
+        half = 0.5 * dt
+        w = dt / 6.0
+        return list(_rk4_loop(len(y))(f, y, nsub, dt, half, w, mode, after))
+
     # ------------------------------------------------------------------ logging
     def error(self, key: str, msg: str) -> None:
         """Record and log an error; the next doStep returns fmi2Discard."""
@@ -483,6 +551,9 @@ class ZpmSlave(Fmi2Slave):
             return False
         try:
             self.step(current_time, step_size)
+        except StepRefusedError as exc:
+            self.log(f"doStep at t = {current_time!r} s refused: {exc}", Fmi2Status.error)
+            return False
         except Exception as exc:
             tb = traceback.format_exc(limit=4)
             self.log(f"doStep at t = {current_time!r} s failed: {exc!r}\n{tb}",
