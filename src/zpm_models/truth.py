@@ -260,6 +260,9 @@ def simulate_truth(case: Case, nominal: NominalLike,
                     loop.envelope = not loop.envelope
                 if 1 in fired or x[0:3] @ x[0:3] > 1.0:
                     x[0:3] = shadow(x[0:3])
+                    # The command is not shadow-invariant (Eq. 24-30 act on sigma): it
+                    # jumps here, so the envelope mode is decided again from the new state.
+                    loop.set_modes(t, x)
                 loop._key = None
         if t_break in wanted:
             recorded[t_break] = (x.copy(), loop.envelope)
