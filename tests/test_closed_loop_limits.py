@@ -16,33 +16,16 @@ import itertools
 
 import numpy as np
 import pytest
+from zpm_limit_case import H_MAX, HDOT_MAX, MISSION, TF, limit_case
 
 from cosim.master import Master
-from cosim.scenario import load_scenario
 from cosim.zpm_system import RECORD, zpm_system
 from zpm_models.frames import to_inertial
-from zpm_models.guidance import GuidanceController, Strategy
-from zpm_models.mrp import dcm, mrp_from_axis_angle, mrp_from_dcm, principal_angle_between
-from zpm_models.truth import Case, SolverSettings, simulate_truth
+from zpm_models.mrp import principal_angle_between
+from zpm_models.truth import SolverSettings, simulate_truth
 
 H = 0.1  # [s] communication step
 CMG_SUBSTEP = 0.01  # [s] the CMG meets the envelope within a sub-step: error ~ 50 Nm x dt
-TF = 60.0
-MISSION = load_scenario("4.1").mission.replace(tf=TF)
-H_MAX, HDOT_MAX = MISSION.cmg.h_max, MISSION.cmg.hdot_max
-
-
-def limit_case(nominal) -> Case:
-    n0 = nominal.sample(MISSION.t0)
-    e = np.array([1.0, 0.0, 0.0])
-    sigma0 = mrp_from_axis_angle(e, np.radians(178.0))
-    omega_err = 3e-3 * e
-    g = GuidanceController.from_mission(MISSION, nominal, Strategy.TRADITIONAL)
-    u0 = g.command(MISSION.t0, sigma0, n0.omega_BI_B + omega_err, n0.h_cmg_B).u_cmd_B
-    h0 = (H_MAX - 1500.0) * u0 / np.linalg.norm(u0)
-    return Case(MISSION, Strategy.TRADITIONAL,
-                attitude_error_BO=mrp_from_dcm(dcm(sigma0) @ dcm(n0.sigma_BO).T),
-                omega_error_B=omega_err, h_cmg_error_B=h0 - n0.h_cmg_B)
 
 
 @pytest.fixture(scope="module")

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from zpm_limit_case import MISSION, limit_case
 
 from cosim.scenario import load_scenario
 from zpm_models.guidance import Strategy
@@ -59,16 +60,33 @@ def test_rtac_with_negated_coupling_is_worse(nominal, runs_41):
     assert bad.h_cmg_error > 5 * runs_41[Strategy.RTAC].metrics.h_cmg_error
 
 
-def test_results_converge_as_tolerance_tightens(nominal):
-    case = SC.case(Strategy.RTAC)
-    final = {}
-    for rtol in (1e-6, 1e-8, 1e-10):
-        res = simulate_truth(case, nominal, SolverSettings(rtol=rtol, output_step=3000.0))
-        final[rtol] = res.series["h_cmg_B"][-1]
-    e6 = np.linalg.norm(final[1e-6] - final[1e-10])
-    e8 = np.linalg.norm(final[1e-8] - final[1e-10])
-    assert e8 < 1e-2, e8
-    assert e8 < e6 or e6 < 1e-3, (e6, e8)
+@pytest.fixture(scope="module")
+def limits_reference(nominal):
+    """The limit-riding case (envelope in and out, rate limit, shadow switch), default
+    settings: DOP853 at rtol 1e-9."""
+    return simulate_truth(limit_case(nominal), nominal, SolverSettings(output_step=1.0))
+
+
+@pytest.mark.parametrize("method", ["RK45", "Radau"])
+def test_other_integrators_converge_to_the_same_solution(nominal, limits_reference, method):
+    """Across the limiter's events the answer does not depend on the integrator: an explicit
+    5th-order and an implicit method agree with DOP853 (measured 4e-8 .. 1.4e-7 Nms),
+    while a 3rd-order one at a loose tolerance is visibly off (1e-3 Nms), so the comparison
+    can fail. Tolerance is no lever here: integrating knot to knot (0.5-4 s) and event to
+    event keeps every solver step short, the final state moves by < 1e-9 Nms from rtol
+    1e-4 to 1e-11."""
+    ref = limits_reference.series["x"][-1]
+
+    def final(method, rtol):
+        st = SolverSettings(method=method, rtol=rtol, atol_sigma=rtol * 1e-3,
+                            atol_omega=rtol * 1e-6, atol_h=rtol * 1e2, output_step=60.0)
+        return simulate_truth(limit_case(nominal), nominal, st).series["x"][-1]
+
+    x = final(method, 1e-10)
+    assert np.linalg.norm(x[6:9] - ref[6:9]) < 1e-5
+    assert np.linalg.norm(x[0:3] - ref[0:3]) < 1e-11
+    rough = final("RK23", 1e-3)
+    assert np.linalg.norm(rough[6:9] - ref[6:9]) > 1e-4
 
 
 def test_series_are_consistent(runs_41):
@@ -76,7 +94,24 @@ def test_series_are_consistent(runs_41):
     s = res.series
     assert s["sigma_BO"].shape == (res.t.size, 3)
     assert res.t[0] == 0.0 and res.t[-1] == 6000.0
-    # The delivered torque obeys the CMG rate limit everywhere.
-    gyro = np.cross(s["omega_BI_B"], s["h_cmg_B"])
-    assert np.all(np.linalg.norm(s["u_B"] - gyro, axis=1) <= SC.mission.cmg.hdot_max * 1.0001)
-    assert np.all(np.linalg.norm(s["h_cmg_B"], axis=1) <= SC.mission.cmg.h_max * 1.0001)
+    assert not s["rate_active"].any() and not s["envelope_active"].any()  # Sec. 4.1
+
+
+def test_recorded_limits_hold_where_the_loop_rides_them(limits_reference):
+    """Eq. 5-6 in the recorded series of a case that reaches both limits: |h_dot| is
+    hdot_max where the rate limit acts, never above; on the envelope nothing points out."""
+    s = limits_reference.series
+    env, rate = s["envelope_active"], s["rate_active"]
+    assert env.sum() >= 5 and rate.sum() >= 20
+    hdot = s["u_B"] - np.cross(s["omega_BI_B"], s["h_cmg_B"])
+    norm = np.linalg.norm(hdot, axis=1)
+    hdot_max, h_max = MISSION.cmg.hdot_max, MISSION.cmg.h_max
+    assert np.all(norm <= hdot_max * (1 + 1e-12))
+    np.testing.assert_allclose(norm[rate], hdot_max, rtol=1e-12)
+    h = s["h_cmg_B"]
+    np.testing.assert_allclose(np.linalg.norm(h[env], axis=1), h_max, rtol=1e-9)
+    radial = np.einsum("ij,ij->i", hdot[env], h[env]) / h_max
+    assert np.all(radial <= 1e-9 * hdot_max)
+    # and where the command asks less than the limit off the envelope, it is delivered
+    free = ~env & ~rate
+    np.testing.assert_allclose(s["u_B"][free], s["u_cmd_B"][free], rtol=1e-12)
