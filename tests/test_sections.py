@@ -1,0 +1,161 @@
+"""Sections 4.1-4.3 single runs co-simulated (1 s step) against the paper and the README.
+
+* Table 2 (4.1): every column against the paper's value (``scenarios/4.1.toml``) within the
+  tolerances of ``TABLE2_TOLERANCE``, stated in the README.
+* Section 4.2: the RTAC figures the paper's text gives, within ``SEC42_TOLERANCE``.
+* Section 4.3: only invariants (our numbers there are being revised): the co-simulation
+  agrees with the truth model, and the traditional error is what Eq. 12 predicts.
+* The README's own figures (Table 2 and the Section 4.2 sentence) against these fresh
+  runs, to within one unit of their last printed digit: they cannot go stale silently.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.run import CosimRunner
+from cosim.scenario import load_scenario
+from zpm_models.guidance import Strategy
+from zpm_models.metrics import TERMINAL_METRIC_NAMES
+from zpm_models.truth import simulate_truth
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+T, L, R = Strategy.TRADITIONAL, Strategy.LTAC, Strategy.RTAC
+
+# metric -> (lo, hi): ours / paper must lie in [lo, hi]. Traditional tracking follows the
+# nominal almost exactly here, so its attitude and rate errors need only stay below the
+# paper's; the momentum errors are Eq. 12's 4500 Nms.
+TABLE2_TOLERANCE = {
+    T: {"attitude_error_deg": (0.0, 1.0), "omega_error": (0.0, 1.0),
+        "h_cmg_error": (0.999, 1.001), "H_error": (0.999, 1.001)},
+    L: {"attitude_error_deg": (0.9, 1.1), "omega_error": (0.9, 1.1),
+        "h_cmg_error": (0.9, 1.1), "H_error": (0.9, 1.1)},
+    R: {"attitude_error_deg": (0.85, 1.15), "omega_error": (0.5, 2.0),
+        "h_cmg_error": (0.67, 1.5), "H_error": (0.9, 1.1)},
+}
+SEC42_TOLERANCE = {"attitude_error_deg": (0.9, 1.1), "h_cmg_error": (0.9, 1.1)}
+
+
+@pytest.fixture(scope="module")
+def runs(built_fmus, nominal):
+    """(scenario, strategy) -> CosimRun of 4.1 (all), 4.2 (RTAC) and 4.3 (all)."""
+    wanted = [("4.1", s) for s in Strategy] + [("4.2", R)] + [("4.3", s) for s in Strategy]
+    out = {}
+    with CosimRunner(built_fmus["zpm_plant"].parent, 1.0, nominal) as r:
+        for name, s in wanted:
+            out[name, s] = r.run(load_scenario(name).case(s), record=["cmg.h_cmg_B"],
+                                 record_every_s=6000.0)
+    return out
+
+
+@pytest.mark.parametrize("strategy", list(Strategy))
+def test_table2_against_the_paper(runs, strategy):
+    sc = load_scenario("4.1")
+    ours = runs["4.1", strategy].metrics.as_dict()
+    for metric, (lo, hi) in TABLE2_TOLERANCE[strategy].items():
+        ratio = ours[metric] / sc.paper_value(strategy, metric)
+        assert lo <= ratio <= hi, (metric, ours[metric], sc.paper_value(strategy, metric))
+
+
+def test_section42_rtac_against_the_paper(runs):
+    sc = load_scenario("4.2")
+    ours = runs["4.2", R].metrics.as_dict()
+    for metric, (lo, hi) in SEC42_TOLERANCE.items():
+        ratio = ours[metric] / sc.paper_value(R, metric)
+        assert lo <= ratio <= hi, (metric, ours[metric], sc.paper_value(R, metric))
+    # the unmodelled torque is what is left: far above Section 4.1's RTAC error
+    assert ours["h_cmg_error"] > 30 * runs["4.1", R].metrics.h_cmg_error
+
+
+@pytest.fixture(scope="module")
+def truth_43(nominal):
+    sc = load_scenario("4.3")
+    return {s: simulate_truth(sc.case(s), nominal) for s in Strategy}
+
+
+@pytest.mark.parametrize("strategy", list(Strategy))
+def test_section43_cosim_agrees_with_the_truth_model(runs, truth_43, strategy):
+    """Invariant, whatever 4.3's numbers are: the FMUs reproduce the monolithic model."""
+    h_c = runs["4.3", strategy].result.vector("cmg", "h_cmg_B")[-1]
+    h_t = truth_43[strategy].series["h_cmg_B"][-1]
+    assert np.linalg.norm(h_c - h_t) < 1.0
+    m_c, m_t = runs["4.3", strategy].metrics, truth_43[strategy].metrics
+    assert abs(m_c.H_error - m_t.H_error) < 1.0
+    assert abs(m_c.attitude_error_deg - m_t.attitude_error_deg) < 1e-3
+
+
+def test_section43_traditional_error_is_what_the_extra_inertia_carries(runs, nominal):
+    """Traditional tracking follows the nominal motion, so with J_true = 1.1 J the CMGs end
+    off by what the extra 0.1 J takes (inertial frame, dH_I/dt = tau_env_I): minus its body
+    momentum change 0.1 Delta(J omega), plus its extra gravity-gradient impulse 0.1 int
+    tau_gg (tau_gg is linear in J, the aerodynamic torque is not)."""
+    from zpm_models.environment import EnvironmentModel
+    from zpm_models.frames import to_inertial
+
+    m = load_scenario("4.3").mission
+    n = m.orbit_rate
+    env = EnvironmentModel.from_mission(m)
+    ts = np.linspace(m.t0, m.tf, 6001)
+    gg_I = np.array([to_inertial(env.parts_B(s.sigma_BO, t)["gg"], s.sigma_BO, t, n)
+                     for t in ts for s in [nominal.sample(t)]])
+    impulse = np.sum(0.5 * (gg_I[1:] + gg_I[:-1]) * np.diff(ts)[:, None], axis=0)
+    n0, nf = nominal.sample(m.t0), nominal.sample(m.tf)
+    J = m.inertia_B
+    dL = (to_inertial(J @ nf.omega_BI_B, nf.sigma_BO, m.tf, n)
+          - to_inertial(J @ n0.omega_BI_B, n0.sigma_BO, m.t0, n))
+    expect = np.linalg.norm(0.1 * (impulse - dL))
+    assert runs["4.3", T].metrics.h_cmg_error == pytest.approx(expect, rel=1e-3)
+
+
+# ---------------------------------------------------------------- README figures
+def _readme_table2() -> dict[Strategy, dict[str, str]]:
+    names = {"Traditional tracking": T, "Robust tracking, LTAC": L, "Robust tracking, RTAC": R}
+    out = {}
+    for line in README.read_text().splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if cells and cells[0] in names:
+            out[names[cells[0]]] = {m: c.split()[0]
+                                    for m, c in zip(TERMINAL_METRIC_NAMES, cells[1:],
+                                                    strict=True)}
+    return out
+
+
+def _within_last_digit(printed: str, value: float) -> bool:
+    """``printed`` (e.g. "0.0022", "2.4e-04", "4500") is ``value`` to within one unit of
+    its last significant digit."""
+    mantissa, _, exp = printed.lower().partition("e")
+    decimals = len(mantissa.partition(".")[2])
+    unit = 10.0 ** (-decimals + (int(exp) if exp else 0))
+    if not exp and "." not in mantissa:  # an integer: its trailing zeros are not digits
+        unit = 10.0 ** (len(mantissa) - len(mantissa.rstrip("0")))
+    return abs(float(printed) - value) <= unit
+
+
+def test_readme_table2_is_what_runs(runs):
+    table = _readme_table2()
+    assert set(table) == set(Strategy)
+    for s, cells in table.items():
+        ours = runs["4.1", s].metrics.as_dict()
+        for metric, printed in cells.items():
+            assert _within_last_digit(printed, ours[metric]), (s, metric, printed, ours[metric])
+
+
+def test_readme_section42_sentence_is_what_runs(runs):
+    text = " ".join(README.read_text().split())
+    m = re.search(r"Section 4\.2 \(disturbance 4 Nm\): RTAC ends ([\d.]+) deg and ([\d.]+) "
+                  r"Nms off", text)
+    assert m, "README: the Section 4.2 sentence moved; update this test with it"
+    ours = runs["4.2", R].metrics
+    assert _within_last_digit(m.group(1), ours.attitude_error_deg)
+    assert _within_last_digit(m.group(2), ours.h_cmg_error)
+
+
+def test_last_digit_check():
+    assert _within_last_digit("0.0022", 0.00215) and not _within_last_digit("0.0022", 0.0025)
+    assert _within_last_digit("2.4e-04", 2.36e-4) and not _within_last_digit("2.4e-04", 2.2e-4)
+    assert _within_last_digit("4500", 4499.97) and not _within_last_digit("4500", 4700.0)
+    assert _within_last_digit("254", 253.7) and not _within_last_digit("254", 255.5)
