@@ -11,7 +11,11 @@ import argparse
 import sys
 from pathlib import Path
 
+from zpm_models.planner import PlannerSettings
+
 NAME = "plan"
+PLAN_DEFAULTS = PlannerSettings()
+MAX_WALL_TIME = 120.0  # [s] of each IPOPT solve
 HELP = "plan the momentum-optimal nominal trajectory (CasADi/IPOPT) and write its data file"
 
 
@@ -23,6 +27,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--intervals", type=int, default=None,
                    help="collocation intervals between the end windows")
     p.add_argument("--degree", type=int, default=None, help="Radau collocation degree")
+    p.add_argument("--control-weight", type=float, default=None, metavar="W",
+                   help="weight of the control regularisation int |hdot/hdot_plan|^2 "
+                   f"(default {PLAN_DEFAULTS.control_weight:g}; >= 0)")
+    p.add_argument("--max-wall-time", type=float, default=MAX_WALL_TIME, metavar="SECONDS",
+                   help="stop IPOPT after this wall time with an error (default "
+                   f"{MAX_WALL_TIME:g} s; a normal plan takes seconds, an infeasible mission "
+                   "can take IPOPT many minutes to prove)")
     p.add_argument("--output", "-o", metavar="PATH",
                    help="data file to write; default: the shipped nominal_v1.npz (only for the "
                    "default settings and the paper's mission)")
@@ -43,6 +54,11 @@ def run(args: argparse.Namespace) -> int:
         changes["n_intervals"] = args.intervals
     if args.degree is not None:
         changes["degree"] = args.degree
+    if args.control_weight is not None:
+        changes["control_weight"] = args.control_weight
+    if not args.max_wall_time > 0:
+        raise ValueError(f"max_wall_time: --max-wall-time must be > 0 s, got "
+                         f"{args.max_wall_time!r}")
     settings = PlannerSettings(**changes)
     shipped = args.output is None and not args.no_write
     if shipped and (settings != PlannerSettings()
@@ -52,7 +68,8 @@ def run(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 2
     try:
-        result = plan(mission, settings, verbose=args.verbose, progress=not args.quiet)
+        result = plan(mission, settings, verbose=args.verbose, progress=not args.quiet,
+                      max_wall_time=args.max_wall_time)
     except PlannerError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1

@@ -196,14 +196,21 @@ class PlannerSettings:
         return dataclasses.asdict(self)
 
 
-def _ipopt_options(settings: PlannerSettings, verbose: bool) -> dict[str, Any]:
-    """Fixed IPOPT options: deterministic (MUMPS, exact Hessian, no randomness)."""
+def _ipopt_options(settings: PlannerSettings, verbose: bool,
+                   max_wall_time: float | None = None) -> dict[str, Any]:
+    """Fixed IPOPT options: deterministic (MUMPS, exact Hessian, no randomness).
+
+    ``max_wall_time`` [s] overrides ``settings.max_wall_time`` for one call (a budget, not a
+    setting of the plan: a converged solution does not depend on it)."""
+    if max_wall_time is not None and not max_wall_time > 0.0:
+        raise ValueError(f"max_wall_time: must be > 0 s, got {max_wall_time!r}")
     return {
         "ipopt.tol": settings.tol,
         "ipopt.constr_viol_tol": 1e-10,
         "ipopt.acceptable_iter": 0,  # never stop on the 'acceptable' criterion
         "ipopt.max_iter": int(settings.max_iter),
-        "ipopt.max_wall_time": float(settings.max_wall_time),
+        "ipopt.max_wall_time": float(settings.max_wall_time if max_wall_time is None
+                                     else max_wall_time),
         "ipopt.mu_strategy": "adaptive",
         "ipopt.linear_solver": "mumps",
         "ipopt.hessian_approximation": "exact",
@@ -423,8 +430,8 @@ def _initial_guess(mission: MissionData, tau: np.ndarray) -> np.ndarray:
 def solve_ocp(mission: MissionData, settings: PlannerSettings | None = None, *,
               n_intervals: int = 40, uniform: bool = False,
               guess: OCPSolution | None = None, verbose: bool = False,
-              on_iteration: Callable[[int, float, float], None] | None = None
-              ) -> OCPSolution:
+              on_iteration: Callable[[int, float, float], None] | None = None,
+              max_wall_time: float | None = None) -> OCPSolution:
     """Solve the momentum-optimal OCP by Radau collocation with IPOPT.
 
     Parameters
@@ -442,6 +449,8 @@ def solve_ocp(mission: MissionData, settings: PlannerSettings | None = None, *,
     on_iteration:
         Called after every IPOPT iteration with (iteration, objective, max constraint
         violation); used for the progress display.
+    max_wall_time:
+        Wall-clock budget [s] of this solve instead of ``settings.max_wall_time``.
 
     Raises
     ------
@@ -570,7 +579,7 @@ def solve_ocp(mission: MissionData, settings: PlannerSettings | None = None, *,
         x_init.append([float(np.max(np.sum(zg[6:9] ** 2, axis=0)))])
 
     nlp = {"x": ca.vertcat(*xs), "f": obj, "g": ca.vertcat(*g)}
-    opts = _ipopt_options(settings, verbose)
+    opts = _ipopt_options(settings, verbose, max_wall_time)
     lbg_all, ubg_all = np.concatenate(lbg), np.concatenate(ubg)
     callback = None
     if on_iteration is not None:
@@ -591,7 +600,9 @@ def solve_ocp(mission: MissionData, settings: PlannerSettings | None = None, *,
             "Infeasible_Problem_Detected": "the boundary values of Table 1 cannot be joined "
             "under the limits |h_c| <= h_max and |hdot| <= plan_rate_factor * hdot_max",
             "Maximum_Iterations_Exceeded": "no convergence within max_iter iterations",
-            "Maximum_WallTime_Exceeded": "no convergence within max_wall_time seconds",
+            "Maximum_WallTime_Exceeded": "no convergence within max_wall_time = "
+            f"{opts['ipopt.max_wall_time']:g} s: the limits may not allow the maneuver "
+            "(IPOPT is slow to prove it), or give it more time ('zpm plan --max-wall-time')",
             "Restoration_Failed": "IPOPT could not find a feasible point",
         }.get(status, "see IPOPT's output with --verbose")
         raise PlannerError(f"trajectory planning failed: IPOPT returned {status} "
@@ -763,7 +774,8 @@ def _summary(mission: MissionData, a: dict[str, np.ndarray]) -> dict[str, float]
 
 def plan(mission: MissionData | None = None, settings: PlannerSettings | None = None, *,
          verbose: bool = False, progress: bool = False,
-         on_phase: Callable[[str], None] | None = None) -> PlanResult:
+         on_phase: Callable[[str], None] | None = None,
+         max_wall_time: float | None = None) -> PlanResult:
     """Plan the nominal ZPM trajectory and build the dense reference data.
 
     Parameters
@@ -778,6 +790,9 @@ def plan(mission: MissionData | None = None, settings: PlannerSettings | None = 
         Show a rich progress display of the phases.
     on_phase:
         Optional callback receiving the name of each phase as it starts.
+    max_wall_time:
+        Wall-clock budget [s] of each IPOPT solve, instead of ``settings.max_wall_time``
+        (not recorded: it does not change a converged plan).
 
     Raises
     ------
@@ -822,7 +837,7 @@ def plan(mission: MissionData | None = None, settings: PlannerSettings | None = 
             tic = time.perf_counter()
             phase(f"coarse solve ({settings.warm_start_intervals} intervals)")
             guess = solve_ocp(mission, settings, n_intervals=settings.warm_start_intervals,
-                              uniform=True, verbose=verbose)
+                              uniform=True, verbose=verbose, max_wall_time=max_wall_time)
             done("coarse", tic, f"({guess.iterations} iterations)")
         tic = time.perf_counter()
         phase(f"solving OCP (Radau {settings.degree}, objective {settings.objective})")
@@ -835,7 +850,8 @@ def plan(mission: MissionData | None = None, settings: PlannerSettings | None = 
                           f"constraint violation {viol:.1e}")
 
         sol = solve_ocp(mission, settings, guess=guess, verbose=verbose,
-                        on_iteration=on_iteration if st is not None else None)
+                        on_iteration=on_iteration if st is not None else None,
+                        max_wall_time=max_wall_time)
         done("solve", tic, f"({sol.iterations} iterations, {sol.status})")
         tic = time.perf_counter()
         phase("building the dense reference")
