@@ -47,7 +47,8 @@ def runs(built_fmus, nominal):
     out = {}
     with CosimRunner(built_fmus["zpm_plant"].parent, 1.0, nominal) as r:
         for name, s in wanted:
-            out[name, s] = r.run(load_scenario(name).case(s), record=["cmg.h_cmg_B"],
+            out[name, s] = r.run(load_scenario(name).case(s),
+                                 record=["cmg.h_cmg_B", "plant.sigma_BO"],
                                  record_every_s=6000.0)
     return out
 
@@ -159,3 +160,30 @@ def test_last_digit_check():
     assert _within_last_digit("2.4e-04", 2.36e-4) and not _within_last_digit("2.4e-04", 2.2e-4)
     assert _within_last_digit("4500", 4499.97) and not _within_last_digit("4500", 4700.0)
     assert _within_last_digit("254", 253.7) and not _within_last_digit("254", 255.5)
+
+
+
+def test_docs_cosim_vs_truth_figures_are_what_runs(runs, truth_41):
+    """README ("agrees within 0.16 Nms and the attitude within 2.5e-4 deg") and the w_u = 0.1
+    row of docs/planner.md (trad. / LTAC / RTAC in Nms) against fresh 4.1 runs."""
+    from zpm_models.mrp import principal_angle_between
+
+    dh, att = {}, {}
+    for s in Strategy:
+        x = truth_41[s].series["x"][-1]
+        dh[s] = np.linalg.norm(runs["4.1", s].result.vector("cmg", "h_cmg_B")[-1] - x[6:9])
+        att[s] = np.degrees(principal_angle_between(
+            runs["4.1", s].result.vector("plant", "sigma_BO")[-1], x[0:3]))
+    text = " ".join(README.read_text().split())
+    m = re.search(r"the terminal CMG momentum agrees within ([\d.]+) Nms and the attitude "
+                  r"within ([\d.e-]+) deg at a 1 s step", text)
+    assert m, "README: the co-simulation accuracy sentence moved; update this test with it"
+    bound_h, bound_att = float(m.group(1)), float(m.group(2))
+    assert 0.8 * bound_h < max(dh.values()) <= bound_h, dh
+    assert 0.8 * bound_att < max(att.values()) <= bound_att, att
+    planner = (Path(__file__).resolve().parents[1] / "docs" / "planner.md").read_text()
+    row = re.search(r"^\| \*\*0\.1\*\* \|.*\| ([\d.]+) / ([\d.]+) / ([\d.]+) Nms \|$",
+                    planner, flags=re.M)
+    assert row, "docs/planner.md: the w_u = 0.1 row moved; update this test with it"
+    for s, printed in zip((T, L, R), row.groups(), strict=True):
+        assert _within_last_digit(printed, dh[s]), (s, printed, dh[s])
