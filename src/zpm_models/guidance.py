@@ -295,7 +295,9 @@ class GuidanceController:
         1998): with ``x + i h x_dot`` for ``t`` and the state, ``Im u / h`` is the
         directional derivative to round-off and ``Re u`` is the command (its error is
         O(h^2) with ``h = 1e-20``). The law is written to stay analytic for this (no
-        ``abs``, norms as ``sqrt(v @ v)``, see tests/test_guidance_rate.py).
+        ``abs``, norms as ``sqrt(v @ v)``; tested by
+        ``test_command_and_rate_is_the_command_and_its_exact_derivative`` in
+        tests/test_guidance.py).
         """
         hc = _COMPLEX_STEP
 
