@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import json
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,14 +18,8 @@ from cosim.cli import main
 from cosim.scenario import load_scenario
 from zpm_models.mission import MissionData, paper_mission
 
-SHORT = """name = "short"
-title = "Section 4.1, first 300 s"
-strategies = ["traditional", "rtac"]
-[mission]
-tf = 300.0
-[initial_error]
-h_cmg_B = [4500.0, 0.0, 0.0]
-"""
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+SHORT = (SCENARIOS / "4.1.toml").read_text() + "\n[mission]\ntf = 300.0  # first 300 s\n"
 
 
 @pytest.fixture

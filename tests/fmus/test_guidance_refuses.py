@@ -20,11 +20,7 @@ def _do_step(inst, t, h):
     ("J_ctrl_B[1,2]", 4e7),  # symmetric but not positive definite with the diagonal
 ])
 def test_bad_guidance_parameter_discards_the_step(make_slave, name, value):
-    g = make_slave("zpm_guidance")
-    g.fmu.setupExperiment(startTime=0.0)
-    g.fmu.enterInitializationMode()
-    g.set(name, value)
-    g.fmu.exitInitializationMode()
+    g = make_slave("zpm_guidance").init(**{name: value})
     before = g.get("u_cmd_B")
     for _ in range(2):  # refused again, not once
         assert _do_step(g, 0.0, 1.0) == FMI2_DISCARD
