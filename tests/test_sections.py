@@ -75,12 +75,13 @@ def test_section42_rtac_against_the_paper(runs):
 @pytest.fixture(scope="module")
 def truth_43(nominal):
     sc = load_scenario("4.3")
-    return {s: simulate_truth(sc.case(s), nominal) for s in Strategy}
+    return {s: simulate_truth(sc.case(s), nominal) for s in (L, R)}
 
 
-@pytest.mark.parametrize("strategy", list(Strategy))
+@pytest.mark.parametrize("strategy", [L, R])
 def test_section43_cosim_agrees_with_the_truth_model(runs, truth_43, strategy):
-    """Invariant, whatever 4.3's numbers are: the FMUs reproduce the monolithic model."""
+    """Invariant, whatever 4.3's numbers are: the FMUs reproduce the monolithic model
+    (LTAC and RTAC; traditional tracking is checked against a closed form below)."""
     h_c = runs["4.3", strategy].result.vector("cmg", "h_cmg_B")[-1]
     h_t = truth_43[strategy].series["h_cmg_B"][-1]
     assert np.linalg.norm(h_c - h_t) < 1.0
