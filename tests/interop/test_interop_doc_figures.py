@@ -1,6 +1,6 @@
 """docs/interop.md's closed-loop figures of the double-gimbal swap, against a fresh run.
 
-Slow (two 6000 s co-simulations): run with ``pytest -m slow``. Bounds printed in the doc
+Two 6000 s co-simulations (about 5 s on an idle machine). Bounds printed in the doc
 ("below X", "within X") must hold and be tight (the measured value above X / 2); values
 printed as such must match to one unit of their last digit.
 """
@@ -11,7 +11,6 @@ import re
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from cosim.master import Master
 from cosim.scenario import load_scenario
@@ -30,7 +29,6 @@ def _within_last_digit(printed: str, value: float) -> bool:
     return abs(float(printed) - value) <= unit
 
 
-@pytest.mark.slow
 def test_double_gimbal_closed_loop_figures(fmu_dir, ref_fmus):
     nom = load_default_nominal()
     case = load_scenario("4.1").case(Strategy.RTAC)
