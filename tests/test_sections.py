@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from zpm_doc_numbers import within_last_digit
 
 from cosim.run import CosimRunner
 from cosim.scenario import load_scenario
@@ -126,24 +127,13 @@ def _readme_table2() -> dict[Strategy, dict[str, str]]:
     return out
 
 
-def _within_last_digit(printed: str, value: float) -> bool:
-    """``printed`` (e.g. "0.0022", "2.4e-04", "4500") is ``value`` to within one unit of
-    its last significant digit."""
-    mantissa, _, exp = printed.lower().partition("e")
-    decimals = len(mantissa.partition(".")[2])
-    unit = 10.0 ** (-decimals + (int(exp) if exp else 0))
-    if not exp and "." not in mantissa:  # an integer: its trailing zeros are not digits
-        unit = 10.0 ** (len(mantissa) - len(mantissa.rstrip("0")))
-    return abs(float(printed) - value) <= unit
-
-
 def test_readme_table2_is_what_runs(runs):
     table = _readme_table2()
     assert set(table) == set(Strategy)
     for s, cells in table.items():
         ours = runs["4.1", s].metrics.as_dict()
         for metric, printed in cells.items():
-            assert _within_last_digit(printed, ours[metric]), (s, metric, printed, ours[metric])
+            assert within_last_digit(printed, ours[metric]), (s, metric, printed, ours[metric])
 
 
 def test_readme_section42_sentence_is_what_runs(runs):
@@ -152,15 +142,15 @@ def test_readme_section42_sentence_is_what_runs(runs):
                   r"Nms off", text)
     assert m, "README: the Section 4.2 sentence moved; update this test with it"
     ours = runs["4.2", R].metrics
-    assert _within_last_digit(m.group(1), ours.attitude_error_deg)
-    assert _within_last_digit(m.group(2), ours.h_cmg_error)
+    assert within_last_digit(m.group(1), ours.attitude_error_deg)
+    assert within_last_digit(m.group(2), ours.h_cmg_error)
 
 
 def test_last_digit_check():
-    assert _within_last_digit("0.0022", 0.00215) and not _within_last_digit("0.0022", 0.0025)
-    assert _within_last_digit("2.4e-04", 2.36e-4) and not _within_last_digit("2.4e-04", 2.2e-4)
-    assert _within_last_digit("4500", 4499.97) and not _within_last_digit("4500", 4700.0)
-    assert _within_last_digit("254", 253.7) and not _within_last_digit("254", 255.5)
+    assert within_last_digit("0.0022", 0.00215) and not within_last_digit("0.0022", 0.0025)
+    assert within_last_digit("2.4e-04", 2.36e-4) and not within_last_digit("2.4e-04", 2.2e-4)
+    assert within_last_digit("4500", 4499.97) and not within_last_digit("4500", 4700.0)
+    assert within_last_digit("254", 253.7) and not within_last_digit("254", 255.5)
 
 
 
@@ -187,4 +177,4 @@ def test_docs_cosim_vs_truth_figures_are_what_runs(runs, truth_41):
                     planner, flags=re.M)
     assert row, "docs/planner.md: the w_u = 0.1 row moved; update this test with it"
     for s, printed in zip((T, L, R), row.groups(), strict=True):
-        assert _within_last_digit(printed, dh[s]), (s, printed, dh[s])
+        assert within_last_digit(printed, dh[s]), (s, printed, dh[s])

@@ -11,6 +11,7 @@ import re
 from pathlib import Path
 
 import numpy as np
+from zpm_doc_numbers import within_last_digit
 
 from cosim.master import Master
 from cosim.scenario import load_scenario
@@ -21,12 +22,6 @@ from zpm_models.truth import Strategy
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "interop.md"
 NUM = r"([\d.]+(?:e-?\d+)?)"
-
-
-def _within_last_digit(printed: str, value: float) -> bool:
-    mantissa, _, exp = printed.lower().partition("e")
-    unit = 10.0 ** (-len(mantissa.partition(".")[2]) + (int(exp) if exp else 0))
-    return abs(float(printed) - value) <= unit
 
 
 def test_double_gimbal_closed_loop_figures(fmu_dir, ref_fmus):
@@ -60,8 +55,8 @@ def test_double_gimbal_closed_loop_figures(fmu_dir, ref_fmus):
     b_steer, b_m, b_dh, b_ds, att, d_att, h_dg, h_ref = f.groups()
     for bound, value in ((b_steer, steer), (b_dh, dh), (b_ds, ds)):
         assert float(bound) / 2 < value <= float(bound), (bound, value)
-    assert _within_last_digit(d_att, abs(m_dg.attitude_error_deg - m_ref.attitude_error_deg))
+    assert within_last_digit(d_att, abs(m_dg.attitude_error_deg - m_ref.attitude_error_deg))
     assert float(b_m) <= m_min < float(b_m) + 0.05
-    assert _within_last_digit(att, m_dg.attitude_error_deg)
-    assert _within_last_digit(h_dg, m_dg.h_cmg_error)
-    assert _within_last_digit(h_ref, m_ref.h_cmg_error)
+    assert within_last_digit(att, m_dg.attitude_error_deg)
+    assert within_last_digit(h_dg, m_dg.h_cmg_error)
+    assert within_last_digit(h_ref, m_ref.h_cmg_error)
