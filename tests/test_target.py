@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from zpm_models.case import Case
 from zpm_models.environment import EnvironmentModel
 from zpm_models.frames import omega_OI_O
 from zpm_models.guidance import GuidanceController, Strategy
@@ -21,7 +22,7 @@ from zpm_models.target import (
     momentum_target_basis,
     terminal_momentum_O,
 )
-from zpm_models.truth import Case, simulate_truth
+from zpm_models.truth import simulate_truth
 
 
 @pytest.fixture(scope="module")

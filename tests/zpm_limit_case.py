@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 
 from cosim.scenario import load_scenario
+from zpm_models.case import Case
 from zpm_models.guidance import GuidanceController, Strategy
 from zpm_models.mrp import dcm, mrp_from_axis_angle, mrp_from_dcm
-from zpm_models.truth import Case
 
 TF = 60.0  # [s]
 MISSION = load_scenario("4.1").mission.replace(tf=TF)
