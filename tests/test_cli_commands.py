@@ -82,8 +82,12 @@ def test_run_with_plot_and_step(tmp_path, fmus_here, capsys):
     assert all((out / p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
 
 
-def test_run_rejects_a_bad_step(tmp_path, fmus_here):
-    assert main(["run", "4.1", "--step", "-1", "--out", str(tmp_path)]) == 2
+def test_run_rejects_a_bad_step(tmp_path, fmus_here, capsys):
+    with pytest.raises(SystemExit) as exc:  # argparse refuses it, naming the option
+        main(["run", "4.1", "--step", "-1", "--out", str(tmp_path)])
+    assert exc.value.code == 2
+    assert "--step" in capsys.readouterr().err
+    assert not (tmp_path / "4.1").exists()
 
 
 def test_export_ssp(tmp_path, fmus_here, capsys):
