@@ -23,14 +23,20 @@ from zpm_models.mission import MissionData, MissionDataError
 from zpm_models.mrp import mrp_from_axis_angle
 from zpm_models.truth import Case
 
-__all__ = ["MAX_SAMPLES", "SCENARIO_DIR", "Dispersion", "Scenario", "ScenarioError",
-           "list_scenarios", "load_scenario"]
+__all__ = ["MAX_SAMPLES", "PRINCIPAL_MOMENT_DRAWS", "SCENARIO_DIR", "Dispersion", "Scenario",
+           "ScenarioError", "list_scenarios", "load_scenario"]
 
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 
 #: Upper bound of ``dispersion.samples`` and ``zpm mc --samples`` (per strategy): 10^6
 #: co-simulated maneuvers are about a week on two cores; more is a typo.
 MAX_SAMPLES = 1_000_000
+
+#: How ``dispersion.principal_moment_scale`` draws the principal moments (Table 5, "the
+#: principle moment of inertia falls into a uniform distribution ranging from 95% to 105%"):
+#: ``common``, one factor for all three (``k J``); ``independent``, one factor per principal
+#: moment (eigenvalue, axes kept). docs/conventions.md, "Table 5: which dispersion".
+PRINCIPAL_MOMENT_DRAWS = ("common", "independent")
 
 #: A scenario ``name`` becomes an output folder (``results/<name>``): one plain path
 #: component, no separators, no ``..``.
@@ -82,6 +88,7 @@ class Dispersion:
     omega_error_n: float = 0.0
     h_cmg_error: float = 0.0
     principal_moment_scale: tuple[float, float] | None = None
+    principal_moment_draw: str = "independent"  # one of PRINCIPAL_MOMENT_DRAWS
 
 
 @dataclass(frozen=True)
@@ -122,7 +129,12 @@ class Scenario:
         dh = _random_unit(rng) * d.h_cmg_error
         scale = np.ones(3)
         if d.principal_moment_scale is not None:
-            scale = rng.uniform(*d.principal_moment_scale, size=3)
+            # Last draw of the sample: the choice leaves the state errors' draws unchanged,
+            # and "common" takes the first of the three "independent" factors.
+            if d.principal_moment_draw == "common":
+                scale = np.full(3, rng.uniform(*d.principal_moment_scale))
+            else:
+                scale = rng.uniform(*d.principal_moment_scale, size=3)
         J_true = self.mission.with_inertia_scale(scale).inertia_B * self.inertia_scale
         params = {"index": index, "attitude_error_BO": att.tolist(), "omega_error_B": dw.tolist(),
                   "h_cmg_error_B": dh.tolist(), "principal_moment_scale": scale.tolist()}
@@ -191,7 +203,7 @@ class Scenario:
             dd = data["dispersion"]
             _check_keys(f"{source}: dispersion", dd,
                         {"samples", "seed", "attitude_error_deg", "omega_error_n",
-                         "h_cmg_error", "principal_moment_scale"})
+                         "h_cmg_error", "principal_moment_scale", "principal_moment_draw"})
             pms = dd.get("principal_moment_scale")
             if pms is not None:
                 if (not isinstance(pms, list) or len(pms) != 2
@@ -199,6 +211,10 @@ class Scenario:
                     raise ScenarioError(f"{source}: dispersion.principal_moment_scale must be "
                                         f"[lo, hi] with 0 < lo <= hi < 10, got {pms!r}")
                 pms = (float(pms[0]), float(pms[1]))
+            draw = dd.get("principal_moment_draw", "independent")
+            if draw not in PRINCIPAL_MOMENT_DRAWS:
+                raise ScenarioError(f"{source}: dispersion.principal_moment_draw must be one of "
+                                    f"{list(PRINCIPAL_MOMENT_DRAWS)}, got {draw!r}")
             samples = dd.get("samples", 100)
             seed = dd.get("seed", 0)
             if isinstance(samples, bool) or not isinstance(samples, int) or \
@@ -215,7 +231,7 @@ class Scenario:
                                    dd.get("omega_error_n", 0.0), 0.0, 10.0),
                 h_cmg_error=_num(f"{source}: dispersion.h_cmg_error",
                                  dd.get("h_cmg_error", 0.0), 0.0, mission.cmg.h_max),
-                principal_moment_scale=pms)
+                principal_moment_scale=pms, principal_moment_draw=draw)
 
         paper = data.get("paper", {})
         _check_keys(f"{source}: paper", paper, {s.value for s in Strategy})
