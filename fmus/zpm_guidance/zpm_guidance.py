@@ -22,7 +22,7 @@ from typing import Any, ClassVar
 import numpy as np
 from fmu_common import ZpmSlave
 
-from zpm_models.dynamics import sigma_dot
+from zpm_models.dynamics import sigma_dot_kernel
 from zpm_models.guidance import GuidanceController, Strategy
 from zpm_models.interfaces import GUIDANCE
 from zpm_models.mission import GuidanceGains
@@ -65,25 +65,28 @@ class ZpmGuidance(ZpmSlave):
             return
         v = self._v
         t = self._time
-        s = np.array(v[self.vr_sigma:self.vr_sigma + 3])
-        w = np.array(v[self.vr_omega:self.vr_omega + 3])
-        h = np.array(v[self.vr_h:self.vr_h + 3])
+        s = (v[self.vr_sigma], v[self.vr_sigma + 1], v[self.vr_sigma + 2])
+        w = (v[self.vr_omega], v[self.vr_omega + 1], v[self.vr_omega + 2])
+        h = (v[self.vr_h], v[self.vr_h + 1], v[self.vr_h + 2])
         try:
-            out, u_dot = ctrl.command_and_rate(
-                t, s, w, h, sigma_dot(s, w, _M.orbit_rate),
-                np.array(v[self.vr_wd:self.vr_wd + 3]), np.array(v[self.vr_hd:self.vr_hd + 3]))
+            u, u_dot, dH, adj, nom = ctrl.rate_kernel(
+                t, s, w, h, sigma_dot_kernel(s, w, _M.orbit_rate),
+                v[self.vr_wd:self.vr_wd + 3], v[self.vr_hd:self.vr_hd + 3])
         except (FloatingPointError, ValueError, ZeroDivisionError) as exc:
             self.error("outputs", f"guidance not finite at t = {t!r} s for sigma_BO = "
-                                  f"{s.tolist()}, omega_BI_B = {w.tolist()}, h_cmg_B = "
-                                  f"{h.tolist()}: {exc}")
+                                  f"{list(s)}, omega_BI_B = {list(w)}, h_cmg_B = "
+                                  f"{list(h)}: {exc}")
             return
-        if not np.all(np.isfinite(u_dot)):
+        chk = u_dot[0] + u_dot[1] + u_dot[2]
+        if chk - chk != 0.0:  # NaN or inf
             self.error("outputs", f"u_cmd_dot_B not finite at t = {t!r} s")
             return
         self._errors.pop("outputs", None)
-        nom = out.nominal  # sampled once per evaluation (hot path)
-        for vr, vec in ((self.vr_u, out.u_cmd_B), (self.vr_ud, u_dot),
-                        (self.vr_dH, out.delta_H_O), (self.vr_ds, out.adjusted.delta_sigma),
-                        (self.vr_sh, out.adjusted.sigma_hat), (self.vr_sn, nom.sigma_BO),
-                        (self.vr_hn, nom.h_cmg_B)):
-            v[vr:vr + 3] = [float(vec[0]), float(vec[1]), float(vec[2])]
+        sn, hn = nom.sigma_BO.tolist(), nom.h_cmg_B.tolist()  # complex: the real parts
+        for vr, vec in ((self.vr_u, u), (self.vr_ud, u_dot), (self.vr_dH, dH),
+                        (self.vr_ds, adj[0]), (self.vr_sh, adj[3])):
+            v[vr:vr + 3] = vec
+        i = self.vr_sn
+        v[i:i + 3] = sn[0].real, sn[1].real, sn[2].real
+        i = self.vr_hn
+        v[i:i + 3] = hn[0].real, hn[1].real, hn[2].real

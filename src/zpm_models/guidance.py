@@ -26,9 +26,9 @@ import numpy as np
 from .environment import EnvironmentModel
 from .frames import omega_OI_O
 from .mission import GuidanceGains, MissionData, MissionDataError
-from .mrp import T_inverse_times, T_times, dcm, skew
+from .mrp import T_inverse_times, T_times, dcm, dcm_rows, skew
 from .target import MomentumOffset, momentum_target_basis
-from .vec3 import Vec, add, cross, dot, lin, mtv, mv, rows, scale, sub, xyz
+from .vec3 import Mat, Vec, add, cross, dot, lin, mtv, mv, rows, scale, sub, xyz
 
 __all__ = [
     "AdjustedTrajectory",
@@ -39,7 +39,9 @@ __all__ = [
     "adjustment_matrices",
     "coupling_matrix",
     "tracking_command",
+    "tracking_command_kernel",
     "trajectory_adjustment",
+    "trajectory_adjustment_kernel",
 ]
 
 
@@ -133,25 +135,21 @@ class AdjustedTrajectory(NamedTuple):
     sigma_hat_ddot: np.ndarray
 
 
-def trajectory_adjustment(nom: NominalSample, delta_H_O: np.ndarray, R: np.ndarray, k_a: float,
-                          n: float, active: bool = True) -> AdjustedTrajectory:
-    """Eq. 18-23: adjust the nominal attitude from the total-momentum error ``delta_H_O``.
+def trajectory_adjustment_kernel(C: Mat, Cd: Mat, Cdd: Mat, Rm: Mat, dH: Vec, k_a: Any,
+                                 n: Any) -> tuple[Vec, Vec, Vec]:
+    """Eq. 18-20 on 3-tuples (floats or complex): ``(delta_sigma, delta_sigma_dot,
+    delta_sigma_ddot)`` from the total-momentum error ``dH`` (orbit frame).
 
     ``delta_sigma = -k_a C^T R dH``, ``delta_sigma_dot = -k_a (B1 dH + B2 ds)``,
     ``delta_sigma_ddot = -k_a (B3 dH + B4 ds + B2 ds_dot)`` with the ``B`` of
     :func:`adjustment_matrices`, applied as matrix-vector products (the same sums, fewer
-    operations). ``active=False`` is traditional tracking (all adjustments zero).
+    operations). Matrices are rows (:mod:`zpm_models.vec3`).
     """
-    if not active:
-        z = np.zeros(3)
-        return AdjustedTrajectory(z, z, z, nom.sigma_BO, nom.sigma_dot, nom.sigma_ddot)
-    C, Cd, Cdd, Rm = rows(nom.C), rows(nom.C_dot), rows(nom.C_ddot), rows(R)
     k = -k_a
 
     def W(v: Vec) -> Vec:  # [omega_o^o x] v with omega_o^o = [0, -n, 0]
         return -n * v[2], 0.0, n * v[0]
 
-    dH = xyz(delta_H_O)
     WdH = W(dH)
     r, rW = mv(Rm, dH), mv(Rm, WdH)
     ds = scale(k, mtv(C, r))
@@ -162,9 +160,38 @@ def trajectory_adjustment(nom: NominalSample, delta_H_O: np.ndarray, R: np.ndarr
     # B3 dH + B4 ds + B2 ds_dot = Cdd^T r + 2 Cd^T e + C^T R (W W dH - W C ds + Cd ds + C ds_dot)
     inner = add(add(W(sub(WdH, C_ds)), mv(Cd, ds)), mv(C, ds_dot))
     ds_ddot = scale(k, add(add(mtv(Cdd, r), scale(2.0, mtv(Cd, e))), mtv(C, mv(Rm, inner))))
+    return ds, ds_dot, ds_ddot
+
+
+def trajectory_adjustment(nom: NominalSample, delta_H_O: np.ndarray, R: np.ndarray, k_a: float,
+                          n: float, active: bool = True) -> AdjustedTrajectory:
+    """Eq. 18-23: adjust the nominal attitude from the total-momentum error ``delta_H_O``
+    (:func:`trajectory_adjustment_kernel`), ``sigma_hat = sigma~ + delta_sigma`` and its
+    derivatives. ``active=False`` is traditional tracking (all adjustments zero).
+    """
+    if not active:
+        z = np.zeros(3)
+        return AdjustedTrajectory(z, z, z, nom.sigma_BO, nom.sigma_dot, nom.sigma_ddot)
+    ds, ds_dot, ds_ddot = trajectory_adjustment_kernel(
+        rows(nom.C), rows(nom.C_dot), rows(nom.C_ddot), rows(R), xyz(delta_H_O), k_a, n)
     ds_a, dsd_a, dsdd_a = np.array(ds), np.array(ds_dot), np.array(ds_ddot)
     return AdjustedTrajectory(ds_a, dsd_a, dsdd_a, nom.sigma_BO + ds_a, nom.sigma_dot + dsd_a,
                               nom.sigma_ddot + dsdd_a)
+
+
+def tracking_command_kernel(s: Vec, w: Vec, Jm: Mat, tau_env_B: Vec, n: Any, sh: Vec,
+                            shd: Vec, shdd: Vec, k_p: Any, k_d: Any, C: Mat) -> Vec:
+    """Eq. 25-30 on 3-tuples (floats or complex): ``u_cmd`` [Nm], body frame, with ``C`` the
+    rows of ``dcm(s)``; see :func:`tracking_command`."""
+    w_o = (-n * C[0][1], -n * C[1][1], -n * C[2][1])  # [BO] [0, -n, 0]
+    w_rel = sub(w, w_o)
+    s_dot = T_times(s, w_rel)
+    v = add(shdd, lin(k_p, sub(s, sh), k_d, sub(s_dot, shd)))
+    Rdot_wo = cross(w_o, w_rel)  # -(w_rel x w_o)
+    Tdot_w = scale(0.5, add(add(lin(-dot(s, s_dot), w_rel, dot(s, w_rel), s_dot),
+                                cross(s_dot, w_rel)), scale(dot(s_dot, w_rel), s)))
+    Tinv_inner = T_inverse_times(s, add(sub(T_times(s, Rdot_wo), Tdot_w), v))
+    return sub(sub(tau_env_B, cross(w, mv(Jm, w))), mv(Jm, Tinv_inner))
 
 
 def tracking_command(sigma_BO: np.ndarray, omega_BI_B: np.ndarray, J: np.ndarray,
@@ -176,21 +203,13 @@ def tracking_command(sigma_BO: np.ndarray, omega_BI_B: np.ndarray, J: np.ndarray
     ``v = sigma_hat_ddot + k_p (sigma - sigma_hat) + k_d (sigma_dot - sigma_hat_dot)``
     (Eq. 27-29), then the inverse transformation of Eq. 30 with
     ``dR_o^b/dt omega_o^o = -(omega - omega_o) x omega_o``. ``C_BO`` may pass ``dcm(sigma)``.
-    ``T``, ``dT/dt`` and ``T^-1`` act as the vector forms of :mod:`zpm_models.mrp`.
+    ``T``, ``dT/dt`` and ``T^-1`` act as the vector forms of :mod:`zpm_models.mrp`
+    (:func:`tracking_command_kernel`).
     """
     C = rows(dcm(sigma_BO) if C_BO is None else C_BO)
-    s, w, Jm = xyz(sigma_BO), xyz(omega_BI_B), rows(J)
-    w_o = (-n * C[0][1], -n * C[1][1], -n * C[2][1])  # [BO] [0, -n, 0]
-    w_rel = sub(w, w_o)
-    s_dot = T_times(s, w_rel)
-    sh, shd, shdd = xyz(sigma_hat), xyz(sigma_hat_dot), xyz(sigma_hat_ddot)
-    v = add(shdd, lin(k_p, sub(s, sh), k_d, sub(s_dot, shd)))
-    Rdot_wo = cross(w_o, w_rel)  # -(w_rel x w_o)
-    Tdot_w = scale(0.5, add(add(lin(-dot(s, s_dot), w_rel, dot(s, w_rel), s_dot),
-                                cross(s_dot, w_rel)), scale(dot(s_dot, w_rel), s)))
-    Tinv_inner = T_inverse_times(s, add(sub(T_times(s, Rdot_wo), Tdot_w), v))
-    u = sub(sub(xyz(tau_env_B), cross(w, mv(Jm, w))), mv(Jm, Tinv_inner))
-    return np.array(u)
+    return np.array(tracking_command_kernel(
+        xyz(sigma_BO), xyz(omega_BI_B), rows(J), xyz(tau_env_B), n, xyz(sigma_hat),
+        xyz(sigma_hat_dot), xyz(sigma_hat_ddot), k_p, k_d, C))
 
 
 class GuidanceOutput(NamedTuple):
@@ -257,32 +276,56 @@ class GuidanceController:
             return None
         return momentum_target_basis(self.nominal).offset(self.J_ctrl)
 
+    @cached_property
+    def _constants(self) -> tuple[Any, ...]:
+        """What :meth:`command_kernel` reads at every call, as Python numbers."""
+        g = self.gains
+        return (self.env_model.n, rows(self.J_ctrl), rows(self.R), g.k_a, g.k_p, g.k_d,
+                self.strategy is not Strategy.TRADITIONAL, self.target_offset)
+
+    def command_kernel(self, t: Any, s: Vec, w: Vec, h: Vec
+                       ) -> tuple[Vec, Vec, tuple[Vec, ...], Any]:
+        """The guidance law on 3-tuples (floats, or complex for the complex step):
+        ``(u_cmd_B, delta_H_O, (ds, ds_dot, ds_ddot, s_hat, s_hat_dot, s_hat_ddot), nom)``.
+
+        ``dH = R_o^b(s)^T (J_ctrl w + h) - H~'(t)`` (Eq. 13), the adjustment of Eq. 18-23
+        (:func:`trajectory_adjustment_kernel`) and the tracking law of Eq. 25-30
+        (:func:`tracking_command_kernel`) with the controller's environment model.
+        """
+        n, Jm, Rm, k_a, k_p, k_d, active, D = self._constants
+        nom = self.nominal.sample(t)
+        C = dcm_rows(s)
+        H_O = mtv(C, add(mv(Jm, w), h))
+        dH = sub(H_O, xyz(nom.H_O if D is None else nom.H_O + D(t)))
+        sn, sdn, sddn = xyz(nom.sigma_BO), xyz(nom.sigma_dot), xyz(nom.sigma_ddot)
+        if active:
+            ds, dsd, dsdd = trajectory_adjustment_kernel(rows(nom.C), rows(nom.C_dot),
+                                                         rows(nom.C_ddot), Rm, dH, k_a, n)
+            sh, shd, shdd = add(sn, ds), add(sdn, dsd), add(sddn, dsdd)
+        else:
+            ds = dsd = dsdd = (0.0, 0.0, 0.0)
+            sh, shd, shdd = sn, sdn, sddn
+        u = tracking_command_kernel(s, w, Jm, self.env_model._modelled(C, t), n, sh, shd,
+                                    shdd, k_p, k_d, C)
+        u1, u2, u3 = u
+        if not (cmath.isfinite(u1) and cmath.isfinite(u2) and cmath.isfinite(u3)):
+            raise FloatingPointError(
+                f"guidance: non-finite command at t = {t} s (sigma_BO = {list(s)})")
+        return u, dH, (ds, dsd, dsdd, sh, shd, shdd), nom
+
     def command(self, t: float, sigma_BO: np.ndarray, omega_BI_B: np.ndarray,
                 h_cmg_B: np.ndarray) -> GuidanceOutput:
-        """Commanded torque from the measured state at time ``t`` [s]."""
-        n = self.env_model.n
-        nom = self.nominal.sample(t)
-        C_BO = dcm(sigma_BO)
-        H_O = np.array(mtv(rows(C_BO), add(mv(rows(self.J_ctrl), xyz(omega_BI_B)),
-                                           xyz(h_cmg_B))))
-        D = self.target_offset
-        dH = H_O - nom.H_O if D is None else H_O - (nom.H_O + D(t))
-        adj = trajectory_adjustment(nom, dH, self.R, self.gains.k_a, n,
-                                    active=self.strategy is not Strategy.TRADITIONAL)
-        tau = self.env_model.modelled_B(sigma_BO, t, C_BO)
-        u = tracking_command(sigma_BO, omega_BI_B, self.J_ctrl, tau, n, adj.sigma_hat,
-                             adj.sigma_hat_dot, adj.sigma_hat_ddot, self.gains.k_p,
-                             self.gains.k_d, C_BO)
-        if not all(map(cmath.isfinite, u.tolist())):
-            raise FloatingPointError(
-                f"guidance: non-finite command at t = {t} s (sigma_BO = {sigma_BO.tolist()})")
-        return GuidanceOutput(u, dH, adj, nom)
+        """Commanded torque from the measured state at time ``t`` [s]
+        (:meth:`command_kernel` on arrays)."""
+        u, dH, adj, nom = self.command_kernel(t, xyz(sigma_BO), xyz(omega_BI_B), xyz(h_cmg_B))
+        return GuidanceOutput(np.array(u), np.array(dH),
+                              AdjustedTrajectory(*(np.array(a) for a in adj)), nom)
 
-    def command_and_rate(self, t: float, sigma_BO: np.ndarray, omega_BI_B: np.ndarray,
-                         h_cmg_B: np.ndarray, sigma_dot_BO: np.ndarray,
-                         omega_dot_BI_B: np.ndarray, h_cmg_dot_B: np.ndarray
-                         ) -> tuple[GuidanceOutput, np.ndarray]:
-        """:meth:`command` and its exact rate along the motion ``d u_cmd / dt`` [Nm/s].
+    def rate_kernel(self, t: float, s: Vec, w: Vec, h: Vec, s_dot: Vec, w_dot: Vec,
+                    h_dot: Vec) -> tuple[Vec, Vec, Vec, tuple[Vec, ...], Any]:
+        """:meth:`command_kernel` and the exact rate of the command along the motion, on
+        3-tuples of floats: ``(u_cmd_B, u_cmd_dot_B, delta_H_O, adjusted, nom)`` with
+        ``nom`` the nominal sample in complex numbers (take ``.real`` of what is used).
 
         One evaluation in complex arithmetic (complex-step derivative, Squire and Trapp
         1998): with ``x + i h x_dot`` for ``t`` and the state, ``Im u / h`` is the
@@ -294,16 +337,28 @@ class GuidanceController:
         """
         hc = _COMPLEX_STEP
 
-        def step(x: np.ndarray, x_dot: np.ndarray) -> np.ndarray:
-            (a, b, c), (d, e, f) = xyz(x), xyz(x_dot)
-            return np.array((complex(a, hc * d), complex(b, hc * e), complex(c, hc * f)))
+        def step(x: Vec, x_dot: Vec) -> Vec:
+            return (complex(x[0], hc * x_dot[0]), complex(x[1], hc * x_dot[1]),
+                    complex(x[2], hc * x_dot[2]))
 
-        out = self.command(complex(t, hc), step(sigma_BO, sigma_dot_BO),
-                           step(omega_BI_B, omega_dot_BI_B), step(h_cmg_B, h_cmg_dot_B))
-        adj, nom = out.adjusted, out.nominal
-        real = GuidanceOutput(out.u_cmd_B.real, out.delta_H_O.real,
-                              AdjustedTrajectory(*(a.real for a in adj)),
+        u, dH, adj, nom = self.command_kernel(complex(t, hc), step(s, s_dot), step(w, w_dot),
+                                              step(h, h_dot))
+        u1, u2, u3 = u
+        return ((u1.real, u2.real, u3.real), (u1.imag / hc, u2.imag / hc, u3.imag / hc),
+                (dH[0].real, dH[1].real, dH[2].real),
+                tuple((a[0].real, a[1].real, a[2].real) for a in adj), nom)
+
+    def command_and_rate(self, t: float, sigma_BO: np.ndarray, omega_BI_B: np.ndarray,
+                         h_cmg_B: np.ndarray, sigma_dot_BO: np.ndarray,
+                         omega_dot_BI_B: np.ndarray, h_cmg_dot_B: np.ndarray
+                         ) -> tuple[GuidanceOutput, np.ndarray]:
+        """:meth:`command` and its exact rate along the motion ``d u_cmd / dt`` [Nm/s]
+        (:meth:`rate_kernel` on arrays)."""
+        u, u_dot, dH, adj, nom = self.rate_kernel(
+            t, xyz(sigma_BO), xyz(omega_BI_B), xyz(h_cmg_B), xyz(sigma_dot_BO),
+            xyz(omega_dot_BI_B), xyz(h_cmg_dot_B))
+        real = GuidanceOutput(np.array(u), np.array(dH),
+                              AdjustedTrajectory(*(np.array(a) for a in adj)),
                               type(nom)(**{k: getattr(nom, k).real
                                            for k in nom.__dataclass_fields__}))
-        return real, out.u_cmd_B.imag / hc
-
+        return real, np.array(u_dot)
