@@ -11,7 +11,8 @@ Each macro step ``[t_k, t_k + h]``, ``t_k = t0 + k h`` (never ``t += h``):
    step, e.g. a mean rate).
 
 The transfers are raw FMI calls on preallocated ctypes buffers, resolved once per run, so
-a step costs only the FMI calls themselves.
+a step costs only the FMI calls themselves; reads are merged, one get per source into one
+buffer that the sets read through offsets (:func:`_merged`).
 """
 
 from __future__ import annotations
@@ -46,30 +47,76 @@ def grid_steps(t0: float, tf: float, h: float | None) -> int:
     return n
 
 
-def _raw(w: Wiring, tr: Transfer) -> tuple[Any, ...]:
-    """A transfer as raw FMI calls on preallocated buffers (no per-step conversions)."""
+class _Get(tuple):
+    """Read all the outputs of one source a phase needs into one buffer (one FMI call)."""
+
+
+def _get_op(w: Wiring, source: str, typ: str, vrs: list[int]) -> _Get:
+    src = w.comps[source]
+    n = len(vrs)
+    return _Get((src, getattr(src.slave.dll, f"fmi2Get{typ}"), src.slave.component,
+                 (ctypes.c_uint * n)(*vrs), n, (_CTYPES[typ] * n)()))
+
+
+def _set_op(w: Wiring, tr: Transfer, dst_vrs: list[int], view: Any) -> tuple[Any, ...]:
     src, dst = w.comps[tr.source], w.comps[tr.target]
-    n = len(tr.src_vrs)
-    return (src, dst, getattr(src.slave.dll, f"fmi2Get{tr.type}"), src.slave.component,
-            (ctypes.c_uint * n)(*tr.src_vrs), getattr(dst.slave.dll, f"fmi2Set{tr.type}"),
-            dst.slave.component, (ctypes.c_uint * n)(*tr.dst_vrs), n, (_CTYPES[tr.type] * n)())
+    n = len(dst_vrs)
+    return (src, dst, getattr(dst.slave.dll, f"fmi2Set{tr.type}"), dst.slave.component,
+            (ctypes.c_uint * n)(*dst_vrs), n, view)
 
 
-def _move(transfers: list[tuple[Any, ...]], t: float) -> None:
-    for src, dst, get, sc, svr, set_, dc, dvr, n, buf in transfers:
-        if get(sc, svr, n, buf) > 1:  # above fmi2Warning
-            raise fail(src, t, "reading outputs", "status > fmi2Warning")
-        if set_(dc, dvr, n, buf) > 1:
-            raise fail(dst, t, f"setting inputs from {src.name}", "status > fmi2Warning")
-        if dst.log.errors:  # PythonFMU reports a rejected value only in the log's status
-            check_log(dst, t)
+def _merged(w: Wiring, transfers: list[Transfer]) -> list[tuple[Any, ...]]:
+    """The transfers of one phase, in their order, as FMI calls with merged reads: one get
+    per source (and type) into a buffer, each set from its slice of that buffer (a ctypes
+    view, no copy). A source is read again only after one of its own inputs was set since
+    its last read (its outputs may depend on them), so every set sends exactly the values
+    the one-get-per-transfer sequence would."""
+    union: dict[tuple[str, str], list[int]] = {}
+    for tr in transfers:
+        vrs = union.setdefault((tr.source, tr.type), [])
+        vrs.extend(v for v in tr.src_vrs if v not in vrs)
+    gets = {key: _get_op(w, *key, vrs) for key, vrs in union.items()}
+    ops: list[tuple[Any, ...]] = []
+    fresh: set[tuple[str, str]] = set()
+    for tr in transfers:
+        key = (tr.source, tr.type)
+        pos = [union[key].index(v) for v in tr.src_vrs]
+        order = sorted(range(len(pos)), key=pos.__getitem__)
+        p0 = pos[order[0]]
+        if [pos[i] for i in order] == list(range(p0, p0 + len(pos))):  # a run of the buffer
+            if key not in fresh:
+                ops.append(gets[key])
+                fresh.add(key)
+            get = gets[key]
+            view = (_CTYPES[tr.type] * len(pos)).from_buffer(get[5], p0 * ctypes.sizeof(
+                _CTYPES[tr.type]))
+            ops.append(_set_op(w, tr, [tr.dst_vrs[i] for i in order], view))
+        else:  # repeated or scattered references: a read of its own
+            own = _get_op(w, tr.source, tr.type, tr.src_vrs)
+            ops += [own, _set_op(w, tr, tr.dst_vrs, own[5])]
+        fresh = {k for k in fresh if k[0] != tr.target}
+    return ops
+
+
+def _move(ops: list[tuple[Any, ...]], t: float) -> None:
+    for op in ops:
+        if type(op) is _Get:
+            src, get, sc, svr, n, buf = op
+            if get(sc, svr, n, buf) > 1:  # above fmi2Warning
+                raise fail(src, t, "reading outputs", "status > fmi2Warning")
+        else:
+            src, dst, set_, dc, dvr, n, buf = op
+            if set_(dc, dvr, n, buf) > 1:
+                raise fail(dst, t, f"setting inputs from {src.name}", "status > fmi2Warning")
+            if dst.log.errors:  # PythonFMU reports a rejected value only in the log's status
+                check_log(dst, t)
 
 
 def run_steps(w: Wiring, t0: float, h: float, n_steps: int, record: Recorder,
               progress: Callable[[float], None] | None = None) -> None:
     """Advance every component of ``w`` from ``t0`` by ``n_steps`` steps of ``h``."""
-    resolve = [_raw(w, tr) for n in w.resolve_order for tr in w.point if tr.target == n]
-    stepping = [(w.comps[n], [_raw(w, tr) for tr in w.after if tr.target == n],
+    resolve = _merged(w, [tr for n in w.resolve_order for tr in w.point if tr.target == n])
+    stepping = [(w.comps[n], _merged(w, [tr for tr in w.after if tr.target == n]),
                  w.comps[n].slave.dll.fmi2DoStep, w.comps[n].slave.component)
                 for n in w.step_order]
     every = record.every
