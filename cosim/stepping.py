@@ -11,8 +11,8 @@ Each macro step ``[t_k, t_k + h]``, ``t_k = t0 + k h`` (never ``t += h``):
    step, e.g. a mean rate).
 
 The transfers are raw FMI calls on preallocated ctypes buffers, resolved once per run, so
-a step costs only the FMI calls themselves; reads are merged, one get per source into one
-buffer that the sets read through offsets (:func:`_merged`).
+a step costs only the FMI calls themselves; transfers are merged: one get per source into
+a buffer, one set per target (:func:`_merged`).
 """
 
 from __future__ import annotations
@@ -48,29 +48,54 @@ def grid_steps(t0: float, tf: float, h: float | None) -> int:
 
 
 class _Get(tuple):
-    """Read all the outputs of one source a phase needs into one buffer (one FMI call)."""
+    """Read outputs of one source into a buffer (one FMI call)."""
 
 
-def _get_op(w: Wiring, source: str, typ: str, vrs: list[int]) -> _Get:
+class _Copy(tuple):
+    """Copy a slice of a source's buffer into a target's input buffer (no FMI call)."""
+
+
+def _get_op(w: Wiring, source: str, typ: str, vrs: list[int], buf: Any = None) -> _Get:
     src = w.comps[source]
     n = len(vrs)
     return _Get((src, getattr(src.slave.dll, f"fmi2Get{typ}"), src.slave.component,
-                 (ctypes.c_uint * n)(*vrs), n, (_CTYPES[typ] * n)()))
+                 (ctypes.c_uint * n)(*vrs), n, (_CTYPES[typ] * n)() if buf is None else buf))
 
 
-def _set_op(w: Wiring, tr: Transfer, dst_vrs: list[int], view: Any) -> tuple[Any, ...]:
-    src, dst = w.comps[tr.source], w.comps[tr.target]
+def _set_op(w: Wiring, trs: list[Transfer], dst_vrs: list[int], buf: Any) -> tuple[Any, ...]:
+    dst = w.comps[trs[0].target]
     n = len(dst_vrs)
-    return (src, dst, getattr(dst.slave.dll, f"fmi2Set{tr.type}"), dst.slave.component,
-            (ctypes.c_uint * n)(*dst_vrs), n, view)
+    return (", ".join(dict.fromkeys(tr.source for tr in trs)), dst,
+            getattr(dst.slave.dll, f"fmi2Set{trs[0].type}"), dst.slave.component,
+            (ctypes.c_uint * n)(*dst_vrs), n, buf)
+
+
+def _view(buf: Any, typ: str, start: int, n: int) -> Any:
+    """``buf[start:start + n]`` as a ctypes array sharing its memory."""
+    return (_CTYPES[typ] * n).from_buffer(buf, start * ctypes.sizeof(_CTYPES[typ]))
+
+
+def _groups(transfers: list[Transfer]) -> list[list[Transfer]]:
+    """Consecutive transfers into the same target (and type): one set each. A component
+    that feeds itself keeps one set per transfer (its later reads follow its own sets)."""
+    out: list[list[Transfer]] = []
+    for tr in transfers:
+        g = out[-1] if out else None
+        if g and (g[0].target, g[0].type) == (tr.target, tr.type) and \
+                tr.source != tr.target and g[0].source != g[0].target:
+            g.append(tr)
+        else:
+            out.append([tr])
+    return out
 
 
 def _merged(w: Wiring, transfers: list[Transfer]) -> list[tuple[Any, ...]]:
-    """The transfers of one phase, in their order, as FMI calls with merged reads: one get
-    per source (and type) into a buffer, each set from its slice of that buffer (a ctypes
-    view, no copy). A source is read again only after one of its own inputs was set since
-    its last read (its outputs may depend on them), so every set sends exactly the values
-    the one-get-per-transfer sequence would."""
+    """The transfers of one phase, in their order, as few FMI calls: one get per source (and
+    type) into a buffer, one set per target from its own input buffer, filled from the
+    sources' buffers by memory copies (a lone transfer sets straight from a view of its
+    source's buffer). A source is read again only after one of its own inputs was set since
+    its last read (its outputs may depend on them), so every input gets exactly the value
+    the one-get-and-set-per-transfer sequence gives it."""
     union: dict[tuple[str, str], list[int]] = {}
     for tr in transfers:
         vrs = union.setdefault((tr.source, tr.type), [])
@@ -78,36 +103,50 @@ def _merged(w: Wiring, transfers: list[Transfer]) -> list[tuple[Any, ...]]:
     gets = {key: _get_op(w, *key, vrs) for key, vrs in union.items()}
     ops: list[tuple[Any, ...]] = []
     fresh: set[tuple[str, str]] = set()
-    for tr in transfers:
-        key = (tr.source, tr.type)
-        pos = [union[key].index(v) for v in tr.src_vrs]
-        order = sorted(range(len(pos)), key=pos.__getitem__)
-        p0 = pos[order[0]]
-        if [pos[i] for i in order] == list(range(p0, p0 + len(pos))):  # a run of the buffer
-            if key not in fresh:
-                ops.append(gets[key])
-                fresh.add(key)
-            get = gets[key]
-            view = (_CTYPES[tr.type] * len(pos)).from_buffer(get[5], p0 * ctypes.sizeof(
-                _CTYPES[tr.type]))
-            ops.append(_set_op(w, tr, [tr.dst_vrs[i] for i in order], view))
-        else:  # repeated or scattered references: a read of its own
-            own = _get_op(w, tr.source, tr.type, tr.src_vrs)
-            ops += [own, _set_op(w, tr, tr.dst_vrs, own[5])]
-        fresh = {k for k in fresh if k[0] != tr.target}
+    for group in _groups(transfers):
+        typ = group[0].type
+        size = ctypes.sizeof(_CTYPES[typ])
+        inbuf = (_CTYPES[typ] * sum(len(tr.dst_vrs) for tr in group))()
+        dst_vrs: list[int] = []
+        for tr in group:
+            key = (tr.source, typ)
+            pos = [union[key].index(v) for v in tr.src_vrs]
+            order = sorted(range(len(pos)), key=pos.__getitem__)
+            p0, n, at = pos[order[0]], len(pos), len(dst_vrs)
+            if [pos[i] for i in order] == list(range(p0, p0 + n)):  # a run of the buffer
+                if key not in fresh:
+                    ops.append(gets[key])
+                    fresh.add(key)
+                src_buf = gets[key][5]
+                if len(group) == 1:
+                    inbuf = _view(src_buf, typ, p0, n)
+                else:
+                    ops.append(_Copy((ctypes.addressof(inbuf) + at * size,
+                                      ctypes.addressof(src_buf) + p0 * size, n * size,
+                                      inbuf, src_buf)))
+                dst_vrs += [tr.dst_vrs[i] for i in order]
+            else:  # repeated or scattered references: a read of its own, into place
+                ops.append(_get_op(w, tr.source, typ, tr.src_vrs, _view(inbuf, typ, at, n)))
+                dst_vrs += tr.dst_vrs
+        ops.append(_set_op(w, group, dst_vrs, inbuf))
+        fresh = {k for k in fresh if k[0] != group[0].target}
     return ops
 
 
 def _move(ops: list[tuple[Any, ...]], t: float) -> None:
+    memmove = ctypes.memmove
     for op in ops:
-        if type(op) is _Get:
+        kind = type(op)
+        if kind is _Copy:
+            memmove(op[0], op[1], op[2])
+        elif kind is _Get:
             src, get, sc, svr, n, buf = op
             if get(sc, svr, n, buf) > 1:  # above fmi2Warning
                 raise fail(src, t, "reading outputs", "status > fmi2Warning")
         else:
-            src, dst, set_, dc, dvr, n, buf = op
+            names, dst, set_, dc, dvr, n, buf = op
             if set_(dc, dvr, n, buf) > 1:
-                raise fail(dst, t, f"setting inputs from {src.name}", "status > fmi2Warning")
+                raise fail(dst, t, f"setting inputs from {names}", "status > fmi2Warning")
             if dst.log.errors:  # PythonFMU reports a rejected value only in the log's status
                 check_log(dst, t)
 

@@ -45,7 +45,8 @@ def test_merged_reads_give_bit_identical_runs(nominal, fmu_dir, backend):
 def test_one_read_per_source_until_its_inputs_change(nominal, fmu_dir):
     """The resolve phase of the ZPM system reads plant, environment, cmg, then plant again
     (its inputs were set in between: its outputs may depend on them), then guidance; cmg is
-    not read again for the cmg -> guidance transfer (nothing was set into cmg)."""
+    not read again for the cmg -> guidance transfer (nothing was set into cmg). Each of the
+    four targets gets one set with the inputs of all its sources."""
     system = zpm_system(SC.case("rtac"), nominal, fmu_dir=fmu_dir, step_size=1.0)
     with Master(system, backend="python") as m:
         m.initialize()
@@ -55,14 +56,16 @@ def test_one_read_per_source_until_its_inputs_change(nominal, fmu_dir):
         reads = [op[0].name for op in ops if type(op) is stepping._Get]
         assert len(trs) == 7
         assert reads == ["plant", "environment", "cmg", "plant", "guidance"]
-        # each set reads its own slice of the source's buffer
-        sets = [op for op in ops if type(op) is not stepping._Get]
-        assert len(sets) == len(trs)
+        sets = [op for op in ops if type(op) not in (stepping._Get, stepping._Copy)]
+        assert [op[1].name for op in sets] == w.resolve_order
+        assert {op[1].name: op[0] for op in sets}["plant"] == "environment, cmg"
+        assert sum(op[5] for op in sets) == sum(len(tr.dst_vrs) for tr in trs)
 
 
 def test_scattered_or_repeated_references_get_their_own_read(nominal, fmu_dir):
     """A transfer whose values are not one run of the merged buffer (here a repeated
-    source reference) is read on its own and still sends the right values."""
+    source reference) is read on its own, into its place of the target's one set, and the
+    later of two values for the same input wins as with one set per transfer."""
     system = zpm_system(SC.case("rtac"), nominal, fmu_dir=fmu_dir, step_size=1.0)
     with Master(system, backend="python") as m:
         m.initialize()
@@ -79,4 +82,4 @@ def test_scattered_or_repeated_references_get_their_own_read(nominal, fmu_dir):
         sig = plant.slave.getReal([s_vr, s3_vr])
         got = env.slave.getReal(dst)
         assert got == [sig[1], sig[0], sig[0]]
-        assert ctypes.sizeof(ops[-1][-1]) == 3 * ctypes.sizeof(ctypes.c_double)
+        assert ctypes.sizeof(ops[-1][-1]) == 5 * ctypes.sizeof(ctypes.c_double)  # one set
