@@ -10,7 +10,7 @@ At the FMU's time ``t`` and the measured ``sigma_BO``, ``omega_BI_B``, ``h_cmg_B
 with the nominal trajectory bundled in the FMU. The rate of the command along the motion,
 ``u_cmd_dot_B``, is exact: the same law evaluated once in complex arithmetic with the state
 moving along ``(1, sigma_dot, omega_dot, h_cmg_dot)`` (complex-step derivative,
-``GuidanceController.command_and_rate``); a master uses it to ramp the command over a
+``GuidanceController.rate_kernel``); a master uses it to ramp the command over a
 step. All outputs are direct feedthrough, computed on demand.
 The law itself is zpm_models.guidance (bundled), so this FMU and the truth model share it.
 """

@@ -45,7 +45,7 @@ __all__ = [
 ]
 
 
-_COMPLEX_STEP = 1e-20  # imaginary step of command_and_rate [s]
+_COMPLEX_STEP = 1e-20  # imaginary step of rate_kernel [s]
 
 
 class Strategy(enum.Enum):
