@@ -122,9 +122,39 @@ class Master:
             for pname, value in values.items():
                 v = check_value(comp, pname, value)
                 slaves.set_values(comp, [v.valueReference], [value], v.type, t0, pname)
+        self._settle_initial_inputs(t0)
+        for comp in self.comps.values():
             slaves.call(comp, t0, "exitInitializationMode",
                         lambda s: s.exitInitializationMode())
         self._initialized = True
+
+    def _settle_initial_inputs(self, t0: float) -> None:
+        """Transfer the ``point`` connections in Initialization Mode until they settle.
+
+        Outputs without direct feedthrough (the plant's ``H_I``, the CMG's ``h_cmg_dot_B``)
+        are fixed at ``exitInitializationMode`` from the inputs the FMU has then: the values
+        at ``t0`` must be in place before it, not only at the first communication point.
+        The InitialUnknowns may depend on every input, so the transfers are repeated in
+        resolve order (Gauss-Seidel) until no value changes: an acyclic initialisation
+        settles in at most one pass per component, plus one that confirms it.
+        """
+        w = self.wiring
+        transfers = [tr for n in w.resolve_order for tr in w.point if tr.target == n]
+        last: list[list[Any]] | None = None
+        for _ in range(len(self.comps) + 1):
+            moved = []
+            for tr in transfers:
+                src, dst = w.comps[tr.source], w.comps[tr.target]
+                x = slaves.get_values(src, tr.src_vrs, tr.type, t0, "reading initial outputs")
+                slaves.set_values(dst, tr.dst_vrs, x, tr.type, t0,
+                                  f"initial inputs from {src.name}")
+                moved.append(x)
+            if moved == last:
+                return
+            last = moved
+        raise CosimError(f"at t = {t0:g} s: the initial values of the point connections did "
+                         f"not settle in {len(self.comps) + 1} passes (a loop through "
+                         "outputs that depend on inputs at initialisation)")
 
     def close(self) -> None:
         """Terminate and free the FMUs, remove the extraction folders."""
