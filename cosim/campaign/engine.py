@@ -399,11 +399,10 @@ def _run(spec: CampaignSpec, store: ResultStore, info: CampaignInfo, token: str,
          lease_lost: Any, summary: CampaignSummary, *, workers: int | None,
          scheduler: str | None, progress: bool, connect_timeout: float,
          on_result: Callable[[dict[str, Any], str], None] | None) -> None:
-    """The body of :func:`run_campaign` once the campaign and its lease are held."""
+    """The body of :func:`run_campaign` once the campaign and its lease are held: start the
+    cluster, keep a window of samples in flight, commit each result as it comes."""
     from distributed import as_completed
 
-    version = code_version()
-    nominals = store.nominal_versions(info.id)
     t_start = time.perf_counter()
     prepare = functools.partial(prepare_runner, spec.engine, spec.engine_options)
     with _client(workers, scheduler, connect_timeout, prepare) as client, \
@@ -414,85 +413,110 @@ def _run(spec: CampaignSpec, store: ResultStore, info: CampaignInfo, token: str,
         summary.startup_time = time.perf_counter() - t_start
         plugin = _worker_plugin()
         client.register_plugin(plugin, name=plugin.name)
-        meta: dict[Any, tuple[str, int]] = {}
-        lost_here: dict[tuple[str, int], int] = {}
-        todo = store.iter_todo(info.id, spec.strategies, spec.samples)
-        window = _IN_FLIGHT_PER_THREAD * max(1, threads)
-        seq = 0
-
-        def submit(strategy: str, index: int, first: bool = False) -> Any:
-            nonlocal seq
-            seq += 1  # earlier samples first; a rerun goes before new samples
-            fut = client.submit(run_sample, spec.task(strategy, index), pure=False,
-                                priority=-seq if first else 1,
-                                key=f"zpm-sample-{strategy}-{index}-{uuid.uuid4().hex[:12]}")
-            meta[fut] = (strategy, index)
-            return fut
-
-        def refill() -> None:
-            while len(meta) < window:
-                nxt = next(todo, None)
-                if nxt is None:
-                    return
-                ac.add(submit(*nxt, first=True))
-
-        ac = as_completed([])
-        refill()
-        consecutive_lost = 0
+        d = _Dispatch(spec, store, info, token, client, as_completed([]), summary, bar,
+                      window=_IN_FLIGHT_PER_THREAD * max(1, threads))
+        d.refill()
         try:
-            for fut in ac:
-                strategy, index = meta.pop(fut)
-                try:
-                    result = fut.result()
-                except _LOST_ERRORS as exc:
-                    result = _lost(spec, strategy, index, exc)
-                fut.release()
-                if lease_lost.is_set():
-                    raise CampaignError(f"lease: this runner lost campaign {info.id} in "
-                                        f"{store.path} to another (stalled for more than "
-                                        f"{store.lease_ttl:g} s); stopped")
-                _check_nominal(result, nominals, spec, store)
-                status, attempts = store.record(info.id, result, version, lease_token=token)
-                if status == "ok":
-                    consecutive_lost = 0
-                    if result["status"] == "ok":
-                        summary.ok += 1
-                        summary.sample_time += float(result.get("wall_time") or 0.0)
-                    bar.advance(ok=True)
-                elif status == "lost":
-                    consecutive_lost += 1
-                    if consecutive_lost > MAX_LOST_PER_CALL * (window + 2):
-                        raise CampaignError(
-                            f"scheduler: {consecutive_lost} runs in a row were lost with "
-                            f"their workers (last: {result['error']}); the cluster is gone? "
-                            f"The results so far are committed: rerun with --resume")
-                    n = lost_here[(strategy, index)] = lost_here.get((strategy, index), 0) + 1
-                    if n < MAX_LOST_PER_CALL:
-                        summary.rerun += 1
-                        ac.add(submit(strategy, index))
-                        bar.note_retry()
-                    else:
-                        summary.lost += 1
-                        bar.advance(ok=False)
-                elif attempts < MAX_ATTEMPTS:
-                    consecutive_lost = 0
-                    summary.retried += 1
-                    ac.add(submit(strategy, index))
-                    bar.note_retry()
-                else:
-                    consecutive_lost = 0
-                    summary.failed += 1
-                    bar.advance(ok=False)
+            for fut in d.ac:
+                result, status = d.commit(fut, lease_lost)
                 if on_result is not None:
                     on_result(result, status)
-                refill()
+                d.refill()
         finally:
-            pending = list(meta)
+            pending = list(d.meta)
             if pending:
                 client.cancel(pending)
             with contextlib.suppress(Exception):
                 client.unregister_worker_plugin(plugin.name)
             summary.wall_time = time.perf_counter() - t_start
+
+
+class _Dispatch:
+    """The samples in flight of one :func:`_run`: what to submit next, and what a finished
+    sample's result means (committed, rerun after a lost worker, retried after a failure, or
+    given up)."""
+
+    def __init__(self, spec: CampaignSpec, store: ResultStore, info: CampaignInfo, token: str,
+                 client: Any, ac: Any, summary: CampaignSummary, bar: _Bar, window: int
+                 ) -> None:
+        self.spec, self.store, self.info, self.token = spec, store, info, token
+        self.client, self.ac, self.summary, self.bar = client, ac, summary, bar
+        self.window = window
+        self.version = code_version()
+        self.nominals = store.nominal_versions(info.id)
+        self.todo = store.iter_todo(info.id, spec.strategies, spec.samples)
+        self.meta: dict[Any, tuple[str, int]] = {}  # future -> (strategy, sample index)
+        self.lost_here: dict[tuple[str, int], int] = {}
+        self.consecutive_lost = 0
+        self.seq = 0
+
+    def submit(self, strategy: str, index: int, first: bool = False) -> None:
+        self.seq += 1  # earlier samples first; a rerun goes before new samples
+        fut = self.client.submit(
+            run_sample, self.spec.task(strategy, index), pure=False,
+            priority=-self.seq if first else 1,
+            key=f"zpm-sample-{strategy}-{index}-{uuid.uuid4().hex[:12]}")
+        self.meta[fut] = (strategy, index)
+        self.ac.add(fut)
+
+    def refill(self) -> None:
+        while len(self.meta) < self.window:
+            nxt = next(self.todo, None)
+            if nxt is None:
+                return
+            self.submit(*nxt, first=True)
+
+    def commit(self, fut: Any, lease_lost: Any) -> tuple[dict[str, Any], str]:
+        """Store the result of ``fut``; returns it with the store's status for it."""
+        spec, store, info = self.spec, self.store, self.info
+        strategy, index = self.meta.pop(fut)
+        try:
+            result = fut.result()
+        except _LOST_ERRORS as exc:
+            result = _lost(spec, strategy, index, exc)
+        fut.release()
+        if lease_lost.is_set():
+            raise CampaignError(f"lease: this runner lost campaign {info.id} in "
+                                f"{store.path} to another (stalled for more than "
+                                f"{store.lease_ttl:g} s); stopped")
+        _check_nominal(result, self.nominals, spec, store)
+        status, attempts = store.record(info.id, result, self.version, lease_token=self.token)
+        if status == "lost":
+            self._lost(strategy, index, result)
+            return result, status
+        self.consecutive_lost = 0
+        summary, bar = self.summary, self.bar
+        if status == "ok":
+            if result["status"] == "ok":
+                summary.ok += 1
+                summary.sample_time += float(result.get("wall_time") or 0.0)
+            bar.advance(ok=True)
+        elif attempts < MAX_ATTEMPTS:
+            summary.retried += 1
+            self.submit(strategy, index)
+            bar.note_retry()
+        else:
+            summary.failed += 1
+            bar.advance(ok=False)
+        return result, status
+
+    def _lost(self, strategy: str, index: int, result: dict[str, Any]) -> None:
+        """A sample whose worker died: rerun it a few times, unless the cluster is gone."""
+        self.consecutive_lost += 1
+        if self.consecutive_lost > MAX_LOST_PER_CALL * (self.window + 2):
+            raise CampaignError(
+                f"scheduler: {self.consecutive_lost} runs in a row were lost with "
+                f"their workers (last: {result['error']}); the cluster is gone? "
+                f"The results so far are committed: rerun with --resume")
+        key = (strategy, index)
+        n = self.lost_here[key] = self.lost_here.get(key, 0) + 1
+        if n < MAX_LOST_PER_CALL:
+            self.summary.rerun += 1
+            self.submit(strategy, index)
+            self.bar.note_retry()
+        else:
+            self.summary.lost += 1
+            self.bar.advance(ok=False)
 
 
 class _Bar:

@@ -360,91 +360,108 @@ def write_report(out_dir: str | Path, store: ResultStore | None = None,
     single_run_errors:
         ``(scenario, strategy) -> error text`` of single runs that failed (listed).
     """
-    from cosim.scenario import Scenario, load_scenario
-
     out = Path(out_dir)
     figs = out / "figures"
     figs.mkdir(parents=True, exist_ok=True)
     md: list[str] = [f"# {title}", ""]
     md += ["Ours beside the paper's (Zhang, Zhao, Huang and Tang, Section 4): each cell is "
            "`ours (paper)`; `-` where the paper gives no number.", ""]
-
-    # Monte-Carlo tables
     if store is not None:
-        campaigns = store.campaigns()
-        md += ["## Monte-Carlo campaigns (Tables 3-5)", ""]
-        if not campaigns:
-            md += ["No campaign in the results store.", ""]
-        for c in sorted(campaigns, key=lambda c: (c.scenario, c.engine, c.seed)):
-            import tomllib
-
-            sc = Scenario.from_dict(tomllib.loads(c.scenario_text), source=c.scenario_source)
-            stats = campaign_stats(store, c)
-            md += [f"### {c.title}", "",
-                   f"Scenario `{c.scenario}` ({_campaign_label(c)}); code {c.code_version}.", ""]
-            md += [format_mc_table(stats, sc.paper), ""]
-            missing = {s: n for s, n in stats.n_missing.items() if n}
-            if missing:
-                md += [f"Not yet run (resume the campaign): {missing}.", ""]
-            lost = {s: n for s, n in stats.n_lost.items() if n}
-            if lost:
-                md += [f"Of those, lost with their worker (not a failure of the sample; "
-                       f"`zpm mc --resume` reruns them): {lost}.", ""]
-            if any(stats.n_failed.values()):
-                failed = [r for r in store.samples(c.id, status="failed")
-                          if r.index < c.samples]
-                md += ["Failed samples (their own error; the last line of it):", ""]
-                for r in failed[:20]:
-                    last = (r.error or "").strip().splitlines()[-1:] or [""]
-                    md.append(f"* {r.strategy} #{r.index} (tried {r.attempts}x): {last[0]}")
-                if len(failed) > 20:
-                    md.append(f"* ... and {len(failed) - 20} more")
-                md.append("")
-            n_ok = sum(stats.n_ok.values())
-            if n_ok:
-                md += [f"Run time: {stats.wall_time:.1f} s of simulation for {n_ok} samples "
-                       f"({stats.wall_time / n_ok:.2f} s per sample).", ""]
-            name = f"mc_{c.scenario}_{c.engine.replace(':', '_').replace('.', '_')}"
-            name += f"_seed{c.seed}.png"
-            if n_ok:
-                plot_distribution(stats, sc.paper, figs / name)
-                md += [f"![{c.scenario} distribution](figures/{name})", ""]
-
-    # Single runs
+        md += _mc_section(store, figs)
     if single_runs:
-        nominal = nominal or default_nominal_series()
-        md += ["## Single runs (Table 2, Sections 4.2-4.3, Figures 2-12)", ""]
-        if engine_note:
-            md += [engine_note, ""]
-        if single_run_errors:
-            md += ["Single runs that failed:", ""]
-            md += [f"* {n} {s}: {e}" for (n, s), e in sorted(single_run_errors.items())]
-            md.append("")
-        for name, runs in single_runs.items():
-            sc = load_scenario(name)
-            paper = {s: {m: sc.paper_value(s, m) for m in TERMINAL_METRIC_NAMES} for s in runs}
-            if any(r.metrics for r in runs.values()):
-                md += [format_single_run_table(sc.title, runs, paper), ""]
-        for spec in FIGURES:
-            runs = single_runs.get(spec.scenario)
-            if not runs:
-                continue
-            fname = f"fig{spec.number:02d}_{spec.scenario.replace('.', '_')}_{spec.quantity}.png"
-            plot_figure(spec, runs, nominal, figs / fname)
-            md += [f"**Fig. {spec.number}** ({spec.scenario}): {spec.caption}", "",
-                   f"![Fig. {spec.number}](figures/{fname})", ""]
-        # ||delta H^o|| of the other single runs (the paper shows it for 4.1 only)
-        for name in single_runs:
-            if name == "4.1":
-                continue
-            spec = FigureSpec(0, name, "dH_norm", f"total momentum error magnitude ({name})")
-            fname = f"dH_{name.replace('.', '_')}.png"
-            plot_figure(spec, single_runs[name], nominal, figs / fname)
-            md += [f"**||δH^o||** ({name}, not a figure of the paper)", "",
-                   f"![dH {name}](figures/{fname})", ""]
+        md += _single_run_section(single_runs, nominal or default_nominal_series(), figs,
+                                  engine_note, single_run_errors or {})
     path = out / "report.md"
     atomic_write_text(path, "\n".join(md).rstrip() + "\n")
     return path
+
+
+def _mc_section(store: ResultStore, figs: Path) -> list[str]:
+    """Tables 3-5: one subsection per campaign of ``store`` (figures into ``figs``)."""
+    campaigns = store.campaigns()
+    md = ["## Monte-Carlo campaigns (Tables 3-5)", ""]
+    if not campaigns:
+        md += ["No campaign in the results store.", ""]
+    for c in sorted(campaigns, key=lambda c: (c.scenario, c.engine, c.seed)):
+        md += _campaign_section(store, c, figs)
+    return md
+
+
+def _campaign_section(store: ResultStore, c: CampaignInfo, figs: Path) -> list[str]:
+    """One campaign: its table beside the paper's, what is missing, lost or failed, its run
+    time and its distribution figure."""
+    import tomllib
+
+    from cosim.scenario import Scenario
+
+    sc = Scenario.from_dict(tomllib.loads(c.scenario_text), source=c.scenario_source)
+    stats = campaign_stats(store, c)
+    md = [f"### {c.title}", "",
+          f"Scenario `{c.scenario}` ({_campaign_label(c)}); code {c.code_version}.", ""]
+    md += [format_mc_table(stats, sc.paper), ""]
+    missing = {s: n for s, n in stats.n_missing.items() if n}
+    if missing:
+        md += [f"Not yet run (resume the campaign): {missing}.", ""]
+    lost = {s: n for s, n in stats.n_lost.items() if n}
+    if lost:
+        md += [f"Of those, lost with their worker (not a failure of the sample; "
+               f"`zpm mc --resume` reruns them): {lost}.", ""]
+    if any(stats.n_failed.values()):
+        failed = [r for r in store.samples(c.id, status="failed") if r.index < c.samples]
+        md += ["Failed samples (their own error; the last line of it):", ""]
+        for r in failed[:20]:
+            last = (r.error or "").strip().splitlines()[-1:] or [""]
+            md.append(f"* {r.strategy} #{r.index} (tried {r.attempts}x): {last[0]}")
+        if len(failed) > 20:
+            md.append(f"* ... and {len(failed) - 20} more")
+        md.append("")
+    n_ok = sum(stats.n_ok.values())
+    if n_ok:
+        md += [f"Run time: {stats.wall_time:.1f} s of simulation for {n_ok} samples "
+               f"({stats.wall_time / n_ok:.2f} s per sample).", ""]
+        name = f"mc_{c.scenario}_{c.engine.replace(':', '_').replace('.', '_')}"
+        name += f"_seed{c.seed}.png"
+        plot_distribution(stats, sc.paper, figs / name)
+        md += [f"![{c.scenario} distribution](figures/{name})", ""]
+    return md
+
+
+def _single_run_section(single_runs: Mapping[str, Mapping[Strategy, SingleRun]],
+                        nominal: NominalSeries, figs: Path, engine_note: str,
+                        errors: Mapping[tuple[str, str], str]) -> list[str]:
+    """Table 2, the Section 4.2-4.3 tables and Figures 2-12 (figures into ``figs``)."""
+    from cosim.scenario import load_scenario
+
+    md = ["## Single runs (Table 2, Sections 4.2-4.3, Figures 2-12)", ""]
+    if engine_note:
+        md += [engine_note, ""]
+    if errors:
+        md += ["Single runs that failed:", ""]
+        md += [f"* {n} {s}: {e}" for (n, s), e in sorted(errors.items())]
+        md.append("")
+    for name, runs in single_runs.items():
+        sc = load_scenario(name)
+        paper = {s: {m: sc.paper_value(s, m) for m in TERMINAL_METRIC_NAMES} for s in runs}
+        if any(r.metrics for r in runs.values()):
+            md += [format_single_run_table(sc.title, runs, paper), ""]
+    for spec in FIGURES:
+        runs = single_runs.get(spec.scenario)
+        if not runs:
+            continue
+        fname = f"fig{spec.number:02d}_{spec.scenario.replace('.', '_')}_{spec.quantity}.png"
+        plot_figure(spec, runs, nominal, figs / fname)
+        md += [f"**Fig. {spec.number}** ({spec.scenario}): {spec.caption}", "",
+               f"![Fig. {spec.number}](figures/{fname})", ""]
+    # ||delta H^o|| of the other single runs (the paper shows it for 4.1 only)
+    for name in single_runs:
+        if name == "4.1":
+            continue
+        spec = FigureSpec(0, name, "dH_norm", f"total momentum error magnitude ({name})")
+        fname = f"dH_{name.replace('.', '_')}.png"
+        plot_figure(spec, single_runs[name], nominal, figs / fname)
+        md += [f"**||δH^o||** ({name}, not a figure of the paper)", "",
+               f"![dH {name}](figures/{fname})", ""]
+    return md
 
 
 def single_runs(provider: SeriesProvider, scenarios: Sequence[str] = SINGLE_RUN_SCENARIOS,
