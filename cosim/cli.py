@@ -41,25 +41,47 @@ def seconds(text: str) -> float:
     return value
 
 
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Epilogs as written (examples), and every option's default after its help.
+
+    The default shown is the parser's own value, so it cannot go stale; options whose
+    default is ``None`` (resolved later, e.g. "the scenario's") or a switch's ``False`` say
+    in their help what applies.
+    """
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        unset = default is None or default is False or default is argparse.SUPPRESS or \
+            default == []
+        shown = not unset and "%(default)" not in text and \
+            (action.option_strings or action.nargs in ("?", "*"))
+        return text + " (default: %(default)s)" if shown else text
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="zpm",
         description="Robust tracking guidance for the Zero Propellant Maneuver, "
         "as FMI co-simulation components.",
         epilog="Examples:\n  zpm mission            # print and check the Section 4 mission\n",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        formatter_class=HelpFormatter,
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
         mod = importlib.import_module(f"cosim.commands.{name}")
-        p = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP)
+        p = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP,
+                           formatter_class=HelpFormatter)
         mod.add_arguments(p)
         p.set_defaults(_run=mod.run)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # --help (0) or a usage error (2): a code, as for the rest
+        return int(exc.code or 0)
     try:
         return int(args._run(args))
     except KeyboardInterrupt:

@@ -24,12 +24,12 @@ from zpm_models.nominal import NominalTrajectory
 
 from .fmu_build import DEFAULT_DEST, FMUS_DIR, MODELS_DIR, build_all
 from .master import Master, MasterResult
+from .step_check import DEFAULT_STEP
 from .zpm_system import COMPONENT_FMUS, RECORD, case_parameters, zpm_system
 
 __all__ = ["DEFAULT_STEP", "CampaignRunner", "CosimRun", "CosimRunner", "ensure_fmus",
            "fmu_nominal", "run_case"]
 
-DEFAULT_STEP = 1.0  # [s] meets 1 Nms / 1e-3 deg against the truth model (tests/test_cosim.py)
 
 
 def _newest_source() -> float:

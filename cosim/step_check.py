@@ -28,6 +28,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+# [s] meets 1 Nms / 1e-3 deg against the truth model (tests/test_cosim.py)
+DEFAULT_STEP = 1.0
+
 __all__ = ["MAX_COMM_STEPS", "POLE_TOLERANCE", "StepLimits", "check_step",
            "tracking_step_limits"]
 

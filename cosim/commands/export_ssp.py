@@ -7,28 +7,30 @@ import sys
 from pathlib import Path
 
 from cosim.cli import seconds
+from cosim.step_check import DEFAULT_STEP
 
 NAME = "export-ssp"
 HELP = "write a scenario's four-FMU system as an .ssp archive (SSD + FMUs) for other tools"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", nargs="?", default="4.1", help="scenario name (default 4.1)")
-    p.add_argument("--strategy", default="rtac", choices=["traditional", "ltac", "rtac"])
-    p.add_argument("--step", type=seconds, default=None,
-                   help="communication step [s] (default 1.0), checked as in 'zpm run'")
+    p.add_argument("scenario", nargs="?", default="4.1", help="scenario name")
+    p.add_argument("--strategy", default="rtac", choices=["traditional", "ltac", "rtac"],
+                   help="guidance strategy of the exported system")
+    p.add_argument("--step", type=seconds, default=DEFAULT_STEP,
+                   help="communication step [s], checked as in 'zpm run'")
     p.add_argument("--out", type=Path, default=None, help="output .ssp (default zpm_<scenario>"
                                                         "_<strategy>.ssp)")
 
 
 def run(args: argparse.Namespace) -> int:
-    from cosim.run import DEFAULT_STEP, ensure_fmus, fmu_nominal
+    from cosim.run import ensure_fmus, fmu_nominal
     from cosim.scenario import load_scenario
     from cosim.step_check import check_step
     from cosim.zpm_system import COMPONENT_FMUS, export_zpm_ssp
 
     sc = load_scenario(args.scenario)
-    step = args.step or DEFAULT_STEP
+    step = args.step
     m = sc.mission
     warning = check_step(step, m.tf - m.t0, m.gains.omega_n, m.gains.zeta)
     if warning:

@@ -53,14 +53,13 @@ def _sigterm_interrupts() -> Any:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.epilog = EPILOG
-    p.formatter_class = argparse.RawDescriptionHelpFormatter
     p.add_argument("scenario", help="Monte-Carlo scenario (table3, table4, table5) or a .toml "
                    "file with a [dispersion] table")
     p.add_argument("--samples", type=int,
                    help="number of samples per strategy (default: the scenario's, 100)")
     p.add_argument("--seed", type=int, help="seed of the draw (default: the scenario's)")
     p.add_argument("--engine", default="cosim",
-                   help="runner: 'cosim' (the FMUs, default), 'truth' (monolithic reference) "
+                   help="runner: 'cosim' (the FMUs), 'truth' (monolithic reference) "
                    "or 'module:Class'")
     p.add_argument("--engine-option", action="append", type=_option, default=[],
                    metavar="KEY=VALUE", help="keyword option of the runner (JSON value), "
@@ -70,14 +69,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run on an existing dask cluster (tcp://host:port) instead")
     p.add_argument("--db", type=Path, default=Path("campaigns.db"),
-                   help="SQLite results store (default: ./campaigns.db)")
+                   help="SQLite results store")
     p.add_argument("--strategy", action="append", choices=["traditional", "ltac", "rtac"],
                    help="run only this strategy (repeatable); default: the scenario's")
     p.add_argument("--resume", action="store_true",
                    help="continue the campaign of the same scenario, seed and engine in --db")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--connect-timeout", type=seconds, default=20.0,
-                   help="seconds to reach --scheduler and see a worker (20)")
+                   help="seconds to reach --scheduler and see a worker")
 
 
 def run(args: argparse.Namespace) -> int:

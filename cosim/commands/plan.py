@@ -30,17 +30,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mission", metavar="FILE",
                    help="mission file (.json or .toml); default: the paper's (Section 4)")
     p.add_argument("--objective", choices=("integral", "min_peak"), default="min_peak",
-                   help="minimum peak |h_c| (default) or integral of |h_c|^2")
+                   help="minimum peak |h_c| or integral of |h_c|^2")
     p.add_argument("--intervals", type=int, default=None,
-                   help="collocation intervals between the end windows")
-    p.add_argument("--degree", type=int, default=None, help="Radau collocation degree")
+                   help="collocation intervals between the end windows (default "
+                   f"{PLAN_DEFAULTS.n_intervals})")
+    p.add_argument("--degree", type=int, default=None,
+                   help=f"Radau collocation degree (default {PLAN_DEFAULTS.degree})")
     p.add_argument("--control-weight", type=float, default=None, metavar="W",
                    help="weight of the control regularisation int |hdot/hdot_plan|^2 "
                    f"(default {PLAN_DEFAULTS.control_weight:g}; >= 0)")
     p.add_argument("--max-wall-time", type=float, default=MAX_WALL_TIME, metavar="SECONDS",
-                   help="stop IPOPT after this wall time with an error (default "
-                   f"{MAX_WALL_TIME:g} s; a normal plan takes seconds, an infeasible mission "
-                   "can take IPOPT many minutes to prove)")
+                   help="stop IPOPT after this wall time [s] with an error (a normal plan "
+                   "takes seconds, an infeasible mission can take IPOPT many minutes to "
+                   "prove)")
     p.add_argument("--output", "-o", metavar="PATH",
                    help="data file to write; default: the shipped nominal_v1.npz (only for the "
                    "default settings and the paper's mission)")

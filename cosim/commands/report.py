@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from cosim.cli import seconds
+from cosim.step_check import DEFAULT_STEP
 
 NAME = "report"
 HELP = "write the reproduction report (Tables 2-5, Figures 2-12) as Markdown with PNG figures"
@@ -13,16 +14,17 @@ HELP = "write the reproduction report (Tables 2-5, Figures 2-12) as Markdown wit
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--db", type=Path, default=Path("campaigns.db"),
-                   help="results store of 'zpm mc' (default: ./campaigns.db)")
+                   help="results store of 'zpm mc'")
     p.add_argument("--out", type=Path, default=Path("report"),
-                   help="output folder (default: ./report): report.md and figures/")
+                   help="output folder: report.md and figures/")
     p.add_argument("--single-runs", choices=["truth", "cosim", "none"], default="truth",
                    help="engine of the single runs of Sections 4.1-4.3 for Table 2 and the "
                    "figures: truth (monolithic reference), cosim (the FMUs) or none")
     p.add_argument("--step", type=seconds, default=None,
-                   help="communication step [s] of --single-runs cosim (default 1.0)")
+                   help="communication step [s] of --single-runs cosim (default "
+                   f"{DEFAULT_STEP}; checked only when given)")
     p.add_argument("--processes", type=int, default=0,
-                   help="processes for the single runs (default: one per core)")
+                   help="processes for the single runs (0: one per core)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -57,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
         note = ("Single runs: monolithic truth model (`zpm_models.truth.simulate_truth`), "
                 "the reference, not the co-simulation.")
     elif args.single_runs == "cosim":
-        from cosim.run import DEFAULT_STEP, ensure_fmus
+        from cosim.run import ensure_fmus
 
         with console.status("building the FMUs (if needed) ..."):
             fmu_dir = str(ensure_fmus())  # once here, not raced for by the processes

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from cosim.cli import seconds
 from cosim.signals import exits_on_signals
+from cosim.step_check import DEFAULT_STEP
 
 NAME = "run"
 HELP = "co-simulate a Section 4 scenario (4.1, 4.2, 4.3) with the four FMUs"
@@ -19,13 +20,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="scenario name (4.1, 4.2, 4.3) or path to a .toml file")
     p.add_argument("--strategy", action="append", choices=["traditional", "ltac", "rtac"],
                    help="run only this strategy (repeatable); default: the scenario's")
-    p.add_argument("--step", type=seconds, default=None,
-                   help="communication step [s] (default 1.0: within 1 Nms of the truth model); "
+    p.add_argument("--step", type=seconds, default=DEFAULT_STEP,
+                   help="communication step [s] (the default is within 1 Nms of the truth "
+                   "model); "
                    "checked against the horizon and the tracking gains of Eq. 32")
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default results/<scenario>)")
     p.add_argument("--record-every", type=seconds, default=10.0, metavar="SECONDS",
-                   help="recording interval of the time series [s] (default 10)")
+                   help="recording interval of the time series [s]")
     p.add_argument("--plot", action="store_true", help="write the paper's figures as PNGs")
     p.add_argument("--rebuild", action="store_true", help="rebuild the FMUs first")
 
@@ -60,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
     from cosim.master import CosimError
-    from cosim.run import DEFAULT_STEP, CosimRunner, ensure_fmus
+    from cosim.run import CosimRunner, ensure_fmus
     from cosim.scenario import load_scenario
     from cosim.step_check import check_step
     from cosim.tables import format_single_table
@@ -71,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     if sc.dispersion is not None:
         console.print(f"[red]{sc.name} is a Monte-Carlo scenario: use 'zpm mc {sc.name}'")
         return 2
-    step = DEFAULT_STEP if args.step is None else args.step
+    step = args.step
     m = sc.mission
     warning = check_step(step, m.tf - m.t0, m.gains.omega_n, m.gains.zeta)
     if args.record_every > m.tf - m.t0:

@@ -14,8 +14,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help="scenario name (4.1, 4.2, 4.3) or path to a .toml file")
     p.add_argument("--strategy", action="append", choices=["traditional", "ltac", "rtac"],
                    help="run only this strategy (repeatable); default: the scenario's")
-    p.add_argument("--rtol", type=float, default=1e-9, help="relative tolerance (1e-9)")
-    p.add_argument("--method", default="DOP853", help="solve_ivp method (DOP853)")
+    p.add_argument("--rtol", type=float, default=1e-9, help="relative tolerance")
+    p.add_argument("--method", default="DOP853", help="solve_ivp method")
     p.add_argument("--out", type=Path, help="write metrics JSON here")
 
 
