@@ -16,9 +16,9 @@ from zpm_doc_numbers import within_last_digit
 from cosim.master import Master
 from cosim.scenario import load_scenario
 from cosim.zpm_system import zpm_system
+from zpm_models.guidance import Strategy
 from zpm_models.metrics import terminal_metrics
 from zpm_models.nominal import load_default_nominal
-from zpm_models.truth import Strategy
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "interop.md"
 NUM = r"([\d.]+(?:e-?\d+)?)"
