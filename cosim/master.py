@@ -123,8 +123,11 @@ class Master:
                 v = check_value(comp, pname, value)
                 slaves.set_values(comp, [v.valueReference], [value], v.type, t0, pname)
         self._settle_initial_inputs(t0)
-        for comp in self.comps.values():
-            slaves.call(comp, t0, "exitInitializationMode",
+        w = self.wiring
+        for name in w.resolve_order:  # an FMU that fixes its outputs only at exit (the C
+            # environment) has done so before the components that read them exit
+            self._transfer_initial([tr for tr in w.point if tr.target == name], t0)
+            slaves.call(self.comps[name], t0, "exitInitializationMode",
                         lambda s: s.exitInitializationMode())
         self._initialized = True
 
@@ -142,19 +145,23 @@ class Master:
         transfers = [tr for n in w.resolve_order for tr in w.point if tr.target == n]
         last: list[list[Any]] | None = None
         for _ in range(len(self.comps) + 1):
-            moved = []
-            for tr in transfers:
-                src, dst = w.comps[tr.source], w.comps[tr.target]
-                x = slaves.get_values(src, tr.src_vrs, tr.type, t0, "reading initial outputs")
-                slaves.set_values(dst, tr.dst_vrs, x, tr.type, t0,
-                                  f"initial inputs from {src.name}")
-                moved.append(x)
+            moved = self._transfer_initial(transfers, t0)
             if moved == last:
                 return
             last = moved
         raise CosimError(f"at t = {t0:g} s: the initial values of the point connections did "
                          f"not settle in {len(self.comps) + 1} passes (a loop through "
                          "outputs that depend on inputs at initialisation)")
+
+    def _transfer_initial(self, transfers: list[Any], t0: float) -> list[list[Any]]:
+        """Move ``transfers`` once (typed FMI calls); returns the values moved."""
+        moved = []
+        for tr in transfers:
+            src, dst = self.comps[tr.source], self.comps[tr.target]
+            x = slaves.get_values(src, tr.src_vrs, tr.type, t0, "reading initial outputs")
+            slaves.set_values(dst, tr.dst_vrs, x, tr.type, t0, f"initial inputs from {src.name}")
+            moved.append(x)
+        return moved
 
     def close(self) -> None:
         """Terminate and free the FMUs, remove the extraction folders."""
