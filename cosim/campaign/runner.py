@@ -5,9 +5,10 @@ and reuses it for every sample it is given: ``setup()`` once (build and instanti
 load the nominal trajectory ...), then ``run(case)`` per sample (the runner resets its FMU
 instances itself), and ``close()`` when the worker shuts down or the campaign ends.
 
-Engines are looked up in :data:`RUNNERS` by name (``"truth"``; the co-simulation master adds
-``"cosim"``), or given as an import path ``"package.module:ClassName"`` (used by the tests
-and handy while a runner is being written).
+Engines are looked up in :data:`RUNNERS` by name (``"truth"``, and ``"cosim"``, registered
+here by its import path :class:`cosim.campaign.cosim_engine.CosimCampaignRunner`), or given as
+an import path ``"package.module:ClassName"`` (used by the tests and handy while a runner is
+being written).
 
 Only the runner knows how a case is simulated; the engine, the store and the report never
 look inside it.
@@ -142,8 +143,8 @@ class TruthRunner:
 
 #: Engines by name: a runner class, or its import path ``"module:Class"`` (imported on first
 #: use, so that registering costs no import). ``cosim`` is the co-simulation of the four
-#: FMUs (:class:`cosim.run.CampaignRunner`, written with the master, plus the ``prepare``
-#: hook); ``truth`` the monolithic reference.
+#: FMUs (:class:`cosim.run.CampaignRunner` plus the ``prepare`` hook, in
+#: :mod:`cosim.campaign.cosim_engine`); ``truth`` the monolithic reference.
 RUNNERS: dict[str, type | str] = {
     "cosim": "cosim.campaign.cosim_engine:CosimCampaignRunner",
     "truth": TruthRunner,

@@ -141,10 +141,10 @@ def _nominal_drive(slave, nom, h, T, record=("h_cmg_B",)):
 def test_section_4_1_nominal_command_through_both_cmg_models(make_slave):
     """The Section 4.1 nominal manoeuvre's command (planned at 0.8 hdot_max, so no limit
     acts) fed open-loop, with the nominal body rate, to ZpmCmg and to ZpmDgcmg over the
-    6000 s at h = 1 s. Both follow the nominal CMG momentum (ZpmCmg within 3.4 Nms of the
-    plan's h_cmg_B, open loop); the double-gimbal array's singularity measure dips to 0.92
-    (from 3.5) but its torque error stays below 1.4e-5 Nm and its h_cmg_B within 3.2e-3 Nms
-    of ZpmCmg's (measured)."""
+    6000 s at h = 1 s. Both follow the nominal CMG momentum (ZpmCmg within 5.2 Nms of the
+    plan's h_cmg_B, open loop); the double-gimbal array's singularity measure stays in
+    [1.24, 3.48], its torque error below 1.7e-7 Nm and its h_cmg_B within 4.6e-5 Nms of
+    ZpmCmg's (measured 2026-12-16; ``pytest -s`` prints them)."""
     nom = load_default_nominal()
     T, h = 6000.0, 1.0
     h_nom, rec = _nominal_drive(make_slave("zpm_cmg").init(), nom, h, T)
@@ -160,4 +160,4 @@ def test_section_4_1_nominal_command_through_both_cmg_models(make_slave):
           f"{np.abs(err_dg).max():.3g} Nm, m in [{m.min():.3g}, {m.max():.3g}]")
     assert d_models < 0.05
     assert np.abs(err_dg).max() < 1e-4
-    assert m.min() > 0.5  # measured 0.92: approaches, never reaches, a singularity
+    assert m.min() > 0.5  # measured 1.24: never near a singularity

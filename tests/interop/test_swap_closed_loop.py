@@ -62,9 +62,9 @@ def test_the_c_environment_gives_the_same_closed_loop_to_rounding(runs):
 
 
 def test_the_double_gimbal_array_changes_the_run_only_by_its_steering_error(runs):
-    """Measured: the SR steering error stays below 6e-5 Nm (m >= 0.99 along the run);
-    h_cmg_B differs from the momentum-level run by at most 1.4e-3 Nms, sigma_BO by 1.1e-9,
-    the terminal attitude error by 1.5e-9 deg."""
+    """Measured (2026-12-16): the SR steering error stays below 1.6e-4 Nm (m >= 0.96 along
+    the run); h_cmg_B differs from the momentum-level run by at most 1.7e-3 Nms, sigma_BO by
+    7.5e-10, the terminal attitude error by 2.3e-9 deg (docs/interop.md)."""
     ref, m_ref = runs["reference"]
     res, m = runs["dgcmg"]
     err = max(np.abs(res.data[f"cmg.torque_error_B[{i}]"]).max() for i in (1, 2, 3))
