@@ -33,13 +33,14 @@ import re
 import shutil
 import subprocess
 import tempfile
-import tomllib
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from zpm_models.atomic import atomic_path
+
+from .fmu_build import DEFAULT_DEST, FMUS_DIR, read_toml
 
 __all__ = [
     "CFmuError",
@@ -54,9 +55,6 @@ __all__ = [
     "update_model_description",
 ]
 
-ROOT = Path(__file__).resolve().parents[1]
-FMUS_DIR = ROOT / "fmus"
-DEFAULT_DEST = ROOT / "build" / "fmus"
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off", "-Wall", "-Wextra")
 _KEYS = frozenset({"model_name", "guid", "description", "sources", "interface_of",
                    "documentation"})
@@ -92,10 +90,7 @@ def load_c_spec(folder: Path) -> CFmuSpec:
     """Read and check ``folder/c_fmu.toml``."""
     folder = Path(folder)
     path = folder / "c_fmu.toml"
-    try:
-        data = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise CFmuError(f"{path}: cannot read ({exc})") from exc
+    data = read_toml(path, CFmuError)
     c = data.get("c_fmu")
     if set(data) != {"c_fmu"} or not isinstance(c, dict):
         raise CFmuError(f"{path}: expected exactly one table [c_fmu]")

@@ -135,14 +135,20 @@ class FmuSpec:
         return f"{self.stem}_{name}"
 
 
+def read_toml(path: Path, error: type[Exception]) -> dict[str, Any]:
+    """The tables of the TOML file ``path``; ``error`` naming the file if it cannot be read
+    (shared with :mod:`cosim.c_fmu`)."""
+    try:
+        return tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise error(f"{path}: cannot read ({exc})") from exc
+
+
 def load_spec(folder: Path) -> FmuSpec:
     """Read and check ``folder/fmu.toml``."""
     folder = Path(folder)
     path = folder / "fmu.toml"
-    try:
-        data = tomllib.loads(path.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise BuildError(f"{path}: cannot read ({exc})") from exc
+    data = read_toml(path, BuildError)
     unknown = set(data) - {"fmu", "options"}
     if unknown:
         raise BuildError(f"{path}: unknown table(s) {sorted(unknown)}; allowed: fmu, options")
