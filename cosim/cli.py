@@ -26,6 +26,23 @@ COMMANDS = [
 ]
 
 
+# The values of zpm_models.guidance.Strategy (not imported: it costs 0.7 s at every start;
+# tests/test_cli_help.py checks they agree).
+STRATEGIES = ("traditional", "ltac", "rtac")
+
+
+def strategy_argument(p: argparse.ArgumentParser) -> None:
+    """``--strategy`` of the commands that run a scenario's strategies."""
+    p.add_argument("--strategy", action="append", choices=STRATEGIES,
+                   help="run only this strategy (repeatable); default: the scenario's")
+
+
+def scenario_arguments(p: argparse.ArgumentParser) -> None:
+    """The scenario and ``--strategy`` arguments of ``zpm run`` and ``zpm truth``."""
+    p.add_argument("scenario", help="scenario name (4.1, 4.2, 4.3) or path to a .toml file")
+    strategy_argument(p)
+
+
 def seconds(text: str) -> float:
     """argparse type of a duration option: a positive finite number of seconds.
 

@@ -43,3 +43,13 @@ def test_the_defaults_issue_19_names():
 def test_a_switch_or_a_later_resolved_default_adds_nothing():
     text = _subparsers()["run"].format_help()
     assert "(default: False)" not in text and "(default: None)" not in text
+
+
+def test_the_strategy_choices_are_the_guidance_strategies():
+    from cosim.cli import STRATEGIES
+    from zpm_models.guidance import Strategy
+
+    assert STRATEGIES == tuple(s.value for s in Strategy)
+    for name in ("run", "truth", "mc", "export-ssp"):
+        (opt,) = [a for a in _subparsers()[name]._actions if a.dest == "strategy"]
+        assert tuple(opt.choices) == STRATEGIES, name

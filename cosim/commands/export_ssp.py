@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from cosim.cli import seconds
+from cosim.cli import STRATEGIES, seconds
 from cosim.step_check import DEFAULT_STEP
 
 NAME = "export-ssp"
@@ -15,7 +15,7 @@ HELP = "write a scenario's four-FMU system as an .ssp archive (SSD + FMUs) for o
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", nargs="?", default="4.1", help="scenario name")
-    p.add_argument("--strategy", default="rtac", choices=["traditional", "ltac", "rtac"],
+    p.add_argument("--strategy", default="rtac", choices=STRATEGIES,
                    help="guidance strategy of the exported system")
     p.add_argument("--step", type=seconds, default=DEFAULT_STEP,
                    help="communication step [s], checked as in 'zpm run'")

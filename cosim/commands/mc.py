@@ -10,7 +10,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from cosim.cli import seconds
+from cosim.cli import seconds, strategy_argument
 
 NAME = "mc"
 HELP = "run a Monte-Carlo campaign (Tables 3-5) on a dask cluster into a results store"
@@ -70,8 +70,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="run on an existing dask cluster (tcp://host:port) instead")
     p.add_argument("--db", type=Path, default=Path("campaigns.db"),
                    help="SQLite results store")
-    p.add_argument("--strategy", action="append", choices=["traditional", "ltac", "rtac"],
-                   help="run only this strategy (repeatable); default: the scenario's")
+    strategy_argument(p)
     p.add_argument("--resume", action="store_true",
                    help="continue the campaign of the same scenario, seed and engine in --db")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -8,7 +8,7 @@ import math
 import os
 from pathlib import Path
 
-from cosim.cli import seconds
+from cosim.cli import scenario_arguments, seconds
 from cosim.signals import exits_on_signals
 from cosim.step_check import DEFAULT_STEP
 
@@ -17,9 +17,7 @@ HELP = "co-simulate a Section 4 scenario (4.1, 4.2, 4.3) with the four FMUs"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", help="scenario name (4.1, 4.2, 4.3) or path to a .toml file")
-    p.add_argument("--strategy", action="append", choices=["traditional", "ltac", "rtac"],
-                   help="run only this strategy (repeatable); default: the scenario's")
+    scenario_arguments(p)
     p.add_argument("--step", type=seconds, default=DEFAULT_STEP,
                    help="communication step [s] (the default is within 1 Nms of the truth "
                    "model); "

@@ -6,14 +6,14 @@ import argparse
 import time
 from pathlib import Path
 
+from cosim.cli import scenario_arguments
+
 NAME = "truth"
 HELP = "run a Section 4 scenario with the monolithic truth model and print its table"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", help="scenario name (4.1, 4.2, 4.3) or path to a .toml file")
-    p.add_argument("--strategy", action="append", choices=["traditional", "ltac", "rtac"],
-                   help="run only this strategy (repeatable); default: the scenario's")
+    scenario_arguments(p)
     p.add_argument("--rtol", type=float, default=1e-9, help="relative tolerance")
     p.add_argument("--method", default="DOP853", help="solve_ivp method")
     p.add_argument("--out", type=Path, help="write metrics JSON here")

@@ -27,6 +27,7 @@ from .environment import EnvironmentModel
 from .frames import omega_OI_O
 from .mission import GuidanceGains, MissionData, MissionDataError
 from .mrp import T_inverse_times, T_times, dcm, skew
+from .nominal import NominalSample
 from .target import MomentumOffset, momentum_target_basis
 from .vec3 import Vec, add, cross, dot, lin, mtv, mv, rows, scale, sub, xyz
 
@@ -69,20 +70,6 @@ class Strategy(enum.Enum):
     def code(self) -> int:
         """Integer code used by the FMU parameter: 0 traditional, 1 LTAC, 2 RTAC."""
         return list(Strategy).index(self)
-
-
-class NominalSample(Protocol):
-    """What the guidance reads from the nominal trajectory at one time (see nominal.py)."""
-
-    sigma_BO: np.ndarray
-    sigma_dot: np.ndarray
-    sigma_ddot: np.ndarray
-    omega_BI_B: np.ndarray
-    h_cmg_B: np.ndarray
-    H_O: np.ndarray
-    C: np.ndarray
-    C_dot: np.ndarray
-    C_ddot: np.ndarray
 
 
 class NominalLike(Protocol):
