@@ -58,6 +58,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .cmg import limit_cmg_torque, limit_h_dot
+from .mission import CMGLimits
 from .mrp import cross
 from .vec3 import cross as cross3
 
@@ -126,12 +127,12 @@ class DGCMGArray:
         Outer gimbal axes, body frame (normalised here).
     """
 
-    h_wheel: float = 4881.0
+    h_wheel: float = CMGLimits.h_max / 4  # the mission's limits (Eq. 5-6), one source
     gimbal_rate_max: float = 0.1
     sr_lambda0: float = 0.01
     sr_mu: float = 10.0
-    h_max: float = 19524.0
-    hdot_max: float = 271.16
+    h_max: float = CMGLimits.h_max
+    hdot_max: float = CMGLimits.hdot_max
     outer_axes_B: np.ndarray = field(default_factory=tetrahedron_axes)
     _a: np.ndarray = field(init=False, repr=False)
     _b: np.ndarray = field(init=False, repr=False)
