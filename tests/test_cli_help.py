@@ -49,7 +49,7 @@ def test_the_strategy_choices_are_the_guidance_strategies():
     from cosim.cli import STRATEGIES
     from zpm_models.guidance import Strategy
 
-    assert STRATEGIES == tuple(s.value for s in Strategy)
+    assert tuple(s.value for s in Strategy) == STRATEGIES
     for name in ("run", "truth", "mc", "export-ssp"):
         (opt,) = [a for a in _subparsers()[name]._actions if a.dest == "strategy"]
         assert tuple(opt.choices) == STRATEGIES, name
