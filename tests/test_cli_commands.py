@@ -83,9 +83,8 @@ def test_run_with_plot_and_step(tmp_path, fmus_here, capsys):
 
 
 def test_run_rejects_a_bad_step(tmp_path, fmus_here, capsys):
-    with pytest.raises(SystemExit) as exc:  # argparse refuses it, naming the option
-        main(["run", "4.1", "--step", "-1", "--out", str(tmp_path)])
-    assert exc.value.code == 2
+    # the argument parser refuses it, naming the option; main returns its exit code
+    assert main(["run", "4.1", "--step", "-1", "--out", str(tmp_path)]) == 2
     assert "--step" in capsys.readouterr().err
     assert not (tmp_path / "4.1").exists()
 
