@@ -104,9 +104,10 @@ class CosimRunner:
     step_size:
         Communication step [s].
     nominal:
-        The nominal the guidance FMU carries (for initial states and metrics); default:
-        read from the FMU (:func:`fmu_nominal`). A nominal with another content hash than
-        the FMU's is refused.
+        The nominal to fly (initial states, metrics and the guidance's ``nominal_file``);
+        default: the one bundled in the guidance FMU (:func:`fmu_nominal`). A nominal
+        loaded from a file is passed to the guidance FMU by its path, no rebuild; one
+        without a path must be the FMU's own (same content hash).
     """
 
     def __init__(self, fmu_dir: str | Path | None = None, step_size: float = DEFAULT_STEP,
@@ -115,11 +116,12 @@ class CosimRunner:
         self.step_size = float(step_size)
         carried = fmu_nominal(self.fmu_dir / f"{COMPONENT_FMUS['guidance']}.fmu")
         given = getattr(nominal, "metadata", {}).get("content_hash")
-        if nominal is not None and given != carried.metadata["content_hash"]:
+        if nominal is not None and getattr(nominal, "path", None) is None and \
+                given != carried.metadata["content_hash"]:
             raise ValueError(
                 f"nominal: content hash {str(given)[:12]}... "
                 f"is not that of the nominal the guidance FMU in {self.fmu_dir} carries "
-                f"({carried.metadata['content_hash'][:12]}...); rebuild the FMUs")
+                f"({carried.metadata['content_hash'][:12]}...); load it from its file")
         self.nominal: NominalLike = nominal or carried
         self._master: Master | None = None
 

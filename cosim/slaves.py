@@ -124,11 +124,14 @@ def call(comp: Comp, t: float, what: str, f: Callable[[Any], Any]) -> Any:
 
 def set_values(comp: Comp, vrs: list[int], values: list[Any], typ: str, t: float,
                what: str) -> None:
-    """Set variables of type ``typ`` (``Real``/``Integer``/``Boolean``) by value reference."""
+    """Set variables of type ``typ`` (``Real``/``Integer``/``Boolean``/``String``) by value
+    reference."""
     if typ == "Real":
         call(comp, t, f"setting {what}", lambda s: s.setReal(vrs, values))
     elif typ == "Boolean":
         call(comp, t, f"setting {what}", lambda s: s.setBoolean(vrs, [bool(x) for x in values]))
+    elif typ == "String":
+        call(comp, t, f"setting {what}", lambda s: s.setString(vrs, [str(x) for x in values]))
     else:
         call(comp, t, f"setting {what}", lambda s: s.setInteger(vrs, [int(x) for x in values]))
 

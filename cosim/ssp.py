@@ -107,8 +107,10 @@ def _q(prefix: str, tag: str) -> str:
     return f"{{{NS[prefix]}}}{tag}"
 
 
-def _value_element(parent: ET.Element, value: float | int | bool, ns: str) -> None:
-    if isinstance(value, bool):
+def _value_element(parent: ET.Element, value: float | int | bool | str, ns: str) -> None:
+    if isinstance(value, str):
+        ET.SubElement(parent, _q(ns, "String"), value=value)
+    elif isinstance(value, bool):
         ET.SubElement(parent, _q(ns, "Boolean"), value="true" if value else "false")
     elif isinstance(value, int):
         ET.SubElement(parent, _q(ns, "Integer"), value=str(value))
@@ -182,7 +184,12 @@ def write_ssd(system: SystemDescription, path: str | Path) -> Path:
     return atomic_write_bytes(path, xml)
 
 
-def _parse_value(p: ET.Element, where: str) -> float | int | bool:
+def _parse_value(p: ET.Element, where: str) -> float | int | bool | str:
+    e = p.find("ssv:String", NS)
+    if e is not None:
+        if e.get("value") is None:
+            raise SSPError(f"{where}: String without a value")
+        return str(e.get("value"))
     for tag, conv in (("Real", float), ("Integer", int), ("Boolean", None)):
         e = p.find(f"ssv:{tag}", NS)
         if e is not None:
@@ -197,7 +204,7 @@ def _parse_value(p: ET.Element, where: str) -> float | int | bool:
                 return conv(raw)
             except ValueError:
                 raise SSPError(f"{where}: {tag} value {raw!r} is not a number") from None
-    raise SSPError(f"{where}: parameter without a Real, Integer or Boolean value")
+    raise SSPError(f"{where}: parameter without a Real, Integer, Boolean or String value")
 
 
 def from_xml(xml: bytes, where: str = "<ssd>") -> SystemDescription:

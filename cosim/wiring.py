@@ -25,7 +25,7 @@ from .ssp import SSPError, SystemDescription
 
 __all__ = ["Comp", "Transfer", "Wiring", "check_value", "wire"]
 
-_PYTHON_TYPES = {"Real": (float, int), "Integer": (int,), "Boolean": (bool,)}
+_PYTHON_TYPES = {"Real": (float, int), "Integer": (int,), "Boolean": (bool,), "String": (str,)}
 
 
 @dataclass

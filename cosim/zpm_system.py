@@ -29,7 +29,7 @@ from .ssp import (
 )
 
 __all__ = ["COMPONENT_FMUS", "CONNECTIONS", "RECORD", "case_parameters", "export_zpm_ssp",
-           "zpm_system"]
+           "nominal_file_parameter", "zpm_system"]
 
 # component name -> model identifier (the .fmu file is <identifier>.fmu)
 COMPONENT_FMUS = {"plant": "ZpmPlant", "environment": "ZpmEnvironment", "cmg": "ZpmCmg",
@@ -75,7 +75,9 @@ def case_parameters(case: Case, nominal: NominalLike, max_internal_step: float =
     Each component gets the parameters its interface (``zpm_models.interfaces``) maps to a
     ``MissionData`` field, read from the mission as that component sees it (the plant and
     the environment the true inertia, the guidance its estimate), plus the few parameters
-    no mission field holds."""
+    no mission field holds. A ``nominal`` loaded from a file (``nominal.path``) is named in
+    the guidance's ``nominal_file``; one without (the FMU's own) leaves the bundled default.
+    """
     m = case.mission
     x0 = case.initial_state(nominal)
     start = m.replace(boundary=dataclasses.replace(
@@ -86,9 +88,15 @@ def case_parameters(case: Case, nominal: NominalLike, max_internal_step: float =
     other = {"plant": {"max_internal_step": max_internal_step, "quadratic_cmg_ramp": True},
              "environment": {"v_d_B": case.v_d_B},
              "cmg": {"max_internal_step": max_internal_step},
-             "guidance": {"strategy": case.strategy.code}}
+             "guidance": {"strategy": case.strategy.code, **nominal_file_parameter(nominal)}}
     return {c: INTERFACES[ident].parameters(seen[c], other[c])
             for c, ident in COMPONENT_FMUS.items()}
+
+
+def nominal_file_parameter(nominal: NominalLike) -> dict[str, str]:
+    """``{"nominal_file": absolute path}`` of a nominal loaded from a file, else ``{}``."""
+    path = getattr(nominal, "path", None)
+    return {} if path is None else {"nominal_file": str(Path(path).resolve())}
 
 
 def zpm_system(case: Case, nominal: NominalLike, fmu_dir: str | Path = "fmus",

@@ -92,6 +92,8 @@ class FmuInstance:
             self.fmu.setReal(vrs, [float(x) for x in vals])
         elif typ == "Boolean":
             self.fmu.setBoolean(vrs, [bool(x) for x in vals])
+        elif typ == "String":
+            self.fmu.setString(vrs, [str(x) for x in vals])
         else:
             self.fmu.setInteger(vrs, [int(x) for x in vals])
 

@@ -1,5 +1,6 @@
 """The co-simulation of the four FMUs against the monolithic truth model (Section 4.1)."""
 
+import copy
 import ctypes
 import dataclasses
 
@@ -234,9 +235,14 @@ def test_the_runner_uses_and_records_the_nominal_the_guidance_fmu_carries(nomina
         assert camp.nominal_version == f"{other}/h=2"
     finally:
         camp.close()
+    # a nominal from a file is flown by its path (issue 14); one without a path must be the
+    # FMU's own
+    assert CosimRunner(tmp_path / "fmus", nominal=nominal).nominal is nominal
+    in_memory = copy.copy(nominal)
+    in_memory.path = None
     with pytest.raises(ValueError, match=r"nominal: .*not that of the nominal the guidance "
                                          r"FMU .* carries"):
-        CosimRunner(tmp_path / "fmus", nominal=nominal)
+        CosimRunner(tmp_path / "fmus", nominal=in_memory)
 
 
 def test_a_step_that_does_not_fit_the_interval_is_refused_naming_it(nominal, fmu_dir):

@@ -58,7 +58,7 @@ from xml.etree.ElementTree import Element, SubElement
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
-from pythonfmu.variables import Boolean, Integer, Real
+from pythonfmu.variables import Boolean, Integer, Real, String
 
 __all__ = ["MAX_SUBSTEPS", "UNITS", "StepRefusedError", "Var", "ZpmSlave"]
 
@@ -153,6 +153,9 @@ def _state_value(name: str, kind: str, x: Any) -> Any:
     if kind == "Boolean":
         if isinstance(x, bool):
             return x
+    elif kind == "String":
+        if isinstance(x, str):
+            return x
     elif isinstance(x, int | float) and not isinstance(x, bool):
         if kind == "Integer" and isinstance(x, int):
             return x
@@ -206,6 +209,7 @@ class ZpmSlave(Fmi2Slave):
         self._real_set: dict[int, tuple[float, float]] = {}  # settable Reals -> [lo, hi]
         self._int_set: dict[int, tuple[float, float]] = {}
         self._bool_set: dict[int, tuple[bool, bool]] = {}
+        self._str_set: set[int] = set()  # settable Strings (parameters before initialization)
         self._of_kind: dict[str, set[int]] = {"Real": set(), "Integer": set(), "Boolean": set(),
                                               "String": set()}  # vrs by type, for get
         self._params: set[int] = set()
@@ -257,7 +261,7 @@ class ZpmSlave(Fmi2Slave):
         if variability is not None:  # declared (zpm_models.interfaces)
             var = Fmi2Variability[variability]
         desc = f"{description} [{unit}]" if unit else description
-        cls = {"Real": Real, "Integer": Integer, "Boolean": Boolean}[kind]
+        cls = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}[kind]
         self.register_variable(cls(name, causality=caus, variability=var, initial=ini,
                                    description=desc, getter=lambda i=vr: self._v[i],
                                    setter=lambda x, i=vr: None))
@@ -266,6 +270,8 @@ class ZpmSlave(Fmi2Slave):
                 self._real_set[vr] = (math.nextafter(lo, INF) if lo_open else lo, hi)
             elif kind == "Integer":
                 self._int_set[vr] = (lo, hi)
+            elif kind == "String":
+                self._str_set.add(vr)
             else:
                 self._bool_set[vr] = (False, True)
         return vr
@@ -371,8 +377,8 @@ class ZpmSlave(Fmi2Slave):
 
     def _describe_range(self, vr: int) -> str:
         m = self._meta[vr]
-        if m.kind == "Boolean":
-            return "a Boolean"
+        if m.kind in ("Boolean", "String"):
+            return f"a {m.kind}"
         if m.lo == -INF and m.hi == INF:
             return "finite"
         left = "(" if m.lo_open else "["
@@ -482,13 +488,19 @@ class ZpmSlave(Fmi2Slave):
 
     def set_string(self, vrs: list[int], values: list[str]) -> None:
         for vr, x in zip(vrs, values, strict=False):
-            self._reject(vr, x, "String")
+            if vr in self._str_set and isinstance(x, str):
+                self._v[vr] = x
+                self._errors.pop(self._meta[vr].name, None)
+            else:
+                self._reject(vr, x, "String")
+        self._dirty = True
 
     def _lock_parameters(self) -> None:
         for vr in self._params:
             self._real_set.pop(vr, None)
             self._int_set.pop(vr, None)
             self._bool_set.pop(vr, None)
+            self._str_set.discard(vr)
 
     # ------------------------------------------------------------------ FMI life cycle
     def _safe(self, f: Any, *args: Any) -> bool:

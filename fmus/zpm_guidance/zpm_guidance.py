@@ -7,7 +7,10 @@ At the FMU's time ``t`` and the measured ``sigma_BO``, ``omega_BI_B``, ``h_cmg_B
     s^   = s~ + ds, ...                                                 (Eq. 21-23)
     u    = feedback-linearising tracking of s^                          (Eq. 24-30, 32)
 
-with the nominal trajectory bundled in the FMU. The rate of the command along the motion,
+with the nominal trajectory of the ``nominal_file`` parameter (default: the one bundled in
+the FMU), read and checked at initialisation; its mission gives the controller's orbit rate
+and environment model, and the ``orbit_rate`` parameter must agree with it
+(docs/missions.md). The rate of the command along the motion,
 ``u_cmd_dot_B``, is exact: the same law evaluated once in complex arithmetic with the state
 moving along ``(1, sigma_dot, omega_dot, h_cmg_dot)`` (complex-step derivative,
 ``GuidanceController.command_and_rate``); a master uses it to ramp the command over a
@@ -17,6 +20,7 @@ The law itself is zpm_models.guidance (bundled), so this FMU and the truth model
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
@@ -26,10 +30,15 @@ from zpm_models.dynamics import sigma_dot
 from zpm_models.guidance import GuidanceController, Strategy
 from zpm_models.interfaces import GUIDANCE
 from zpm_models.mission import GuidanceGains
-from zpm_models.nominal import load_default_nominal
+from zpm_models.nominal import (
+    NominalDataError,
+    NominalTrajectory,
+    check_orbit_rate,
+    default_nominal_path,
+    load_default_nominal,
+)
 
-_NOM = load_default_nominal()
-_M = _NOM.mission
+_M = load_default_nominal().mission  # start values of the declared parameters
 
 
 class ZpmGuidance(ZpmSlave):
@@ -42,17 +51,36 @@ class ZpmGuidance(ZpmSlave):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
-        self.declare(GUIDANCE, _M, strategy=Strategy)  # zpm_models.interfaces
+        self.declare(GUIDANCE, _M, strategy=Strategy,  # zpm_models.interfaces
+                     default_nominal=default_nominal_path())
         self._ctrl: GuidanceController | None = None
+        self._n = _M.orbit_rate
+
+    def _nominal(self) -> NominalTrajectory | None:
+        """The nominal of ``nominal_file`` (relative: to the bundled data folder), checked
+        (format version, content hash, orbit rate); None after an error naming the file."""
+        name = str(self._v[self.vr_nomfile])
+        p = Path(name) if Path(name).is_absolute() else self.data_path(name)
+        try:
+            nom = NominalTrajectory.load(p)
+            check_orbit_rate(nom, float(self._v[self.vr_n]), "orbit_rate")
+        except (NominalDataError, OSError, ValueError, KeyError) as exc:
+            self.error("nominal_file", f"nominal_file = {name!r} ({p}) refused: {exc}")
+            return None
+        return nom
 
     def initialize(self) -> None:
+        nom = self._nominal()
+        if nom is None:
+            return
         v = self._v
         a, b, c, d, e, f = (float(v[i]) for i in self.vr_J)
         gains = GuidanceGains(k_a=v[self.vr_ka], k_r1=v[self.vr_kr1], k_r2=v[self.vr_kr2],
                               omega_n=v[self.vr_wn], zeta=v[self.vr_zeta])
         strategy = list(Strategy)[int(v[self.vr_strategy])]
+        self._n = nom.mission.orbit_rate
         self._ctrl = GuidanceController.from_mission(
-            _M, _NOM, strategy, J_ctrl=np.array([[a, b, c], [b, d, e], [c, e, f]]),
+            nom.mission, nom, strategy, J_ctrl=np.array([[a, b, c], [b, d, e], [c, e, f]]),
             gains=gains)
         self._dirty = True
 
@@ -70,7 +98,7 @@ class ZpmGuidance(ZpmSlave):
         h = np.array(v[self.vr_h:self.vr_h + 3])
         try:
             out, u_dot = ctrl.command_and_rate(
-                t, s, w, h, sigma_dot(s, w, _M.orbit_rate),
+                t, s, w, h, sigma_dot(s, w, self._n),
                 np.array(v[self.vr_wd:self.vr_wd + 3]), np.array(v[self.vr_hd:self.vr_hd + 3]))
         except (FloatingPointError, ValueError, ZeroDivisionError) as exc:
             self.error("outputs", f"guidance not finite at t = {t!r} s for sigma_BO = "

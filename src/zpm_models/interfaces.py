@@ -35,7 +35,7 @@ _ANY = Range()
 _SYM = ((1, 1), (1, 2), (1, 3), (2, 2), (2, 3), (3, 3))
 SHAPES = ("scalar", "vec3", "sym3", "x4")
 CAUSALITIES = ("parameter", "input", "output")
-KINDS = ("Real", "Integer", "Boolean")
+KINDS = ("Real", "Integer", "Boolean", "String")
 VARIABILITIES = ("fixed", "continuous", "discrete")
 
 
@@ -499,6 +499,14 @@ GUIDANCE = Interface("ZpmGuidance", (
     Variable("zeta", "parameter", "vr_zeta", "tracking damping ratio (Eq. 32)", "1",
              field="gains.zeta"),
     _sym("J_ctrl_B", "vr_J", "the controller's inertia estimate, entry ({i},{j}) (symmetric)"),
+    # the nominal the guidance tracks, read and checked at initialisation (docs/missions.md);
+    # start: the name of the bundled default ("default_nominal", a Path)
+    Variable("nominal_file", "parameter", "vr_nomfile",
+             "nominal trajectory data file (zpm plan): an absolute path, or relative to the "
+             "FMU's bundled data folder, where the default is", None, kind="String",
+             start="default_nominal.name"),
+    # must equal the orbit rate of the nominal's mission (checked at initialisation)
+    _ORBIT_RATE,
     Variable("sigma_BO", "input", "vr_sigma", "measured MRP of b relative to o", "1",
              shape="vec3", start=_B + "sigma0_BO"),
     Variable("omega_BI_B", "input", "vr_omega",

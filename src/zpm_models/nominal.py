@@ -44,6 +44,7 @@ __all__ = [
     "NominalDataError",
     "NominalSample",
     "NominalTrajectory",
+    "check_orbit_rate",
     "content_hash",
     "default_nominal_path",
     "load_default_nominal",
@@ -366,3 +367,19 @@ def load_default_nominal() -> NominalTrajectory:
     """The shipped nominal trajectory, loaded once and cached."""
     return NominalTrajectory.load()
 
+
+
+def check_orbit_rate(nominal: NominalTrajectory, orbit_rate: float, name: str) -> None:
+    """Refuse an ``orbit_rate`` [rad/s] that is not the one the nominal was planned for.
+
+    The guidance takes n and its environment model from the nominal's mission
+    (docs/missions.md); a parameter ``name`` that disagrees means the system was assembled
+    for another mission. Raises :class:`NominalDataError` naming both.
+    """
+    n_nom = nominal.mission.orbit_rate
+    if not abs(orbit_rate - n_nom) <= 1e-12 * abs(n_nom):
+        raise NominalDataError(
+            f"{name} = {orbit_rate!r} rad/s disagrees with orbit_rate = {n_nom!r} rad/s of "
+            f"the mission of nominal {nominal.path} (mission "
+            f"{nominal.metadata.get('mission_fingerprint', '?')[:12]}...): plan a nominal "
+            f"for this mission or set {name} to the nominal's")

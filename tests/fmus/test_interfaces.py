@@ -24,7 +24,7 @@ from zpm_models.dgcmg import DGCMGArray
 from zpm_models.guidance import Strategy
 from zpm_models.interfaces import INTERFACES
 from zpm_models.mission import RANGES, GuidanceGains, MissionData, MissionDataError
-from zpm_models.nominal import load_default_nominal
+from zpm_models.nominal import default_nominal_path, load_default_nominal
 
 FOLDERS = {"ZpmPlant": "zpm_plant", "ZpmEnvironment": "zpm_environment", "ZpmCmg": "zpm_cmg",
            "ZpmDgcmg": "zpm_dgcmg", "ZpmGuidance": "zpm_guidance"}
@@ -33,7 +33,8 @@ NOM = load_default_nominal()
 
 def _sources(model: str) -> dict:
     mission = NOM.mission if model == "ZpmGuidance" else MissionData()
-    return {"mission": mission, "array": DGCMGArray(), "strategy": Strategy}
+    return {"mission": mission, "array": DGCMGArray(), "strategy": Strategy,
+            "default_nominal": default_nominal_path()}
 
 
 def test_every_python_fmu_is_declared():
