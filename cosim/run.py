@@ -20,7 +20,7 @@ import numpy as np
 from zpm_models.case import Case
 from zpm_models.guidance import NominalLike, Strategy
 from zpm_models.metrics import TerminalMetrics, terminal_metrics
-from zpm_models.nominal import NominalTrajectory
+from zpm_models.nominal import NominalTrajectory, nominal_version
 
 from .fmu_build import DEFAULT_DEST, FMUS_DIR, MODELS_DIR, build_all
 from .master import Master, MasterResult
@@ -185,24 +185,29 @@ class CampaignRunner:
     fmu_dir:
         Folder of the built FMUs; default ``build/fmus`` (built if missing or stale; the
         campaign's main process builds them before the workers start).
+    nominal_file:
+        The nominal to fly, passed to the guidance FMU (default: the FMU's own).
     """
 
     engine = "cosim"
 
-    def __init__(self, step_size: float = DEFAULT_STEP, fmu_dir: str | None = None) -> None:
+    def __init__(self, step_size: float = DEFAULT_STEP, fmu_dir: str | None = None,
+                 nominal_file: str | None = None) -> None:
         if not (isinstance(step_size, int | float) and 0 < step_size <= 100):
             raise ValueError(f"engine option step_size: must be in (0, 100] s, "
                              f"got {step_size!r}")
         self.step_size = float(step_size)
         self.fmu_dir = fmu_dir
+        self.nominal_file = nominal_file
         self.nominal_version = ""
         self._runner: CosimRunner | None = None
 
     def setup(self) -> None:
-        self._runner = CosimRunner(self.fmu_dir or ensure_fmus(), self.step_size)
+        nominal = NominalTrajectory.load(self.nominal_file) if self.nominal_file else None
+        self._runner = CosimRunner(self.fmu_dir or ensure_fmus(), self.step_size, nominal)
         self._runner.setup()
-        carried = self._runner.nominal.metadata["content_hash"]  # the guidance FMU's own
-        self.nominal_version = f"{carried}/h={self.step_size:g}"
+        # the nominal flown (by default the guidance FMU's own) and its mission
+        self.nominal_version = f"{nominal_version(self._runner.nominal)}/h={self.step_size:g}"
 
     def run(self, case: Case) -> TerminalMetrics:
         if self._runner is None:

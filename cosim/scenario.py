@@ -3,10 +3,18 @@
 A scenario names the strategies to run, the initial errors, what differs in the plant
 (inertia, the Eq. 33 disturbance), what the controller knows, optional Monte-Carlo
 dispersions and the paper's values to print beside ours. Unknown keys are errors.
+
+A scenario may fly another mission than the paper's (docs/missions.md): ``mission_file``
+(a mission .toml/.json), ``nominal_file`` (a nominal of ``zpm plan``) and a ``[gains]``
+table; paths are relative to the scenario file's folder, and a bare nominal name not found
+there is looked up in the shipped library (``zpm_models/data``). With a nominal, the mission
+is the nominal's; a mission file must then be the same mission (gains aside).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 import re
 import tomllib
@@ -20,8 +28,14 @@ import numpy as np
 from zpm_models.case import Case
 from zpm_models.guidance import Strategy
 from zpm_models.metrics import TERMINAL_METRIC_NAMES
-from zpm_models.mission import MissionData, MissionDataError
+from zpm_models.mission import GuidanceGains, MissionData, MissionDataError
 from zpm_models.mrp import mrp_from_axis_angle
+from zpm_models.nominal import (
+    NominalDataError,
+    NominalTrajectory,
+    default_nominal_path,
+    load_default_nominal,
+)
 
 __all__ = ["MAX_SAMPLES", "SCENARIO_DIR", "Dispersion", "Scenario", "ScenarioError",
            "list_scenarios", "load_scenario"]
@@ -101,6 +115,13 @@ class Scenario:
     dispersion: Dispersion | None = None
     paper: dict[str, Any] = field(default_factory=dict)
     source: str = ""
+    nominal_file: Path | None = None
+
+    def nominal(self) -> NominalTrajectory:
+        """The nominal this scenario flies: its ``nominal_file``, else the shipped default."""
+        if self.nominal_file is None:
+            return load_default_nominal()
+        return _load_nominal(str(self.nominal_file))
 
     # ------------------------------------------------------------------ cases
     def case(self, strategy: Strategy | str) -> Case:
@@ -147,7 +168,7 @@ class Scenario:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], source: str = "<dict>") -> Scenario:
         top = {"name", "title", "strategies", "initial_error", "plant", "controller",
-               "dispersion", "paper", "mission"}
+               "dispersion", "paper", "mission", "mission_file", "nominal_file", "gains"}
         _check_keys(source, data, top)
         for key in ("name", "title"):
             if not isinstance(data.get(key), str):
@@ -163,10 +184,7 @@ class Scenario:
             strat = tuple(Strategy.parse(s) for s in strategies)
         except MissionDataError as exc:
             raise ScenarioError(f"{source}: {exc}") from None
-        try:
-            mission = MissionData.from_dict(data.get("mission", {}))
-        except MissionDataError as exc:
-            raise ScenarioError(f"{source}: mission.{exc}") from None
+        mission, nominal_file = _mission(data, source)
 
         ie = data.get("initial_error", {})
         _check_keys(f"{source}: initial_error", ie,
@@ -186,37 +204,8 @@ class Scenario:
         if not isinstance(knows, bool):
             raise ScenarioError(f"{source}: controller.knows_actual_inertia must be true/false")
 
-        disp = None
-        if "dispersion" in data:
-            dd = data["dispersion"]
-            _check_keys(f"{source}: dispersion", dd,
-                        {"samples", "seed", "attitude_error_deg", "omega_error_n",
-                         "h_cmg_error", "principal_moment_scale"})
-            pms = dd.get("principal_moment_scale")
-            if pms is not None:
-                if (not isinstance(pms, list) or len(pms) != 2
-                        or not 0 < pms[0] <= pms[1] < 10):
-                    raise ScenarioError(f"{source}: dispersion.principal_moment_scale must be "
-                                        f"[lo, hi] with 0 < lo <= hi < 10, got {pms!r}")
-                pms = (float(pms[0]), float(pms[1]))
-            samples = dd.get("samples", 100)
-            seed = dd.get("seed", 0)
-            if isinstance(samples, bool) or not isinstance(samples, int) or \
-                    not 1 <= samples <= MAX_SAMPLES:
-                raise ScenarioError(f"{source}: dispersion.samples must be an integer in "
-                                    f"[1, {MAX_SAMPLES}], got {samples!r}")
-            if not isinstance(seed, int) or seed < 0:
-                raise ScenarioError(f"{source}: dispersion.seed must be an integer >= 0")
-            disp = Dispersion(
-                samples=samples, seed=seed,
-                attitude_error_deg=_num(f"{source}: dispersion.attitude_error_deg",
-                                        dd.get("attitude_error_deg", 0.0), 0.0, 180.0),
-                omega_error_n=_num(f"{source}: dispersion.omega_error_n",
-                                   dd.get("omega_error_n", 0.0), 0.0, 10.0),
-                h_cmg_error=_num(f"{source}: dispersion.h_cmg_error",
-                                 dd.get("h_cmg_error", 0.0), 0.0, mission.cmg.h_max),
-                principal_moment_scale=pms)
-
+        disp = _dispersion(data["dispersion"], source, mission) if "dispersion" in data \
+            else None
         paper = data.get("paper", {})
         _check_keys(f"{source}: paper", paper, {s.value for s in Strategy})
         for strategy, entry in paper.items():
@@ -235,7 +224,8 @@ class Scenario:
                                0.5, 2.0),
             v_d_B=_vec3(f"{source}: plant.disturbance_v_d_B",
                         plant.get("disturbance_v_d_B", [0, 0, 0])),
-            controller_knows_inertia=knows, dispersion=disp, paper=dict(paper), source=source)
+            controller_knows_inertia=knows, dispersion=disp, paper=dict(paper), source=source,
+            nominal_file=nominal_file)
 
     @classmethod
     def load(cls, path: str | Path) -> Scenario:
@@ -249,6 +239,107 @@ class Scenario:
         except (OSError, UnicodeDecodeError) as exc:
             raise ScenarioError(f"scenario: cannot read {path}: {exc}") from None
         return cls.from_dict(data, source=str(path))
+
+
+@functools.lru_cache(maxsize=8)
+def _load_nominal(path: str) -> NominalTrajectory:
+    return NominalTrajectory.load(path)
+
+
+def _resolve(source: str, value: Any, key: str, library: bool = False) -> Path:
+    """``value`` (a path relative to the scenario's folder; with ``library`` a bare name
+    not found there may be a shipped data file) as an existing file."""
+    if not isinstance(value, str) or not value:
+        raise ScenarioError(f"{source}: {key} must be a file path (string), got {value!r}")
+    base = Path(source).parent if source != "<dict>" else Path.cwd()
+    p = Path(value) if Path(value).is_absolute() else base / value
+    shipped = default_nominal_path().parent / value
+    if not p.is_file() and library and Path(value).name == value and shipped.is_file():
+        p = shipped
+    if not p.is_file():
+        raise ScenarioError(f"{source}: {key} = {value!r}: no such file ({p})")
+    return p.resolve()
+
+
+def _same_mission(a: MissionData, b: MissionData) -> bool:
+    """Equal but for the gains (which a scenario may set)."""
+    g = GuidanceGains()
+    return a.replace(gains=g).fingerprint() == b.replace(gains=g).fingerprint()
+
+
+def _mission(data: Mapping[str, Any], source: str) -> tuple[MissionData, Path | None]:
+    """The scenario's mission (inline ``mission``, ``mission_file`` or the nominal's) with
+    its ``[gains]``, and the nominal file; the two must describe the same mission."""
+    if "mission" in data and "mission_file" in data:
+        raise ScenarioError(f"{source}: give either a [mission] table or mission_file, "
+                            "not both")
+    try:
+        if "mission_file" in data:
+            mfile = _resolve(source, data["mission_file"], "mission_file")
+            try:
+                mission = MissionData.load(mfile)
+            except MissionDataError as exc:
+                raise ScenarioError(f"{source}: mission_file {mfile}: {exc}") from None
+        else:
+            mission = MissionData.from_dict(data.get("mission", {}))
+        nominal_file = None
+        if "nominal_file" in data:
+            nominal_file = _resolve(source, data["nominal_file"], "nominal_file", library=True)
+            try:
+                nom = _load_nominal(str(nominal_file))
+            except NominalDataError as exc:
+                raise ScenarioError(f"{source}: nominal_file: {exc}") from None
+            if ("mission" in data or "mission_file" in data) and \
+                    not _same_mission(mission, nom.mission):
+                raise ScenarioError(
+                    f"{source}: the mission ({data.get('mission_file', '[mission]')}, "
+                    f"{mission.fingerprint()[:12]}...) is not the mission of nominal_file "
+                    f"{nominal_file} ({nom.mission.fingerprint()[:12]}...): plan the nominal "
+                    "for this mission (zpm plan --mission)")
+            if "mission" not in data and "mission_file" not in data:
+                mission = nom.mission
+    except ScenarioError:
+        raise
+    except MissionDataError as exc:
+        raise ScenarioError(f"{source}: mission.{exc}") from None
+    gains = data.get("gains")
+    if gains is not None:
+        _check_keys(f"{source}: gains", gains, {f.name for f in dataclasses.fields(GuidanceGains)})
+        try:
+            mission = mission.replace(gains={**dataclasses.asdict(mission.gains), **gains})
+        except MissionDataError as exc:
+            raise ScenarioError(f"{source}: {exc}") from None
+    return mission, nominal_file
+
+
+def _dispersion(dd: Any, source: str, mission: MissionData) -> Dispersion:
+    _check_keys(f"{source}: dispersion", dd,
+                {"samples", "seed", "attitude_error_deg", "omega_error_n",
+                 "h_cmg_error", "principal_moment_scale"})
+    pms = dd.get("principal_moment_scale")
+    if pms is not None:
+        if (not isinstance(pms, list) or len(pms) != 2
+                or not 0 < pms[0] <= pms[1] < 10):
+            raise ScenarioError(f"{source}: dispersion.principal_moment_scale must be "
+                                f"[lo, hi] with 0 < lo <= hi < 10, got {pms!r}")
+        pms = (float(pms[0]), float(pms[1]))
+    samples = dd.get("samples", 100)
+    seed = dd.get("seed", 0)
+    if isinstance(samples, bool) or not isinstance(samples, int) or \
+            not 1 <= samples <= MAX_SAMPLES:
+        raise ScenarioError(f"{source}: dispersion.samples must be an integer in "
+                            f"[1, {MAX_SAMPLES}], got {samples!r}")
+    if not isinstance(seed, int) or seed < 0:
+        raise ScenarioError(f"{source}: dispersion.seed must be an integer >= 0")
+    return Dispersion(
+        samples=samples, seed=seed,
+        attitude_error_deg=_num(f"{source}: dispersion.attitude_error_deg",
+                                dd.get("attitude_error_deg", 0.0), 0.0, 180.0),
+        omega_error_n=_num(f"{source}: dispersion.omega_error_n",
+                           dd.get("omega_error_n", 0.0), 0.0, 10.0),
+        h_cmg_error=_num(f"{source}: dispersion.h_cmg_error",
+                         dd.get("h_cmg_error", 0.0), 0.0, mission.cmg.h_max),
+        principal_moment_scale=pms)
 
 
 def list_scenarios() -> list[str]:

@@ -232,7 +232,8 @@ def test_the_runner_uses_and_records_the_nominal_the_guidance_fmu_carries(nomina
     camp = CampaignRunner(step_size=2.0, fmu_dir=str(tmp_path / "fmus"))
     camp.setup()
     try:
-        assert camp.nominal_version == f"{other}/h=2"
+        assert camp.nominal_version.startswith(f"{other}/mission=")
+        assert camp.nominal_version.endswith("/h=2")
     finally:
         camp.close()
     # a nominal from a file is flown by its path (issue 14); one without a path must be the

@@ -98,11 +98,14 @@ class TruthRunner:
         Relative tolerance of the integrator (default: that of :class:`SolverSettings`).
     method:
         ``solve_ivp`` method (default ``DOP853``).
+    nominal_file:
+        The nominal to fly (default: the shipped one); see docs/missions.md.
     """
 
     engine: ClassVar[str] = "truth"
 
-    def __init__(self, rtol: float | None = None, method: str | None = None) -> None:
+    def __init__(self, rtol: float | None = None, method: str | None = None,
+                 nominal_file: str | None = None) -> None:
         from zpm_models.truth import SolverSettings
 
         kw: dict[str, Any] = {}
@@ -120,12 +123,14 @@ class TruthRunner:
         self.settings = SolverSettings(**kw)
         self.nominal_version = ""
         self._nominal: Any = None
+        self.nominal_file = nominal_file
 
     def setup(self) -> None:
-        from zpm_models.nominal import load_default_nominal
+        from zpm_models.nominal import NominalTrajectory, load_default_nominal, nominal_version
 
-        self._nominal = load_default_nominal()
-        self.nominal_version = str(self._nominal.metadata["content_hash"])
+        self._nominal = (NominalTrajectory.load(self.nominal_file) if self.nominal_file
+                         else load_default_nominal())
+        self.nominal_version = nominal_version(self._nominal)
 
     def run(self, case: Case) -> TerminalMetrics:
         from zpm_models.truth import simulate_truth

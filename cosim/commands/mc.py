@@ -96,9 +96,13 @@ def run(args: argparse.Namespace) -> int:
     console = Console(stderr=True)
     if args.workers is not None and args.workers < 1:
         raise CampaignError(f"workers: --workers must be >= 1, got {args.workers}")
+    options = dict(args.engine_option)
+    nominal_file = load_scenario(args.scenario).nominal_file
+    if nominal_file is not None:  # the scenario's nominal, recorded with the campaign
+        options.setdefault("nominal_file", str(nominal_file))
     spec = CampaignSpec.from_scenario(
         args.scenario, samples=args.samples, seed=args.seed, strategies=args.strategy,
-        engine=args.engine, engine_options=dict(args.engine_option))
+        engine=args.engine, engine_options=options)
     with ResultStore(args.db) as store:
         console.print(f"campaign {spec.scenario}: {spec.samples} samples x "
                       f"{len(spec.strategies)} strategies, seed {spec.seed}, engine "

@@ -84,7 +84,8 @@ def run(args: argparse.Namespace) -> int:
     with console.status("building FMUs (if needed) ..."):
         fmu_dir = ensure_fmus(rebuild=args.rebuild)
     ours, paper, runs, problems = {}, {}, {}, 0
-    with CosimRunner(fmu_dir, step) as runner, Progress(
+    nominal = sc.nominal() if sc.nominal_file is not None else None  # None: the FMU's own
+    with CosimRunner(fmu_dir, step, nominal=nominal) as runner, Progress(
             TextColumn("{task.description}"), BarColumn(), TextColumn("t = {task.completed:.0f} s"),
             TimeRemainingColumn(), console=console) as bar:
         for s in strategies:
@@ -105,6 +106,8 @@ def run(args: argparse.Namespace) -> int:
             paper[s] = {k: sc.paper_value(s, k) for k in ours[s]}
             runs[s] = res
     _write_json(out / "metrics.json", {"scenario": sc.name, "step_size": step,
+                                       "mission": sc.mission.fingerprint(),
+                                       "nominal": runner.nominal.metadata["content_hash"],
                                        "warnings": [warning] if warning else [],
                                        "metrics": {s.value: _finite_or_none(v)
                                                    for s, v in ours.items()}})

@@ -27,7 +27,6 @@ def run(args: argparse.Namespace) -> int:
     from cosim.scenario import load_scenario
     from cosim.tables import format_single_table
     from zpm_models.guidance import Strategy
-    from zpm_models.nominal import load_default_nominal
     from zpm_models.truth import simulate_truth
 
     console = Console(stderr=True)
@@ -37,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     settings = TruthRunner(rtol=args.rtol, method=args.method).settings
     if args.out is not None and (args.out.is_dir() or not args.out.parent.is_dir()):
         raise ValueError(f"--out: {args.out} must be a file in an existing folder")
-    nominal = load_default_nominal()
+    nominal = sc.nominal()
     ours, paper, problems = {}, {}, 0
     for s in strategies:
         t0 = time.perf_counter()

@@ -48,6 +48,7 @@ __all__ = [
     "content_hash",
     "default_nominal_path",
     "load_default_nominal",
+    "nominal_version",
 ]
 
 FORMAT_VERSION = 1
@@ -383,3 +384,10 @@ def check_orbit_rate(nominal: NominalTrajectory, orbit_rate: float, name: str) -
             f"the mission of nominal {nominal.path} (mission "
             f"{nominal.metadata.get('mission_fingerprint', '?')[:12]}...): plan a nominal "
             f"for this mission or set {name} to the nominal's")
+
+
+def nominal_version(nominal: NominalTrajectory) -> str:
+    """What a campaign records of the nominal it flies: content hash and mission
+    (``<content hash>/mission=<fingerprint, 16 hex>``); campaigns refuse to mix them."""
+    fp = nominal.metadata.get("mission_fingerprint") or nominal.mission.fingerprint()
+    return f"{nominal.metadata['content_hash']}/mission={fp[:16]}"
