@@ -25,8 +25,9 @@ class CosimCampaignRunner(CampaignRunner):
     ``zpm run --step``): the campaign refuses an unstable step before submitting anything.
     """
 
-    def __init__(self, step_size: float = DEFAULT_STEP, fmu_dir: str | None = None) -> None:
-        super().__init__(step_size=step_size, fmu_dir=fmu_dir)
+    def __init__(self, step_size: float = DEFAULT_STEP, fmu_dir: str | None = None,
+                 nominal_file: str | None = None) -> None:
+        super().__init__(step_size=step_size, fmu_dir=fmu_dir, nominal_file=nominal_file)
         m = MissionData()
         check_step(self.step_size, m.tf - m.t0, m.gains.omega_n, m.gains.zeta,
                    option="engine option step_size")

@@ -104,6 +104,9 @@ def _vector(name: str, value: Any, length: int = 3) -> np.ndarray:
 def _scalar(name: str, value: Any) -> float:
     """``value`` as a float in ``RANGES[name]`` (default: any finite number)."""
     lo, hi, lo_open, hi_open = RANGES.get(name, Range())
+    if isinstance(value, bool | str):  # float("1e-3") and float(True) would pass
+        raise MissionDataError(f"{name}: expected a real number (SI units, no unit text), "
+                               f"got {value!r}")
     try:
         x = float(value)
     except (TypeError, ValueError) as exc:
@@ -152,6 +155,19 @@ def _from_mapping(cls: type, data: Mapping[str, Any], where: str) -> Any:
     if unknown:
         raise MissionDataError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(names)}")
     return cls(**data)
+
+
+def _require_all(cls: type, data: Any, prefix: str) -> None:
+    """A mission file states every field (defaults are the paper's, not this mission's)."""
+    if not isinstance(data, Mapping):
+        return  # _from_mapping names the type error
+    for f in fields(cls):
+        name = prefix + f.name
+        if f.name not in data:
+            raise MissionDataError(f"{name}: missing (a mission file gives every field; "
+                                   f"'zpm mission --write M.toml' writes a complete one)")
+        if isinstance(f.type, str) and f.type in _NESTED:
+            _require_all(_NESTED[f.type], data[f.name], name + ".")
 
 
 def _to_plain(obj: Any) -> Any:
@@ -373,13 +389,25 @@ class MissionData:
 
     @classmethod
     def load(cls, path: str | Path) -> MissionData:
-        """Read a JSON or TOML mission file (by suffix)."""
+        """Read a JSON or TOML mission file (by suffix); every field must be present.
+
+        Raises
+        ------
+        MissionDataError
+            ``"<file>: <field>: <reason>"``: unreadable file, a missing or unknown field, a
+            value of the wrong type or outside its range.
+        """
         path = Path(path)
-        if path.suffix == ".toml":
-            data = tomllib.loads(path.read_text())
-        else:
-            data = json.loads(path.read_text())
-        return cls.from_dict(data)
+        try:
+            text = path.read_text()
+            data = tomllib.loads(text) if path.suffix == ".toml" else json.loads(text)
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, ValueError) as exc:
+            raise MissionDataError(f"{path}: cannot read the mission file: {exc}") from None
+        try:
+            _require_all(cls, data, "")
+            return cls.from_dict(data)
+        except MissionDataError as exc:
+            raise MissionDataError(f"{path}: {exc}") from None
 
     def fingerprint(self) -> str:
         """SHA-256 of the canonical JSON form: identifies the mission in data files."""
@@ -392,3 +420,7 @@ class MissionData:
 def paper_mission() -> MissionData:
     """The mission exactly as Section 4 states it."""
     return MissionData()
+
+
+_NESTED = {"CMGLimits": CMGLimits, "AeroParams": AeroParams,
+           "BoundaryConditions": BoundaryConditions, "GuidanceGains": GuidanceGains}

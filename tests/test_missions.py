@@ -1,0 +1,175 @@
+"""Fly any ZPM (issue 14): mission files, scenarios naming a mission, a nominal and gains,
+and the shipped example missions flown from the command line without rebuilding an FMU."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import tomli_w
+
+from cosim.cli import main
+from cosim.scenario import SCENARIO_DIR, ScenarioError, load_scenario
+from cosim.zpm_system import case_parameters
+from zpm_models.mission import MissionData, MissionDataError, paper_mission
+from zpm_models.nominal import NominalTrajectory, default_nominal_path
+
+FLYBACK_MISSION = SCENARIO_DIR / "missions" / "flyback.toml"
+FLYBACK_NOMINAL = default_nominal_path().parent / "flyback_v1.npz"
+
+
+def _mission_file(tmp_path: Path, edit) -> Path:
+    d = paper_mission().to_dict()
+    edit(d)
+    p = tmp_path / "m.toml"
+    p.write_text(tomli_w.dumps(d))
+    return p
+
+
+def _drop_h_max(d):
+    del d["cmg"]["h_max"]
+
+
+def _unit_text(d):
+    d["orbit_rate"] = "1.1461e-3 rad/s"
+
+
+def _not_pd(d):
+    d["inertia_B"][0][0] = -d["inertia_B"][0][0]
+
+
+def _h0_beyond_envelope(d):
+    d["boundary"]["h0_cmg_B"] = [20000.0, 0.0, 0.0]  # > h_max = 19524 Nms
+
+
+@pytest.mark.parametrize(("edit", "field"), [
+    (_drop_h_max, "cmg.h_max: missing"), (_unit_text, "orbit_rate: expected a real number"),
+    (_not_pd, "inertia_B: must be positive definite"),
+    (_h0_beyond_envelope, "boundary.h0_cmg_B: norm must be in [0, cmg.h_max")])
+def test_bad_mission_file_is_refused_naming_file_and_field(tmp_path, edit, field):
+    p = _mission_file(tmp_path, edit)
+    with pytest.raises(MissionDataError) as exc:
+        MissionData.load(p)
+    assert str(exc.value).startswith(f"{p}: ") and field in str(exc.value), exc.value
+
+
+def test_shipped_flyback_is_the_paper_maneuver_reversed():
+    m, p = MissionData.load(FLYBACK_MISSION), paper_mission()
+    np.testing.assert_array_equal(m.boundary.sigma0_BO, p.boundary.sigmaf_BO)
+    np.testing.assert_array_equal(m.boundary.hf_cmg_B, p.boundary.h0_cmg_B)
+    nom = NominalTrajectory.load(FLYBACK_NOMINAL)
+    assert nom.mission.fingerprint() == m.fingerprint()
+    # the planned nominal meets the swapped Table 1 states
+    start, end = nom.sample(m.t0), nom.sample(m.tf)
+    np.testing.assert_allclose(start.sigma_BO, m.boundary.sigma0_BO, atol=1e-9)
+    np.testing.assert_allclose(end.h_cmg_B, m.boundary.hf_cmg_B, atol=1e-2)
+
+
+def _scenario(tmp_path: Path, **top) -> Path:
+    data = {"name": "mine", "title": "a mission of my own", "strategies": ["rtac"],
+            "initial_error": {"h_cmg_B": [4500.0, 0.0, 0.0]}, **top}
+    p = tmp_path / "mine.toml"
+    p.write_text(tomli_w.dumps(data))
+    return p
+
+
+def test_scenario_flies_its_nominal_mission_and_gains(tmp_path):
+    p = _scenario(tmp_path, mission_file=str(FLYBACK_MISSION), nominal_file="flyback_v1.npz",
+                  gains={"k_a": 4e-8, "omega_n": 0.02})
+    sc = load_scenario(p)
+    assert sc.nominal_file == FLYBACK_NOMINAL.resolve()
+    assert sc.mission.gains.k_a == 4e-8 and sc.mission.gains.omega_n == 0.02
+    assert sc.mission.gains.k_r1 == paper_mission().gains.k_r1  # not given: the mission's
+    params = case_parameters(sc.case("rtac"), sc.nominal())
+    g = params["guidance"]
+    assert g["nominal_file"] == str(FLYBACK_NOMINAL.resolve())
+    assert g["k_a"] == 4e-8 and g["omega_n"] == 0.02
+    # the plant starts on the flyback nominal (+ the CMG error)
+    np.testing.assert_allclose([params["plant"][f"sigma0_BO[{i}]"] for i in (1, 2, 3)],
+                               sc.nominal().sample(0.0).sigma_BO, atol=1e-15)
+
+
+def test_scenario_mission_that_is_not_the_nominals_is_refused_naming_both(tmp_path):
+    p = _scenario(tmp_path, mission_file=str(FLYBACK_MISSION),
+                  nominal_file=str(default_nominal_path()))
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario(p)
+    msg = str(exc.value)
+    assert str(FLYBACK_MISSION) in msg and str(default_nominal_path()) in msg, msg
+
+
+@pytest.mark.parametrize(("top", "fragment"), [
+    ({"nominal_file": "nowhere.npz"}, "nominal_file = 'nowhere.npz': no such file"),
+    ({"gains": {"k_a": 1.0}}, "gains.k_a: must be in [0, 0.001]"),
+    ({"gains": {"kp": 1.0}}, "gains: unknown key(s) ['kp']"),
+])
+def test_bad_scenario_mission_keys_are_refused_naming_them(tmp_path, top, fragment):
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario(_scenario(tmp_path, **top))
+    assert fragment in str(exc.value), exc.value
+
+
+def test_scenario_nominal_of_another_version_is_refused(tmp_path):
+    bad = tmp_path / "v2.npz"
+    with np.load(FLYBACK_NOMINAL, allow_pickle=False) as f:
+        arrays = {k: f[k] for k in f.files}
+    meta = json.loads(str(arrays.pop("metadata_json")))
+    meta["version"] = 2
+    np.savez(bad, metadata_json=np.array(json.dumps(meta)), **arrays)
+    with pytest.raises(ScenarioError, match=r"nominal_file: .*v2\.npz: format version 2"):
+        load_scenario(_scenario(tmp_path, nominal_file=str(bad)))
+
+
+def _fmu_mtimes(fmu_dir: Path) -> dict[str, int]:
+    return {p.name: p.stat().st_mtime_ns for p in fmu_dir.glob("*.fmu")}
+
+
+def test_flyback_run_and_campaign_from_the_command_line(tmp_path, built_fmus, monkeypatch,
+                                                         capsys):
+    """The shipped flyback scenario (run) and a small Monte-Carlo of the same mission: the
+    same built FMUs fly it, with the nominal passed at instantiation."""
+    fmu_dir = built_fmus["zpm_plant"].parent
+    monkeypatch.setattr("cosim.run.ensure_fmus", lambda *a, **k: fmu_dir)
+    before = _fmu_mtimes(fmu_dir)
+    out = tmp_path / "run"
+    assert main(["run", "flyback", "--strategy", "rtac", "--out", str(out)]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    nom = NominalTrajectory.load(FLYBACK_NOMINAL)
+    assert metrics["nominal"] == nom.metadata["content_hash"]
+    assert metrics["mission"] == nom.mission.fingerprint()
+    # RTAC removes the 4500 Nms initial CMG error on the way back too
+    assert metrics["metrics"]["rtac"]["h_cmg_error"] < 10.0
+    mc = _scenario(tmp_path, mission_file=str(FLYBACK_MISSION),
+                   nominal_file=str(FLYBACK_NOMINAL),
+                   dispersion={"samples": 2, "seed": 1, "h_cmg_error": 1000.0})
+    db = tmp_path / "c.db"
+    assert main(["mc", str(mc), "--workers", "1", "--db", str(db), "--no-progress",
+                 "--engine-option", f"fmu_dir={fmu_dir}"]) == 0
+    from cosim.campaign.store import ResultStore
+    with ResultStore(db) as store:
+        (camp,) = store.campaigns()
+        rows = store.samples(camp.id)
+    assert [r.status for r in rows] == ["ok", "ok"], [r.error for r in rows]
+    assert all(r.nominal_version.startswith(
+        f"{nom.metadata['content_hash']}/mission={nom.mission.fingerprint()[:16]}")
+        for r in rows)
+    assert all(r.metrics["h_cmg_error"] < 10.0 for r in rows)
+    assert _fmu_mtimes(fmu_dir) == before  # no FMU was rebuilt
+    capsys.readouterr()
+
+
+@pytest.mark.slow
+def test_plan_then_fly_a_new_mission_end_to_end(tmp_path, built_fmus, monkeypatch):
+    """Plan (about 10 s CPU), then run the planned nominal: command line alone."""
+    fmu_dir = built_fmus["zpm_plant"].parent
+    monkeypatch.setattr("cosim.run.ensure_fmus", lambda *a, **k: fmu_dir)
+    mission = tmp_path / "flyback.toml"
+    shutil.copyfile(FLYBACK_MISSION, mission)
+    assert main(["plan", "-q", "--mission", str(mission), "-o", str(tmp_path / "n.npz")]) == 0
+    sc = _scenario(tmp_path, mission_file="flyback.toml", nominal_file="n.npz")
+    assert main(["run", str(sc), "--out", str(tmp_path / "r")]) == 0
+    m = json.loads((tmp_path / "r" / "metrics.json").read_text())
+    assert m["metrics"]["rtac"]["h_cmg_error"] < 10.0
