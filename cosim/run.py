@@ -24,6 +24,7 @@ from zpm_models.nominal import NominalTrajectory, nominal_version
 
 from .fmu_build import DEFAULT_DEST, FMUS_DIR, MODELS_DIR, build_all
 from .master import Master, MasterResult
+from .zpm_system import BUNDLED_NOMINAL as _BUNDLED_NOMINAL
 from .zpm_system import COMPONENT_FMUS, RECORD, case_parameters, zpm_system
 
 __all__ = ["DEFAULT_STEP", "CampaignRunner", "CosimRun", "CosimRunner", "ensure_fmus",
@@ -48,9 +49,6 @@ def ensure_fmus(dest: Path = DEFAULT_DEST, rebuild: bool = False) -> Path:
         build_all(dest=dest, names=names)
     return dest
 
-
-# Where the guidance FMU bundles its nominal data file (fmus/zpm_guidance/fmu.toml 'data')
-_BUNDLED_NOMINAL = "resources/*_models/data/nominal_v*.npz"
 
 
 def fmu_nominal(fmu: str | Path) -> NominalTrajectory:

@@ -64,7 +64,7 @@ class Component:
 
     name: str
     source: str  # path of the .fmu, relative to the .ssd's folder (or inside the .ssp)
-    parameters: dict[str, float | int | bool] = field(default_factory=dict)
+    parameters: dict[str, float | int | bool | str] = field(default_factory=dict)
     connectors: list[Connector] = field(default_factory=list)
 
 

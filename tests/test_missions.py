@@ -173,3 +173,30 @@ def test_plan_then_fly_a_new_mission_end_to_end(tmp_path, built_fmus, monkeypatc
     assert main(["run", str(sc), "--out", str(tmp_path / "r")]) == 0
     m = json.loads((tmp_path / "r" / "metrics.json").read_text())
     assert m["metrics"]["rtac"]["h_cmg_error"] < 10.0
+
+
+def test_exported_ssp_carries_the_scenarios_nominal(tmp_path, built_fmus, monkeypatch,
+                                                    make_instance):
+    """The .ssp of the flyback scenario holds its nominal inside the guidance FMU and names
+    it relatively: an instance unpacked from the archive flies it with no other file."""
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    fmu_dir = built_fmus["zpm_plant"].parent
+    monkeypatch.setattr("cosim.run.ensure_fmus", lambda *a, **k: fmu_dir)
+    ssp = tmp_path / "fb.ssp"
+    assert main(["export-ssp", "flyback", "--out", str(ssp)]) == 0
+    with zipfile.ZipFile(ssp) as z:
+        ssd = ET.fromstring(z.read("SystemStructure.ssd"))
+        (guidance,) = [n for n in z.namelist() if n.endswith("ZpmGuidance.fmu")]
+        (tmp_path / "g.fmu").write_bytes(z.read(guidance))
+    values = {p.get("name"): v.get("value") for p in ssd.iter()
+              if p.tag.endswith("Parameter")
+              for v in p if v.tag.endswith("String")}
+    (name,) = values.values()
+    assert not Path(name).is_absolute()
+    nom = NominalTrajectory.load(FLYBACK_NOMINAL)
+    g = make_instance(tmp_path / "g.fmu").init(nominal_file=name)
+    assert g.errors() == []
+    np.testing.assert_allclose(g.get("sigma_nominal_BO"), nom.sample(0.0).sigma_BO,
+                               atol=1e-12)

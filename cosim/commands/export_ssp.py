@@ -37,7 +37,9 @@ def run(args: argparse.Namespace) -> int:
     if out.is_dir():
         raise ValueError(f"--out: {out} is a folder; give the .ssp file to write")
     fmu_dir = ensure_fmus()
-    nominal = fmu_nominal(fmu_dir / f"{COMPONENT_FMUS['guidance']}.fmu")  # the one it carries
+    # the scenario's nominal (carried in the archive), else the one the guidance FMU carries
+    nominal = sc.nominal() if sc.nominal_file is not None else \
+        fmu_nominal(fmu_dir / f"{COMPONENT_FMUS['guidance']}.fmu")
     path = export_zpm_ssp(sc.case(args.strategy), nominal, fmu_dir, out, step_size=step)
     print(f"wrote {path}")
     return 0
