@@ -15,6 +15,7 @@ import sys
 COMMANDS = [
     "mission",
     "plan",
+    "nominals",
     "truth",
     "run",
     "export_ssp",

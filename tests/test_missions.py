@@ -200,3 +200,16 @@ def test_exported_ssp_carries_the_scenarios_nominal(tmp_path, built_fmus, monkey
     assert g.errors() == []
     np.testing.assert_allclose(g.get("sigma_nominal_BO"), nom.sample(0.0).sigma_BO,
                                atol=1e-12)
+
+
+def test_nominals_lists_the_library_and_names_a_bad_file(tmp_path, capsys):
+    shutil.copyfile(FLYBACK_NOMINAL, tmp_path / "fb.npz")
+    (tmp_path / "junk.npz").write_bytes(b"not a zip")
+    assert main(["nominals", str(tmp_path)]) == 1  # one file does not load
+    out = capsys.readouterr().out
+    nom = NominalTrajectory.load(FLYBACK_NOMINAL)
+    peak = np.max(np.linalg.norm(nom.grid["h_cmg_B"], axis=1))
+    (row,) = [line for line in out.splitlines() if line.startswith("| fb.npz")]
+    assert nom.mission.fingerprint()[:12] in row and nom.metadata["content_hash"][:12] in row
+    assert f"{peak:.1f}" in row and "0 .. 6000" in row
+    assert "| junk.npz | not loaded:" in out
