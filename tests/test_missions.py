@@ -213,3 +213,60 @@ def test_nominals_lists_the_library_and_names_a_bad_file(tmp_path, capsys):
     assert nom.mission.fingerprint()[:12] in row and nom.metadata["content_hash"][:12] in row
     assert f"{peak:.1f}" in row and "0 .. 6000" in row
     assert "| junk.npz | not loaded:" in out
+
+
+THREE_CMG = load_scenario("three_cmg")
+
+
+@pytest.fixture(scope="module")
+def three_cmg_runs(built_fmus):
+    """Co-simulation and truth model of the three_cmg scenario, per strategy."""
+    from cosim.run import CosimRunner
+    from zpm_models.truth import simulate_truth
+
+    nom = THREE_CMG.nominal()
+    fmu_dir = built_fmus["zpm_plant"].parent
+    rec = ["plant.sigma_BO", "plant.omega_BI_B", "cmg.h_cmg_B"]
+    with CosimRunner(fmu_dir, nominal=nom) as r:
+        cosim = {s: r.run(THREE_CMG.case(s), record=rec, record_every_s=1000.0)
+                 for s in THREE_CMG.strategies}
+    truth = {s: simulate_truth(THREE_CMG.case(s), nom) for s in THREE_CMG.strategies}
+    return cosim, truth
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("strategy", ["traditional", "ltac", "rtac"])
+def test_three_cmg_station_cosim_matches_truth(three_cmg_runs, strategy):
+    """Another station: the co-simulation ends within 1 Nms of the truth model, RTAC within
+    2 Nms of the nominal (h = 1 s)."""
+    from zpm_models.guidance import Strategy
+
+    cosim, truth = three_cmg_runs
+    s = Strategy.parse(strategy)
+    h = cosim[s].result.vector("cmg", "h_cmg_B")[-1]
+    x = truth[s].series["x"][-1]
+    assert np.linalg.norm(h - x[6:9]) < 1.0
+    if s is Strategy.RTAC:
+        assert cosim[s].metrics.h_cmg_error < 2.0
+    if s is Strategy.TRADITIONAL:  # keeps the 3000 Nms initial error (Eq. 12)
+        assert cosim[s].metrics.h_cmg_error == pytest.approx(3000.0, abs=1.0)
+
+
+def test_three_cmg_small_campaign(tmp_path, built_fmus, capsys):
+    """A Monte-Carlo of a few samples of the other station, RTAC, through `zpm mc`."""
+    fmu_dir = built_fmus["zpm_plant"].parent
+    src = (SCENARIO_DIR / "three_cmg.toml").read_text().replace(
+        '"missions/three_cmg.toml"', f'"{SCENARIO_DIR / "missions" / "three_cmg.toml"}"')
+    mc = tmp_path / "three_cmg_mc.toml"
+    mc.write_text(src.replace('name = "three_cmg"', 'name = "three_cmg_mc"')
+                  + '\n[dispersion]\nsamples = 2\nseed = 5\nh_cmg_error = 1000.0\n')
+    db = tmp_path / "c.db"
+    assert main(["mc", str(mc), "--strategy", "rtac", "--workers", "1", "--db", str(db),
+                 "--no-progress", "--engine-option", f"fmu_dir={fmu_dir}"]) == 0
+    from cosim.campaign.store import ResultStore
+    with ResultStore(db) as store:
+        (camp,) = store.campaigns()
+        rows = store.samples(camp.id)
+    assert [r.status for r in rows] == ["ok", "ok"], [r.error for r in rows]
+    assert all(r.metrics["h_cmg_error"] < 2.0 for r in rows)
+    capsys.readouterr()
