@@ -596,12 +596,18 @@ def solve_ocp(mission: MissionData, settings: PlannerSettings | None = None, *,
     if not stats.get("success", False):
         hint = {
             "Infeasible_Problem_Detected": "the boundary values of Table 1 cannot be joined "
-            "under the limits |h_c| <= h_max and |hdot| <= plan_rate_factor * hdot_max",
-            "Maximum_Iterations_Exceeded": "no convergence within max_iter iterations",
+            "under the limits |h_c| <= h_max and |hdot| <= plan_rate_factor * hdot_max: "
+            "relax cmg.h_max, cmg.hdot_max or plan_rate_factor, lengthen tf, or bring the "
+            "boundary states closer",
+            "Maximum_Iterations_Exceeded": "no convergence within max_iter iterations: the "
+            "limits may be too tight for the maneuver (relax cmg.h_max, cmg.hdot_max, "
+            "plan_rate_factor or lengthen tf), or try --intervals",
             "Maximum_WallTime_Exceeded": "no convergence within max_wall_time = "
             f"{opts['ipopt.max_wall_time']:g} s: the limits may not allow the maneuver "
             "(IPOPT is slow to prove it), or give it more time ('zpm plan --max-wall-time')",
-            "Restoration_Failed": "IPOPT could not find a feasible point",
+            "Restoration_Failed": "IPOPT could not find a feasible point: the boundary "
+            "states may not be joinable under the CMG limits (relax cmg.h_max, "
+            "cmg.hdot_max or plan_rate_factor, or lengthen tf)",
         }.get(status, "see IPOPT's output with --verbose")
         raise PlannerError(f"trajectory planning failed: IPOPT returned {status} "
                            f"after {stats.get('iter_count', '?')} iterations ({hint})", status)
