@@ -120,9 +120,9 @@ def export_zpm_ssp(case: Case, nominal: NominalLike, fmu_dir: str | Path, path: 
     """An ``.ssp`` archive of the system for ``case``: SSD (with every component's
     connectors) and the four FMUs under ``resources/``.
 
-    A ``nominal`` loaded from a file travels inside the archive: it is added to the data
-    folder of the guidance FMU's resources and named there, relative, in ``nominal_file``,
-    so that any master runs the archive as is."""
+    A ``nominal`` loaded from a file travels inside the archive: the guidance FMU's
+    bundled default is replaced by it in the archive's copy, so that the SSD sets no String
+    parameter (fmpy.ssp cannot) and any master runs the archive as is."""
     from fmpy import read_model_description
 
     fmu_dir = Path(fmu_dir)
@@ -132,30 +132,26 @@ def export_zpm_ssp(case: Case, nominal: NominalLike, fmu_dir: str | Path, path: 
         f = fmu_dir / f"{COMPONENT_FMUS[comp.name]}.fmu"
         comp.connectors = connectors_from_model_description(read_model_description(str(f)))
         files[comp.name] = f
-    path_of_nominal = getattr(nominal, "path", None)
+    path_of_nominal = system.component("guidance").parameters.pop("nominal_file", None)
     if path_of_nominal is None:
         return export_ssp(system, files, path)
     with tempfile.TemporaryDirectory(prefix="zpm-ssp-") as tmp:
-        guidance = system.component("guidance")
-        files["guidance"], guidance.parameters["nominal_file"] = _guidance_with_nominal(
-            files["guidance"], Path(path_of_nominal), nominal.metadata["content_hash"],
-            Path(tmp))
+        files["guidance"] = _guidance_with_nominal(files["guidance"], Path(path_of_nominal),
+                                                   Path(tmp))
         return export_ssp(system, files, path)
 
 
-def _guidance_with_nominal(fmu: Path, nominal_file: Path, content_hash: str, tmp: Path
-                           ) -> tuple[Path, str]:
-    """A copy of the guidance FMU with ``nominal_file`` beside its bundled default, and the
-    name to give its ``nominal_file`` parameter (relative to that data folder)."""
-    name = f"scenario_nominal_{content_hash[:16]}.npz"  # not the default's pattern
+def _guidance_with_nominal(fmu: Path, nominal_file: Path, tmp: Path) -> Path:
+    """A copy of the guidance FMU whose bundled default nominal is ``nominal_file``."""
     out = tmp / fmu.name
     with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
-        members = zin.namelist()
-        default = [n for n in members if fnmatch.fnmatch(n, BUNDLED_NOMINAL)]
+        default = [n for n in zin.namelist() if fnmatch.fnmatch(n, BUNDLED_NOMINAL)]
         if len(default) != 1:
             raise ValueError(f"{fmu}: expected one bundled nominal ({BUNDLED_NOMINAL}), "
                              f"found {default}")
         for info in zin.infolist():
-            z.writestr(info, zin.read(info.filename))
-        z.write(nominal_file, f"{default[0].rsplit('/', 1)[0]}/{name}")
-    return out, name
+            if info.filename == default[0]:
+                z.write(nominal_file, info.filename)
+            else:
+                z.writestr(info, zin.read(info.filename))
+    return out

@@ -177,10 +177,13 @@ def test_plan_then_fly_a_new_mission_end_to_end(tmp_path, built_fmus, monkeypatc
 
 def test_exported_ssp_carries_the_scenarios_nominal(tmp_path, built_fmus, monkeypatch,
                                                     make_instance):
-    """The .ssp of the flyback scenario holds its nominal inside the guidance FMU and names
-    it relatively: an instance unpacked from the archive flies it with no other file."""
+    """The .ssp of the flyback scenario holds its nominal as the guidance FMU's bundled
+    default and sets no String parameter: an instance unpacked from the archive, with the
+    SSD's values only, flies it."""
     import xml.etree.ElementTree as ET
     import zipfile
+
+    from cosim.run import fmu_nominal
 
     fmu_dir = built_fmus["zpm_plant"].parent
     monkeypatch.setattr("cosim.run.ensure_fmus", lambda *a, **k: fmu_dir)
@@ -190,13 +193,11 @@ def test_exported_ssp_carries_the_scenarios_nominal(tmp_path, built_fmus, monkey
         ssd = ET.fromstring(z.read("SystemStructure.ssd"))
         (guidance,) = [n for n in z.namelist() if n.endswith("ZpmGuidance.fmu")]
         (tmp_path / "g.fmu").write_bytes(z.read(guidance))
-    values = {p.get("name"): v.get("value") for p in ssd.iter()
-              if p.tag.endswith("Parameter")
-              for v in p if v.tag.endswith("String")}
-    (name,) = values.values()
-    assert not Path(name).is_absolute()
+    assert not [e for e in ssd.iter() if e.tag.endswith("}String")]
     nom = NominalTrajectory.load(FLYBACK_NOMINAL)
-    g = make_instance(tmp_path / "g.fmu").init(nominal_file=name)
+    assert fmu_nominal(tmp_path / "g.fmu").metadata["content_hash"] == \
+        nom.metadata["content_hash"]
+    g = make_instance(tmp_path / "g.fmu").init()
     assert g.errors() == []
     np.testing.assert_allclose(g.get("sigma_nominal_BO"), nom.sample(0.0).sigma_BO,
                                atol=1e-12)

@@ -21,7 +21,7 @@ from cosim.campaign.runner import (
 from cosim.campaign.store import ResultStore
 from cosim.cli import main
 from cosim.scenario import load_scenario
-from zpm_models.nominal import load_default_nominal
+from zpm_models.nominal import load_default_nominal, nominal_version
 from zpm_models.truth import simulate_truth
 
 # A tenth of Table 3's dispersion on the first 300 s of the maneuver: ~1 s per run, and no
@@ -61,7 +61,7 @@ def test_truth_runner_is_a_registered_runner():
     r = TruthRunner()
     assert isinstance(r, Runner)
     r.setup()
-    assert r.nominal_version == load_default_nominal().metadata["content_hash"]
+    assert r.nominal_version == nominal_version(load_default_nominal())
     r.close()
 
 
@@ -81,7 +81,7 @@ def test_truth_campaign_through_workers_is_bit_identical_to_simulate_truth(
                              t_out=[case.mission.t0, case.mission.tf]).metrics.as_dict()
         assert {m: struct.pack("<d", v) for m, v in r.metrics.items()} == {
             m: struct.pack("<d", v) for m, v in ref.items()}
-        assert r.engine == "truth" and r.nominal_version == nominal.metadata["content_hash"]
+        assert r.engine == "truth" and r.nominal_version == nominal_version(nominal)
 
 
 def test_run_sample_in_process_reuses_the_runner_and_records_failures(short_scenario):
