@@ -46,7 +46,7 @@ class ZpmGuidance(ZpmSlave):
 
     description = ("ZPM robust tracking guidance: trajectory adjusting controller "
                    "(traditional, LTAC Eq. 17, RTAC Eq. 18) and feedback-linearising "
-                   "tracking controller (Eq. 24-30) with the bundled nominal trajectory")
+                   "tracking controller (Eq. 24-30) along the nominal trajectory of nominal_file")
     STATE_ATTRS: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, **kwargs: Any) -> None:
