@@ -20,11 +20,12 @@ import numpy as np
 from zpm_models.case import Case
 from zpm_models.guidance import NominalLike, Strategy
 from zpm_models.metrics import TerminalMetrics, terminal_metrics
-from zpm_models.nominal import NominalTrajectory
+from zpm_models.nominal import NominalTrajectory, nominal_version
 
 from .fmu_build import DEFAULT_DEST, FMUS_DIR, MODELS_DIR, build_all
 from .master import Master, MasterResult
 from .step_check import DEFAULT_STEP
+from .zpm_system import BUNDLED_NOMINAL as _BUNDLED_NOMINAL
 from .zpm_system import COMPONENT_FMUS, RECORD, case_parameters, zpm_system
 
 __all__ = ["DEFAULT_STEP", "CampaignRunner", "CosimRun", "CosimRunner", "ensure_fmus",
@@ -48,9 +49,6 @@ def ensure_fmus(dest: Path = DEFAULT_DEST, rebuild: bool = False) -> Path:
         build_all(dest=dest, names=names)
     return dest
 
-
-# Where the guidance FMU bundles its nominal data file (fmus/zpm_guidance/fmu.toml 'data')
-_BUNDLED_NOMINAL = "resources/*_models/data/nominal_v*.npz"
 
 
 def fmu_nominal(fmu: str | Path) -> NominalTrajectory:
@@ -104,9 +102,10 @@ class CosimRunner:
     step_size:
         Communication step [s].
     nominal:
-        The nominal the guidance FMU carries (for initial states and metrics); default:
-        read from the FMU (:func:`fmu_nominal`). A nominal with another content hash than
-        the FMU's is refused.
+        The nominal to fly (initial states, metrics and the guidance's ``nominal_file``);
+        default: the one bundled in the guidance FMU (:func:`fmu_nominal`). A nominal
+        loaded from a file is passed to the guidance FMU by its path, no rebuild; one
+        without a path must be the FMU's own (same content hash).
     """
 
     def __init__(self, fmu_dir: str | Path | None = None, step_size: float = DEFAULT_STEP,
@@ -115,11 +114,12 @@ class CosimRunner:
         self.step_size = float(step_size)
         carried = fmu_nominal(self.fmu_dir / f"{COMPONENT_FMUS['guidance']}.fmu")
         given = getattr(nominal, "metadata", {}).get("content_hash")
-        if nominal is not None and given != carried.metadata["content_hash"]:
+        if nominal is not None and getattr(nominal, "path", None) is None and \
+                given != carried.metadata["content_hash"]:
             raise ValueError(
                 f"nominal: content hash {str(given)[:12]}... "
                 f"is not that of the nominal the guidance FMU in {self.fmu_dir} carries "
-                f"({carried.metadata['content_hash'][:12]}...); rebuild the FMUs")
+                f"({carried.metadata['content_hash'][:12]}...); load it from its file")
         self.nominal: NominalLike = nominal or carried
         self._master: Master | None = None
 
@@ -183,24 +183,29 @@ class CampaignRunner:
     fmu_dir:
         Folder of the built FMUs; default ``build/fmus`` (built if missing or stale; the
         campaign's main process builds them before the workers start).
+    nominal_file:
+        The nominal to fly, passed to the guidance FMU (default: the FMU's own).
     """
 
     engine = "cosim"
 
-    def __init__(self, step_size: float = DEFAULT_STEP, fmu_dir: str | None = None) -> None:
+    def __init__(self, step_size: float = DEFAULT_STEP, fmu_dir: str | None = None,
+                 nominal_file: str | None = None) -> None:
         if not (isinstance(step_size, int | float) and 0 < step_size <= 100):
             raise ValueError(f"engine option step_size: must be in (0, 100] s, "
                              f"got {step_size!r}")
         self.step_size = float(step_size)
         self.fmu_dir = fmu_dir
+        self.nominal_file = nominal_file
         self.nominal_version = ""
         self._runner: CosimRunner | None = None
 
     def setup(self) -> None:
-        self._runner = CosimRunner(self.fmu_dir or ensure_fmus(), self.step_size)
+        nominal = NominalTrajectory.load(self.nominal_file) if self.nominal_file else None
+        self._runner = CosimRunner(self.fmu_dir or ensure_fmus(), self.step_size, nominal)
         self._runner.setup()
-        carried = self._runner.nominal.metadata["content_hash"]  # the guidance FMU's own
-        self.nominal_version = f"{carried}/h={self.step_size:g}"
+        # the nominal flown (by default the guidance FMU's own) and its mission
+        self.nominal_version = f"{nominal_version(self._runner.nominal)}/h={self.step_size:g}"
 
     def run(self, case: Case) -> TerminalMetrics:
         if self._runner is None:

@@ -14,6 +14,9 @@ Components ``plant`` (ZpmPlant), ``environment`` (ZpmEnvironment), ``cmg`` (ZpmC
 from __future__ import annotations
 
 import dataclasses
+import fnmatch
+import tempfile
+import zipfile
 from pathlib import Path
 
 from zpm_models.case import Case
@@ -29,13 +32,16 @@ from .ssp import (
 )
 
 __all__ = ["COMPONENT_FMUS", "CONNECTIONS", "RECORD", "case_parameters", "export_zpm_ssp",
-           "zpm_system"]
+           "nominal_file_parameter", "zpm_system"]
 
 # component name -> model identifier (the .fmu file is <identifier>.fmu)
 COMPONENT_FMUS = {"plant": "ZpmPlant", "environment": "ZpmEnvironment", "cmg": "ZpmCmg",
                   "guidance": "ZpmGuidance"}
 
 _V = ("[1]", "[2]", "[3]")
+
+# Where the guidance FMU bundles its nominal data file (fmus/zpm_guidance/fmu.toml 'data')
+BUNDLED_NOMINAL = "resources/*_models/data/nominal_v*.npz"
 
 
 def _vec(src: str, out: str, dst: str, inp: str, timing: str = "point") -> list[Connection]:
@@ -75,7 +81,9 @@ def case_parameters(case: Case, nominal: NominalLike, max_internal_step: float =
     Each component gets the parameters its interface (``zpm_models.interfaces``) maps to a
     ``MissionData`` field, read from the mission as that component sees it (the plant and
     the environment the true inertia, the guidance its estimate), plus the few parameters
-    no mission field holds."""
+    no mission field holds. A ``nominal`` loaded from a file (``nominal.path``) is named in
+    the guidance's ``nominal_file``; one without (the FMU's own) leaves the bundled default.
+    """
     m = case.mission
     x0 = case.initial_state(nominal)
     start = m.replace(boundary=dataclasses.replace(
@@ -86,9 +94,15 @@ def case_parameters(case: Case, nominal: NominalLike, max_internal_step: float =
     other = {"plant": {"max_internal_step": max_internal_step, "quadratic_cmg_ramp": True},
              "environment": {"v_d_B": case.v_d_B},
              "cmg": {"max_internal_step": max_internal_step},
-             "guidance": {"strategy": case.strategy.code}}
+             "guidance": {"strategy": case.strategy.code, **nominal_file_parameter(nominal)}}
     return {c: INTERFACES[ident].parameters(seen[c], other[c])
             for c, ident in COMPONENT_FMUS.items()}
+
+
+def nominal_file_parameter(nominal: NominalLike) -> dict[str, str]:
+    """``{"nominal_file": absolute path}`` of a nominal loaded from a file, else ``{}``."""
+    path = getattr(nominal, "path", None)
+    return {} if path is None else {"nominal_file": str(Path(path).resolve())}
 
 
 def zpm_system(case: Case, nominal: NominalLike, fmu_dir: str | Path = "fmus",
@@ -104,7 +118,11 @@ def zpm_system(case: Case, nominal: NominalLike, fmu_dir: str | Path = "fmus",
 def export_zpm_ssp(case: Case, nominal: NominalLike, fmu_dir: str | Path, path: str | Path,
                    step_size: float = 1.0) -> Path:
     """An ``.ssp`` archive of the system for ``case``: SSD (with every component's
-    connectors) and the four FMUs under ``resources/``."""
+    connectors) and the four FMUs under ``resources/``.
+
+    A ``nominal`` loaded from a file travels inside the archive: the guidance FMU's
+    bundled default is replaced by it in the archive's copy, so that the SSD sets no String
+    parameter (fmpy.ssp cannot) and any master runs the archive as is."""
     from fmpy import read_model_description
 
     fmu_dir = Path(fmu_dir)
@@ -114,4 +132,26 @@ def export_zpm_ssp(case: Case, nominal: NominalLike, fmu_dir: str | Path, path: 
         f = fmu_dir / f"{COMPONENT_FMUS[comp.name]}.fmu"
         comp.connectors = connectors_from_model_description(read_model_description(str(f)))
         files[comp.name] = f
-    return export_ssp(system, files, path)
+    path_of_nominal = system.component("guidance").parameters.pop("nominal_file", None)
+    if path_of_nominal is None:
+        return export_ssp(system, files, path)
+    with tempfile.TemporaryDirectory(prefix="zpm-ssp-") as tmp:
+        files["guidance"] = _guidance_with_nominal(files["guidance"], Path(path_of_nominal),
+                                                   Path(tmp))
+        return export_ssp(system, files, path)
+
+
+def _guidance_with_nominal(fmu: Path, nominal_file: Path, tmp: Path) -> Path:
+    """A copy of the guidance FMU whose bundled default nominal is ``nominal_file``."""
+    out = tmp / fmu.name
+    with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
+        default = [n for n in zin.namelist() if fnmatch.fnmatch(n, BUNDLED_NOMINAL)]
+        if len(default) != 1:
+            raise ValueError(f"{fmu}: expected one bundled nominal ({BUNDLED_NOMINAL}), "
+                             f"found {default}")
+        for info in zin.infolist():
+            if info.filename == default[0]:
+                z.write(nominal_file, info.filename)
+            else:
+                z.writestr(info, zin.read(info.filename))
+    return out
