@@ -98,6 +98,12 @@ class PythonSlave:
     def setInteger(self, vrs: list[int], values: list[int]) -> None:
         self.obj.set_integer(list(vrs), list(values))
 
+    def getString(self, vrs: list[int]) -> list[str]:
+        return list(self.obj.get_string(list(vrs)))
+
+    def setString(self, vrs: list[int], values: list[str]) -> None:
+        self.obj.set_string(list(vrs), [str(x) for x in values])
+
     # the raw calls of the master's fast path (buffers are ctypes arrays; FMI passes
     # Booleans as fmi2Boolean = int): each type goes to its own slave method, as in FMI
     def _raw_getter(self, kind: str) -> Callable[..., int]:
