@@ -105,13 +105,13 @@
     <ScalarVariable name="tf" valueReference="19" description="maneuver end (disturbance profile) [s]" causality="parameter" variability="fixed" initial="exact">
       <Real start="6000.0" unit="s" />
     </ScalarVariable>
-    <ScalarVariable name="v_d_B[1]" valueReference="20" description="amplitude v_d of the Eq. 33 disturbance, body frame (1.5 Nm each in Section 4.2), component 1 [N.m]" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="v_d_B[1]" valueReference="20" description="amplitude v_d of the Eq. 33 disturbance, body frame (4 Nm each in Section 4.2, 1.5 Nm in Tables 4-5), component 1 [N.m]" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.0" unit="N.m" />
     </ScalarVariable>
-    <ScalarVariable name="v_d_B[2]" valueReference="21" description="amplitude v_d of the Eq. 33 disturbance, body frame (1.5 Nm each in Section 4.2), component 2 [N.m]" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="v_d_B[2]" valueReference="21" description="amplitude v_d of the Eq. 33 disturbance, body frame (4 Nm each in Section 4.2, 1.5 Nm in Tables 4-5), component 2 [N.m]" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.0" unit="N.m" />
     </ScalarVariable>
-    <ScalarVariable name="v_d_B[3]" valueReference="22" description="amplitude v_d of the Eq. 33 disturbance, body frame (1.5 Nm each in Section 4.2), component 3 [N.m]" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="v_d_B[3]" valueReference="22" description="amplitude v_d of the Eq. 33 disturbance, body frame (4 Nm each in Section 4.2, 1.5 Nm in Tables 4-5), component 3 [N.m]" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.0" unit="N.m" />
     </ScalarVariable>
     <ScalarVariable name="sigma_BO[1]" valueReference="23" description="MRP of b relative to o at which the torque is evaluated, component 1 [1]" causality="input" variability="continuous">

@@ -366,8 +366,8 @@ ENVIRONMENT = Interface("ZpmEnvironment", (
              field="tf"),
     # the scenario's disturbance (Case.v_d_B), no mission field
     Variable("v_d_B", "parameter", "vr_vd",
-             "amplitude v_d of the Eq. 33 disturbance, body frame (1.5 Nm each in Section "
-             "4.2)", "N.m", shape="vec3"),
+             "amplitude v_d of the Eq. 33 disturbance, body frame (4 Nm each in Section "
+             "4.2, 1.5 Nm in Tables 4-5)", "N.m", shape="vec3"),
     Variable("sigma_BO", "input", "vr_sigma",
              "MRP of b relative to o at which the torque is evaluated", "1", shape="vec3",
              start=_B + "sigma0_BO"),
