@@ -53,6 +53,7 @@ __all__ = [
     "generate_header",
     "load_c_spec",
     "update_model_description",
+    "write_fmu_archive",
 ]
 
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off", "-Wall", "-Wextra")
@@ -264,6 +265,19 @@ def generate_header(model_description: str, guid: str) -> str:
 
 
 # ---------------------------------------------------------------------- build
+def write_fmu_archive(target: Path, entries: dict[str, bytes]) -> Path:
+    """Zip ``entries`` (archive name -> bytes) into ``target`` atomically, reproducibly (fixed
+    time stamps and modes)."""
+    stamp = _dt.datetime(2026, 1, 1).timetuple()[:6]
+    with atomic_path(target) as part, zipfile.ZipFile(part, "w") as zf:
+        for arcname, data in entries.items():
+            info = zipfile.ZipInfo(arcname, date_time=stamp)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            zf.writestr(info, data)
+    return target
+
+
 def build_c_fmu(folder: Path | str, dest: Path | str = DEFAULT_DEST, validate: bool = True,
                 reference: Path | str | None = None) -> Path:
     """Compile the C FMU of ``folder`` into ``dest/<model_name>.fmu``.
@@ -313,22 +327,14 @@ def build_c_fmu(folder: Path | str, dest: Path | str = DEFAULT_DEST, validate: b
         if proc.returncode != 0:
             raise CFmuError(f"{spec.folder.name}: gcc failed:\n{' '.join(cmd)}\n{proc.stderr}")
         target = dest / f"{spec.model_name}.fmu"
-        stamp = _dt.datetime(2026, 1, 1).timetuple()[:6]  # reproducible archives
-
-        def add(zf: zipfile.ZipFile, arcname: str, data: bytes) -> None:
-            info = zipfile.ZipInfo(arcname, date_time=stamp)
-            info.compress_type = zipfile.ZIP_DEFLATED
-            info.external_attr = 0o644 << 16
-            zf.writestr(info, data)
-
-        with atomic_path(target) as part, zipfile.ZipFile(part, "w") as zf:
-            add(zf, "modelDescription.xml", md_text.encode())
-            add(zf, f"binaries/linux64/{spec.model_name}.so", so.read_bytes())
-            for s in spec.sources:
-                add(zf, f"sources/{Path(s).name}", (spec.folder / s).read_bytes())
-            add(zf, f"sources/{spec.header_name}", header.read_bytes())
-            for d in spec.documentation:
-                add(zf, f"documentation/{Path(d).name}", (spec.folder / d).read_bytes())
+        entries = {"modelDescription.xml": md_text.encode(),
+                   f"binaries/linux64/{spec.model_name}.so": so.read_bytes()}
+        entries.update({f"sources/{Path(s).name}": (spec.folder / s).read_bytes()
+                        for s in spec.sources})
+        entries[f"sources/{spec.header_name}"] = header.read_bytes()
+        entries.update({f"documentation/{Path(d).name}": (spec.folder / d).read_bytes()
+                        for d in spec.documentation})
+        write_fmu_archive(target, entries)
     if validate:
         from fmpy.validation import validate_fmu
 

@@ -1,0 +1,319 @@
+"""What the C FMUs compute, traced as CasADi Functions on the zpm_models kernels.
+
+Every C FMU runs the same life cycle in the shared shell ``fmus/_cshell/zpm_cshell.c``, over
+a vector ``v`` of all its variables (by value reference; Booleans and Integers as doubles)
+and an internal state ``x``. Five Functions, all of the arguments ``(x, v, t, h, c, dt,
+seg)``, are generated:
+
+* ``init``: ``x`` at exitInitializationMode (and for the initialization-mode preview);
+* ``pre``: ``x`` at the start of a doStep of size ``h``;
+* ``sub``: one RK4 sub-step ``[c, c + dt]`` of the step (the shell splits the step into
+  ``ceil(h / max_internal_step)`` equal sub-steps as ``ZpmSlave.rk4`` does);
+* ``post``: ``x`` after the sub-steps;
+* ``out``: the output values (in value-reference order) at time ``t``, ``h`` the step just
+  taken (0 at initialization). A ``feedthrough`` model (no state) has them recomputed from
+  the current inputs on demand; the others at initialization and after every step, as the
+  Python FMUs do.
+
+``seg`` carries what the shell looked up in a resource (the guidance's nominal segment).
+
+The physics is the kernels' (Eq. 2-8, 33, 5-6, 13-30): the code here only wires FMU
+variables to kernel arguments, ramps the inputs over a step as the Python FMUs do, and
+writes the RK4 stages once, symbolically (:func:`rk4_substep`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+
+from zpm_models.cmg import limit_cmg_kernel, limit_h_dot
+from zpm_models.dynamics import plant_rhs_kernel
+from zpm_models.elementary import ge, gt, if_else, logic_and, norm3
+from zpm_models.environment import (
+    EnvParams,
+    environment_rate_kernel,
+    environment_torques_kernel,
+)
+from zpm_models.frames import dcm_OI_rows
+from zpm_models.interfaces import CMG, ENVIRONMENT, PLANT, Interface
+from zpm_models.mrp import dcm_rows, short_set_kernel
+from zpm_models.vec3 import add, cross, mtv, mv, sub
+
+__all__ = ["ARGS", "CModel", "Symbols", "rk4_substep"]
+
+ARGS = ("x", "v", "t", "h", "c", "dt", "seg")
+PHASES = ("init", "pre", "sub", "post", "out")
+# |h| >= h_max (1 - tol) counts as on the envelope: ZpmCmg's _ENVELOPE_TOL
+ENVELOPE_TOL = 1e-12
+
+
+class Symbols:
+    """The symbolic arguments of one model's Functions, with the FMU variables by name."""
+
+    def __init__(self, interface: Interface, n_x: int, n_seg: int) -> None:
+        self.interface = interface
+        names = [n for var in interface for n in var.names()]
+        self.index = {n: i for i, n in enumerate(names)}
+        self.x = ca.SX.sym("x", max(n_x, 1))
+        self.v = ca.SX.sym("v", len(names))
+        self.t, self.h, self.c, self.dt = (ca.SX.sym(a) for a in ("t", "h", "c", "dt"))
+        self.seg = ca.SX.sym("seg", max(n_seg, 1))
+        self._vars = interface.by_name()
+
+    def __call__(self, name: str) -> Any:
+        """Variable ``name``: a scalar, a 3-tuple (vec3) or three rows (sym3)."""
+        var = self._vars[name]
+        vals = [self.v[self.index[n]] for n in var.names()]
+        if var.shape == "scalar":
+            return vals[0]
+        if var.shape == "sym3":
+            return tuple(tuple(r) for r in var.value(vals))
+        return tuple(vals)
+
+    def xs(self, lo: int, n: int = 3) -> tuple[Any, ...]:
+        """``x[lo:lo + n]`` as a tuple of scalars."""
+        return tuple(self.x[k] for k in range(lo, lo + n))
+
+    def flag(self, name: str) -> Any:
+        """A Boolean or Integer variable as a symbolic condition ``!= 0``."""
+        return self(name) != 0
+
+
+def rk4_substep(f: Callable[[list[Any], Any, Any], list[Any]], y: list[Any], c: Any, dt: Any,
+                m: Any = None) -> list[Any]:
+    """One classical RK4 step of ``y' = f(y, c, m)`` from ``c`` over ``dt``: the arithmetic
+    of ``ZpmSlave.rk4`` (``fmus/_common/fmu_common.py``), once, for the generated C."""
+    half, w = 0.5 * dt, dt / 6.0
+    a = f(y, c, m)
+    b = f([yj + half * aj for yj, aj in zip(y, a, strict=True)], c + half, m)
+    cc = f([yj + half * bj for yj, bj in zip(y, b, strict=True)], c + half, m)
+    d = f([yj + dt * cj for yj, cj in zip(y, cc, strict=True)], c + dt, m)
+    return [yj + w * (aj + 2.0 * (bj + cj) + dj)
+            for yj, aj, bj, cj, dj in zip(y, a, b, cc, d, strict=True)]
+
+
+def _sym_inverse(J: Any) -> tuple[Any, ...]:
+    """Upper triangle of ``J^-1`` (J symmetric rows)."""
+    Ji = ca.inv(ca.SX(ca.vertcat(*[ca.horzcat(*r) for r in J])))
+    return Ji[0, 0], Ji[0, 1], Ji[0, 2], Ji[1, 1], Ji[1, 2], Ji[2, 2]
+
+
+def _rows_of_upper(a: tuple[Any, ...]) -> tuple[tuple[Any, ...], ...]:
+    a11, a12, a13, a22, a23, a33 = a
+    return (a11, a12, a13), (a12, a22, a23), (a13, a23, a33)
+
+
+def _positive(h: Any) -> Any:
+    """``h`` where it is > 0, else 1 (a denominator guarded for the h = 0 of initialization)."""
+    return if_else(gt(h, 0.0), h, 1.0)
+
+
+# ---------------------------------------------------------------------- ZpmPlant
+def _plant(s: Symbols) -> dict[str, Any]:
+    """ZpmPlant (fmus/zpm_plant): ``x = [sigma_BO, H_B, started, J^-1 upper]``."""
+    J, n, t0 = s("J_B"), s("orbit_rate"), s("t0")
+    w0, hc_in = s("omega0_BI_B"), s("h_cmg_B")
+    Ji_upper = s.xs(7, 6)
+    Ji = _rows_of_upper(Ji_upper)
+    sig, H = s.xs(0), s.xs(3)
+    H_start = add(mv(J, w0), hc_in)  # H_B(t_start) = J omega0 + h_cmg_B (Eq. 7)
+    init = [*short_set_kernel(s("sigma0_BO"))[0], *H_start, 0.0, *_sym_inverse(J)]
+    started = s.x[6] != 0
+    pre = [*sig, *if_else(started, H, H_start), 1.0, *Ji_upper]
+
+    h = s.h
+    hd, tau, taud = s("h_cmg_dot_B"), s("tau_env_B"), s("tau_env_dot_B")
+    quad = s.flag("quadratic_cmg_ramp")
+    b = if_else(quad, s("h_cmg_dot_start_B"), hd)
+    g = if_else(quad, tuple((hd[k] - b[k]) / _positive(h) for k in range(3)), (0.0,) * 3)
+
+    def ramp(x0: Any, r: Any, q: Any, c: Any) -> tuple[Any, ...]:
+        return tuple(x0[k] + (r[k] + q[k] * c) * c for k in range(3))
+
+    def f(y: list[Any], c: Any, _: Any) -> list[Any]:
+        sd, Hd, _w = plant_rhs_kernel(tuple(y[0:3]), tuple(y[3:6]), ramp(hc_in, b, g, c),
+                                      ramp(tau, taud, (0.0,) * 3, c), Ji, n)
+        return [*sd, *Hd]
+
+    y = rk4_substep(f, [*sig, *H], s.c, s.dt)
+    sub_x = [*short_set_kernel(tuple(y[0:3]))[0], *y[3:6], s.x[6], *Ji_upper]
+
+    # outputs at the communication point: the ramps' ends (at initialization: the inputs)
+    stepped = gt(h, 0.0)
+    hc = ramp(hc_in, hd, (0.0,) * 3, h)
+    hd_end = if_else(stepped, tuple(b[k] + 2.0 * g[k] * h for k in range(3)), hd)
+    tau_end = ramp(tau, taud, (0.0,) * 3, h)
+    w = mv(Ji, sub(H, hc))
+    H_O = mtv(dcm_rows(sig), H)  # Eq. 8
+    out = {"sigma_BO": sig, "omega_BI_B": w,
+           "omega_dot_BI_B": mv(Ji, sub(sub(tau_end, cross(w, H)), hd_end)),
+           "H_B": H, "H_O": H_O, "H_I": mtv(dcm_OI_rows(s.t, n, t0), H_O),
+           "h_cmg_used_B": hc}
+    return {"init": init, "pre": pre, "sub": sub_x, "post": list(s.x.elements()), "out": out}
+
+
+# ---------------------------------------------------------------------- ZpmEnvironment
+def _environment(s: Symbols) -> dict[str, Any]:
+    """ZpmEnvironment (fmus/zpm_environment): stateless, direct feedthrough."""
+    n = s("orbit_rate")
+    p = EnvParams(n, s("J_B"), 0.5 * s("density") * s("drag_coefficient") * s("area"),
+                  s("r_cp_B"), (s("earth_mu") / (n * n)) ** (1.0 / 3.0),
+                  if_else(s.flag("rotating_atmosphere"), s("earth_rate"), 0.0),
+                  ca.cos(s("inclination")), ca.sin(s("inclination")), s("arg_latitude0"),
+                  s("t0"), s("tf"), s("v_d_B"))
+    C = dcm_rows(s("sigma_BO"))
+    gg, aero, dist = environment_torques_kernel(C, s.t, p)
+    mod = add(gg, aero)
+    out = {"tau_env_B": add(mod, dist), "tau_gg_B": gg, "tau_aero_B": aero,
+           "tau_dist_B": dist, "tau_modelled_B": mod,
+           "tau_env_dot_B": environment_rate_kernel(C, s("omega_BI_B"), s.t, p)}
+    keep = list(s.x.elements())
+    return {"init": keep, "pre": keep, "sub": keep, "post": keep, "out": out}
+
+
+# ---------------------------------------------------------------------- ZpmCmg
+def _cmg(s: Symbols) -> dict[str, Any]:
+    """ZpmCmg (fmus/zpm_cmg): ``x = [h_cmg_B, h_cmg_B at the step start, prev (have, h,
+    u_cmd_dot_B, omega_dot_BI_B), half curvatures (6)]``; the extrapolation of
+    ``fmus/_common/cmg_interface.py`` (``input_curvature``), its formula traced."""
+    from fmus_cmg_interface import input_curvature
+
+    hmax, hdmax = s("h_max"), s("hdot_max")
+    hx, h_old = s.xs(0), s.xs(3)
+    have_prev, h_prev, prev_rates = s.x[6], s.x[7], s.xs(8, 6)
+    curv = s.xs(14, 6)
+    u, ud, w, wd = s("u_cmd_B"), s("u_cmd_dot_B"), s("omega_BI_B"), s("omega_dot_BI_B")
+    rates = (*ud, *wd)
+    init = [*s("h0_cmg_B"), *s("h0_cmg_B"), 0.0, 0.0, *(0.0,) * 6, *(0.0,) * 6]
+    second = logic_and(s("extrapolation_order") == 2, have_prev != 0)
+    q = if_else(second, tuple(input_curvature(rates, [h_prev, *prev_rates], 2)), (0.0,) * 6)
+    pre = [*hx, *hx, have_prev, h_prev, *prev_rates, *q]
+
+    def at(c: Any) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+        cc = c * c
+        return (tuple(u[k] + ud[k] * c + curv[k] * cc for k in range(3)),
+                tuple(w[k] + wd[k] * c + curv[3 + k] * cc for k in range(3)))
+
+    def f(x: list[Any], c: Any, sat: Any) -> list[Any]:
+        uc, wc = at(c)
+        xt = tuple(x)
+        return list(limit_h_dot(sub(uc, cross(wc, xt)), xt, hmax, hdmax, sat)[0])
+
+    sat = ge(hx[0] * hx[0] + hx[1] * hx[1] + hx[2] * hx[2], (hmax * (1.0 - ENVELOPE_TOL)) ** 2)
+    y = rk4_substep(f, list(hx), s.c, s.dt, sat)
+    hn = norm3(*y)
+    outside = gt(hn, hmax)
+    y = if_else(outside, tuple(y[k] * (hmax / if_else(outside, hn, 1.0)) for k in range(3)),
+                tuple(y))
+    sub_x = [*y, *s.xs(3, 17)]
+    post = [*hx, *h_old, 1.0, s.h, *rates, *curv]
+
+    uc, wc = at(s.h)
+    u_B, h_dot, env, rate = limit_cmg_kernel(uc, hx, wc, hmax * (1.0 - ENVELOPE_TOL), hdmax)
+    stepped = gt(s.h, 0.0)
+    out = {"h_cmg_B": hx, "h_cmg_dot_B": h_dot,
+           "h_cmg_dot_mean_B": if_else(stepped, tuple((hx[k] - h_old[k]) / _positive(s.h)
+                                                      for k in range(3)), (0.0,) * 3),
+           "u_B": u_B, "envelope_active": if_else(env, 1.0, 0.0),
+           "rate_active": if_else(rate, 1.0, 0.0), "h_cmg_norm": norm3(*hx)}
+    return {"init": init, "pre": pre, "sub": sub_x, "post": post, "out": out}
+
+
+@dataclass(frozen=True)
+class CModel:
+    """One generated C FMU: the Python FMU folder it replaces, its identity and its trace.
+
+    ``sources`` gives the start-value sources of :meth:`Interface.scalars` (as the Python
+    FMU's ``declare`` call); ``dt_max`` names the parameter bounding the RK4 sub-steps
+    (``None``: one call of ``sub`` per step); ``resources`` writes files into the FMU's
+    ``resources/`` folder."""
+
+    folder: str
+    model_name: str
+    guid: str
+    interface: Interface
+    description: str
+    trace: Callable[[Symbols], dict[str, Any]]
+    sources: Callable[[], dict[str, Any]]
+    n_x: int
+    feedthrough: bool
+    dt_max: str | None = "max_internal_step"
+    n_seg: int = 0
+    resources: Callable[[Any], list[str]] | None = None
+    c_sources: tuple[str, ...] = ()
+    defines: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def prefix(self) -> str:
+        return self.folder + "_"
+
+    def functions(self) -> list[ca.Function]:
+        """The five Functions of the module docstring, named ``<folder>_<phase>``."""
+        s = Symbols(self.interface, self.n_x, self.n_seg)
+        traced = self.trace(s)
+        args = [s.x, s.v, s.t, s.h, s.c, s.dt, s.seg]
+        funcs = []
+        for phase in PHASES:
+            expr = traced[phase]
+            if phase == "out":
+                expr = [e for var in self.interface if var.causality == "output"
+                        for e in _flat(expr[var.name])]
+            funcs.append(ca.Function(self.prefix + phase, args, [ca.vertcat(*expr)],
+                                     list(ARGS), [phase]))
+        return funcs
+
+    def output_count(self) -> int:
+        return sum(len(v.names()) for v in self.interface if v.causality == "output")
+
+
+def _flat(e: Any) -> list[Any]:
+    return list(e) if isinstance(e, tuple | list) else [e]
+
+
+def _paper_sources() -> dict[str, Any]:
+    from zpm_models.mission import paper_mission
+
+    return {"mission": paper_mission()}
+
+
+def _shared_module() -> None:
+    """Make ``fmus/_common/cmg_interface.py`` importable as ``fmus_cmg_interface``: the CMG
+    FMUs' input extrapolation has one source, which the trace calls."""
+    import importlib.util
+    import sys
+
+    from cosim.fmu_build import FMUS_DIR
+
+    if "fmus_cmg_interface" not in sys.modules:
+        spec = importlib.util.spec_from_file_location(
+            "fmus_cmg_interface", FMUS_DIR / "_common" / "cmg_interface.py")
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        sys.modules["fmus_cmg_interface"] = mod
+
+
+def _traced_cmg(s: Symbols) -> dict[str, Any]:
+    _shared_module()
+    return _cmg(s)
+
+
+MODELS: dict[str, CModel] = {m.folder: m for m in (
+    CModel("zpm_plant", "ZpmPlantC", "{6a1f3c52-1d7e-4b2a-9a1e-17c0f0a1b001}", PLANT,
+           "ZPM space-station plant (MRP attitude sigma_BO, total momentum H_B), C generated "
+           "by CasADi from zpm_models.dynamics: the interface of ZpmPlant",
+           _plant, _paper_sources, n_x=13, feedthrough=False),
+    CModel("zpm_environment", "ZpmEnvironmentC", "{3f3253f4-4831-44f9-bf34-ee00ebd14609}",
+           ENVIRONMENT,
+           "ZPM environment (gravity-gradient, aerodynamic and Eq. 33 disturbance torques, "
+           "body frame, and their rate), C generated by CasADi from zpm_models.environment: "
+           "the interface of ZpmEnvironment",
+           _environment, _paper_sources, n_x=0, feedthrough=True, dt_max=None),
+    CModel("zpm_cmg", "ZpmCmgC", "{6a1f3c52-1d7e-4b2a-9a1e-17c0f0a1b003}", CMG,
+           "ZPM CMG array at momentum level (Eq. 4-6 limits), C generated by CasADi from "
+           "zpm_models.cmg: the interface of ZpmCmg",
+           _traced_cmg, _paper_sources, n_x=20, feedthrough=False),
+)}
