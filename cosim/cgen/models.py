@@ -24,6 +24,7 @@ writes the RK4 stages once, symbolically (:func:`rk4_substep`).
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -32,14 +33,15 @@ import casadi as ca
 
 from zpm_models.cmg import limit_cmg_kernel, limit_h_dot
 from zpm_models.dynamics import plant_rhs_kernel
-from zpm_models.elementary import ge, gt, if_else, logic_and, norm3
+from zpm_models.elementary import ge, gt, if_else, is_symbolic, logic_and, norm3
 from zpm_models.environment import (
+    EnvironmentModel,
     EnvParams,
     environment_rate_kernel,
     environment_torques_kernel,
 )
 from zpm_models.frames import dcm_OI_rows
-from zpm_models.interfaces import CMG, ENVIRONMENT, PLANT, Interface
+from zpm_models.interfaces import CMG, ENVIRONMENT, GUIDANCE, PLANT, Interface
 from zpm_models.mrp import dcm_rows, short_set_kernel
 from zpm_models.vec3 import add, cross, mtv, mv, sub
 
@@ -223,6 +225,92 @@ def _cmg(s: Symbols) -> dict[str, Any]:
     return {"init": init, "pre": pre, "sub": sub_x, "post": post, "out": out}
 
 
+# ---------------------------------------------------------------------- ZpmGuidance
+@contextlib.contextmanager
+def _symbolic_isfinite() -> Any:
+    """``GuidanceController.command_kernel`` refuses a non-finite command with
+    ``cmath.isfinite``, which a CasADi symbol cannot answer: during the trace the check
+    passes symbols (the C shell checks the generated outputs instead)."""
+    import cmath
+    import types
+
+    from zpm_models import guidance
+
+    shim = types.SimpleNamespace(isfinite=lambda x: True if is_symbolic(x)
+                                 else cmath.isfinite(x))
+    saved = guidance.cmath
+    guidance.cmath = shim
+    try:
+        yield
+    finally:
+        guidance.cmath = saved
+
+
+def _guidance(s: Symbols) -> dict[str, Any]:
+    """ZpmGuidance (fmus/zpm_guidance): stateless; the nominal from the segment ``seg``;
+    ``u_cmd_dot_B`` by forward AD along ``(1, sigma_dot, omega_dot, h_cmg_dot)`` where the
+    Python FMU takes the complex step (``rate_kernel``)."""
+    from types import SimpleNamespace
+
+    from zpm_models.dynamics import sigma_dot_kernel
+    from zpm_models.guidance import GuidanceController, Strategy, coupling_matrix
+    from zpm_models.mission import GuidanceGains
+
+    from .nominal import SegmentNominal
+
+    nom = SegmentNominal(s.seg)
+    k = nom.const
+    Jm = s("J_ctrl_B")
+    n = k["n"]
+    env = object.__new__(EnvironmentModel)
+    env.__dict__.update(n=n, params=EnvParams(n, Jm, k["q"], (k["r_cp1"], k["r_cp2"], k["r_cp3"]),
+                                              k["orbit_radius"], k["earth_rate"], k["cos_i"],
+                                              k["sin_i"], k["arg_latitude0"], k["t0"], k["tf"],
+                                              (0.0, 0.0, 0.0)))
+    code = s("strategy")
+    rtac = [[e for e in r] for r in coupling_matrix(Strategy.RTAC, s("k_r1"), s("k_r2"))]
+    Rm = tuple(tuple(if_else(code == Strategy.RTAC.code, rtac[i][j], float(i == j))
+                     for j in range(3)) for i in range(3))
+    gains = SimpleNamespace(omega_n=s("omega_n"), zeta=s("zeta"))
+    k_a = if_else(code == Strategy.TRADITIONAL.code, 0.0, s("k_a"))  # traditional: ds = 0
+    ctrl = object.__new__(GuidanceController)
+    ctrl.__dict__.update(nominal=nom, env_model=env, _constants=(
+        n, Jm, Rm, k_a, GuidanceGains.k_p.fget(gains), GuidanceGains.k_d.fget(gains), True,
+        nom.offset(Jm)))
+    sig, w, h = s("sigma_BO"), s("omega_BI_B"), s("h_cmg_B")
+    with _symbolic_isfinite():
+        u, dH, adj, sample = ctrl.command_kernel(s.t, sig, w, h)
+    state = ca.vertcat(s.t, *sig, *w, *h)
+    rate = ca.vertcat(1.0, *sigma_dot_kernel(sig, w, n), *s("omega_dot_BI_B"),
+                      *s("h_cmg_dot_B"))
+    u_dot = ca.jtimes(ca.vertcat(*u), state, rate)
+    ok = abs(s("orbit_rate") - n) <= 1e-12 * abs(n)  # nominal.check_orbit_rate
+    keep = [if_else(ok, 0.0, 1.0)]
+    out = {"u_cmd_B": u, "u_cmd_dot_B": tuple(u_dot[i] for i in range(3)), "delta_H_O": dH,
+           "delta_sigma_BO": adj[0], "sigma_hat_BO": adj[3],
+           "sigma_nominal_BO": tuple(sample.sigma_BO.tolist()),
+           "h_cmg_nominal_B": tuple(sample.h_cmg_B.tolist())}
+    return {"init": keep, "pre": [s.x[0]], "sub": [s.x[0]], "post": [s.x[0]], "out": out}
+
+
+def _guidance_sources() -> dict[str, Any]:
+    from zpm_models.guidance import Strategy
+    from zpm_models.nominal import default_nominal_path, load_default_nominal
+
+    return {"mission": load_default_nominal().mission, "strategy": Strategy,
+            "default_nominal": default_nominal_path()}
+
+
+def _guidance_resources(res: Any) -> list[str]:
+    from zpm_models.nominal import default_nominal_path
+
+    from .nominal import export_table
+
+    name = default_nominal_path().name + ".seg"
+    export_table(default_nominal_path(), res / name)
+    return [name]
+
+
 @dataclass(frozen=True)
 class CModel:
     """One generated C FMU: the Python FMU folder it replaces, its identity and its trace.
@@ -274,6 +362,12 @@ def _flat(e: Any) -> list[Any]:
     return list(e) if isinstance(e, tuple | list) else [e]
 
 
+def _seg_size() -> int:
+    from .nominal import seg_size
+
+    return seg_size()
+
+
 def _paper_sources() -> dict[str, Any]:
     from zpm_models.mission import paper_mission
 
@@ -316,4 +410,13 @@ MODELS: dict[str, CModel] = {m.folder: m for m in (
            "ZPM CMG array at momentum level (Eq. 4-6 limits), C generated by CasADi from "
            "zpm_models.cmg: the interface of ZpmCmg",
            _traced_cmg, _paper_sources, n_x=20, feedthrough=False),
+    CModel("zpm_guidance", "ZpmGuidanceC", "{6a1f3c52-1d7e-4b2a-9a1e-17c0f0a1b004}", GUIDANCE,
+           "ZPM robust tracking guidance (traditional, LTAC Eq. 17, RTAC Eq. 18; tracking Eq. "
+           "24-30) along the nominal of nominal_file, C generated by CasADi from "
+           "zpm_models.guidance: the interface of ZpmGuidance",
+           _guidance, _guidance_sources, n_x=1, feedthrough=True, dt_max=None,
+           n_seg=_seg_size(), resources=_guidance_resources,
+           defines={"INIT_CHECK_X": "0", "INIT_CHECK_MSG": '"orbit_rate disagrees with the '
+                    'orbit rate of the mission of the nominal of nominal_file: plan a nominal '
+                    'for this mission or set orbit_rate to the nominal\'s"'}),
 )}

@@ -450,6 +450,12 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
         table_segment(i, s->time);
         if (call(i, F_INIT, s->x, s->time, 0.0, 0.0, 0.0, x) == 0 && all_finite(x, N_X)) {
             memcpy(s->x, x, sizeof x);
+#ifdef INIT_CHECK_X /* a parameter check of the model: x[INIT_CHECK_X] != 0 refuses */
+            if (x[INIT_CHECK_X] != 0.0) {
+                logmsg(i, fmi2Error, "%s", INIT_CHECK_MSG);
+                s->param_err = 1;
+            }
+#endif
             if (!FEEDTHROUGH) outputs(i, s->x, 0.0);
         } else {
             logmsg(i, fmi2Error, "exitInitializationMode: initial state not finite");

@@ -1,0 +1,102 @@
+"""The guidance's nominal for the C FMU: a segment table the shell reads, and its trace.
+
+``NominalTrajectory`` interpolates with cubic Hermite pieces, one ``(4, 39)`` block of
+power-basis coefficients per knot interval (``_coef``), and the Section 4.3 target offset
+``D(t)`` the same way (``MomentumTargetBasis._coef``, six ``(4, 3)`` blocks, one per inertia
+component, combined with ``J_ctrl - J_nominal`` at initialization). :func:`export_table`
+writes those blocks and the constants the controller takes from the nominal's mission into
+``<nominal>.seg``; the shell finds the interval holding ``t`` (plain bisection) and hands
+``seg = [t_k, t0, tf, constants, block]`` to the generated code. :class:`SegmentNominal` is
+what the trace sees: ``NominalTrajectory.sample`` itself, run on that symbolic block.
+
+File layout (native byte order): ``b"ZPMSEG1\\n"``, int32 ``m, w, nc``, float64
+``knots[m]``, ``blocks[m - 1][w]``, ``constants[nc]``.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from zpm_models.elementary import ge, if_else, logic_and
+from zpm_models.nominal import NominalTrajectory
+from zpm_models.target import INERTIA_COMPONENTS, MomentumOffset, momentum_target_basis
+
+__all__ = ["CONSTANTS", "MAGIC", "WIDTH", "SegmentNominal", "export_table", "seg_size"]
+
+MAGIC = b"ZPMSEG1\n"
+_NOM, _D = 4 * 39, 4 * 3 * len(INERTIA_COMPONENTS)
+WIDTH = _NOM + _D
+# what the controller takes from the nominal's mission (GuidanceController.from_mission):
+# n, the planned inertia (upper triangle) and the EnvParams of its environment model
+CONSTANTS = ("n", "J11", "J12", "J13", "J22", "J23", "J33", "q", "r_cp1", "r_cp2", "r_cp3",
+             "orbit_radius", "earth_rate", "cos_i", "sin_i", "arg_latitude0", "t0", "tf")
+
+
+def seg_size() -> int:
+    """Length of the ``seg`` argument: ``t_k, t0, tf``, the constants, one block."""
+    return 3 + len(CONSTANTS) + WIDTH
+
+
+def _constants(nom: NominalTrajectory) -> list[float]:
+    p = nom.env.params
+    J = np.array(nom.mission.inertia_B, float)
+    return [nom.mission.orbit_rate, *(J[i, j] for i, j in INERTIA_COMPONENTS), p.q,
+            *p.r_cp_B, p.orbit_radius, p.earth_rate, p.cos_i, p.sin_i, p.arg_latitude0,
+            p.t0, p.tf]
+
+
+def export_table(nominal: NominalTrajectory | str | Path, out: str | Path) -> Path:
+    """Write the segment table of ``nominal`` (a trajectory or its ``.npz``) to ``out``."""
+    nom = nominal if isinstance(nominal, NominalTrajectory) else NominalTrajectory.load(nominal)
+    knots = np.asarray(nom.grid["t"], float)
+    blocks = np.concatenate(
+        (nom._coef.reshape(knots.size - 1, _NOM),
+         momentum_target_basis(nom)._coef.transpose(1, 0, 2, 3).reshape(knots.size - 1, _D)),
+        axis=1)
+    consts = np.array(_constants(nom), float)
+    out = Path(out)
+    out.write_bytes(MAGIC + struct.pack("=3i", knots.size, WIDTH, consts.size)
+                    + knots.tobytes() + np.ascontiguousarray(blocks).tobytes()
+                    + consts.tobytes())
+    return out
+
+
+class SegmentNominal:
+    """The nominal on one symbolic segment ``seg`` (see module docstring), with the
+    attributes ``NominalTrajectory.sample`` reads; ``offset(J_ctrl)`` is ``D(t)``."""
+
+    sample = NominalTrajectory.sample
+
+    def __init__(self, seg: Any) -> None:
+        self._tk, self.t0, self.tf = seg[0], seg[1], seg[2]
+        nc = len(CONSTANTS)
+        self.const = dict(zip(CONSTANTS, (seg[3 + k] for k in range(nc)), strict=True))
+        block = [seg[3 + nc + k] for k in range(WIDTH)]
+        self._coef = [np.array(block[:_NOM], dtype=object).reshape(4, 39)]
+        self._D = np.array(block[_NOM:], dtype=object).reshape(len(INERTIA_COMPONENTS), 4, 3)
+        c = self.const
+        self._n = c["n"]
+        self.J_nominal = ((c["J11"], c["J12"], c["J13"]), (c["J12"], c["J22"], c["J23"]),
+                          (c["J13"], c["J23"], c["J33"]))
+        self._Jl = [list(r) for r in self.J_nominal]
+
+    def _locate(self, t: Any) -> tuple[int, Any]:
+        """As ``NominalTrajectory._locate``: held (no time dependence) outside [t0, tf]."""
+        inside = logic_and(ge(t, self.t0), ge(self.tf, t))
+        return 0, if_else(inside, t, ca.fmin(ca.fmax(t, self.t0), self.tf)) - self._tk
+
+    def offset(self, J_ctrl: Sequence[Sequence[Any]]) -> MomentumOffset:
+        """``D(t)`` for ``J_ctrl`` (``MomentumTargetBasis.offset`` on the segment)."""
+        dJ = [J_ctrl[i][j] - self.J_nominal[i][j] for i, j in INERTIA_COMPONENTS]
+        coef = [[sum(dJ[k] * self._D[k, a, b] for k in range(len(dJ))) for b in range(3)]
+                for a in range(4)]  # np.tensordot(dJ, basis, axes=1) on the segment
+        off = MomentumOffset.__new__(MomentumOffset)
+        off._coef = [coef]
+        off._locate = self._locate
+        return off
