@@ -9,8 +9,13 @@ writes those blocks and the constants the controller takes from the nominal's mi
 ``seg = [t_k, t0, tf, constants, block]`` to the generated code. :class:`SegmentNominal` is
 what the trace sees: ``NominalTrajectory.sample`` itself, run on that symbolic block.
 
-File layout (native byte order): ``b"ZPMSEG1\\n"``, int32 ``m, w, nc``, float64
-``knots[m]``, ``blocks[m - 1][w]``, ``constants[nc]``.
+File layout (native byte order): ``b"ZPMSEG1\\n"``, int32 ``m, w, nc``, uint64 the
+FNV-1a hash of the nominal file's bytes (:func:`file_hash`), float64 ``knots[m]``,
+``blocks[m - 1][w]``, ``constants[nc]``. ``nominal_file`` names the ``.npz`` as for the
+Python FMU; the C FMU reads ``<nominal_file>.seg`` next to it, else the table of that name
+in its resources, and refuses a table whose hash is not that of the ``.npz`` it names (when
+that file exists): a nominal re-planned under the same name is never flown with a stale
+table.
 """
 
 from __future__ import annotations
@@ -27,7 +32,8 @@ from zpm_models.elementary import ge, if_else, logic_and
 from zpm_models.nominal import NominalTrajectory
 from zpm_models.target import INERTIA_COMPONENTS, MomentumOffset, momentum_target_basis
 
-__all__ = ["CONSTANTS", "MAGIC", "WIDTH", "SegmentNominal", "export_table", "seg_size"]
+__all__ = ["CONSTANTS", "MAGIC", "WIDTH", "SegmentNominal", "export_table", "file_hash",
+           "seg_size"]
 
 MAGIC = b"ZPMSEG1\n"
 _NOM, _D = 4 * 39, 4 * 3 * len(INERTIA_COMPONENTS)
@@ -36,6 +42,17 @@ WIDTH = _NOM + _D
 # n, the planned inertia (upper triangle) and the EnvParams of its environment model
 CONSTANTS = ("n", "J11", "J12", "J13", "J22", "J23", "J33", "q", "r_cp1", "r_cp2", "r_cp3",
              "orbit_radius", "earth_rate", "cos_i", "sin_i", "arg_latitude0", "t0", "tf")
+
+
+def file_hash(path: str | Path) -> int:
+    """FNV-1a over the file's 64-bit words (zero-padded), then its length: the C shell
+    computes the same."""
+    data = Path(path).read_bytes()
+    words = np.frombuffer(data + bytes(-len(data) % 8), dtype="<u8").tolist()
+    h, mask = 0xCBF29CE484222325, 0xFFFFFFFFFFFFFFFF
+    for w in (*words, len(data)):
+        h = ((h ^ w) * 0x100000001B3) & mask
+    return h
 
 
 def seg_size() -> int:
@@ -54,6 +71,8 @@ def _constants(nom: NominalTrajectory) -> list[float]:
 def export_table(nominal: NominalTrajectory | str | Path, out: str | Path) -> Path:
     """Write the segment table of ``nominal`` (a trajectory or its ``.npz``) to ``out``."""
     nom = nominal if isinstance(nominal, NominalTrajectory) else NominalTrajectory.load(nominal)
+    if nom.path is None:
+        raise ValueError("export_table: the nominal must be loaded from its file")
     knots = np.asarray(nom.grid["t"], float)
     blocks = np.concatenate(
         (nom._coef.reshape(knots.size - 1, _NOM),
@@ -61,7 +80,8 @@ def export_table(nominal: NominalTrajectory | str | Path, out: str | Path) -> Pa
         axis=1)
     consts = np.array(_constants(nom), float)
     out = Path(out)
-    out.write_bytes(MAGIC + struct.pack("=3i", knots.size, WIDTH, consts.size)
+    out.write_bytes(MAGIC + struct.pack("=3iQ", knots.size, WIDTH, consts.size,
+                                        file_hash(nom.path))
                     + knots.tobytes() + np.ascontiguousarray(blocks).tobytes()
                     + consts.tobytes())
     return out
@@ -100,3 +120,18 @@ class SegmentNominal:
         off._coef = [coef]
         off._locate = self._locate
         return off
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m cosim.cgen.nominal NOMINAL.npz...``: write ``NOMINAL.npz.seg`` beside
+    each, for the C guidance FMU's ``nominal_file``."""
+    import sys
+
+    paths = sys.argv[1:] if argv is None else argv
+    for p in paths:
+        print(export_table(p, f"{p}.seg"))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -142,38 +142,78 @@ static void table_free(Table *t) {
     memset(t, 0, sizeof *t);
 }
 
-/* The table of the String parameter: "<name>.seg" (absolute, or in resources/), written by
- * cosim/cgen/nominal.py: "ZPMSEG1\n", int32 m, w, nc, then doubles knots[m],
- * coef[(m-1) w], consts[nc]. Returns 0 or logs why not. */
+#if HAS_SEG
+/* FNV-1a over the file's 64-bit little-endian words (zero-padded), then its length
+ * (cosim/cgen/nominal.py file_hash); 0 if the file cannot be read. */
+static int file_hash(const char *path, unsigned long long *out) {
+    unsigned char buf[8];
+    unsigned long long h = 0xCBF29CE484222325ull, len = 0;
+    size_t n;
+    FILE *fp = fopen(path, "rb");
+    if (fp == NULL) return 0;
+    while ((n = fread(buf, 1, 8, fp)) > 0) {
+        unsigned long long w = 0;
+        for (size_t k = 0; k < 8; k++) w |= (unsigned long long)(k < n ? buf[k] : 0) << (8 * k);
+        h = (h ^ w) * 0x100000001B3ull;
+        len += n;
+    }
+    fclose(fp);
+    *out = (h ^ len) * 0x100000001B3ull;
+    return 1;
+}
+#endif
+
+/* The table of the String parameter (a nominal .npz, as for the Python FMU): the file
+ * "<name>.seg" next to it, else "<basename>.seg" in resources/ (where the default is),
+ * written by cosim/cgen/nominal.py: "ZPMSEG1\n", int32 m, w, nc, uint64 hash of the .npz,
+ * then doubles knots[m], coef[(m-1) w], consts[nc]. A table whose hash is not that of the
+ * named .npz (if it exists) is refused. Returns 0 or logs why not. */
 static int table_load(Inst *c) {
 #if HAS_SEG
-    char path[2 * STR_MAX + 16];
+    char path[2 * STR_MAX + 16], npz[2 * STR_MAX + 16];
     char magic[8];
     int hdr[3];
+    unsigned long long hash, have;
     FILE *fp;
     Table *t = &c->tab;
     const char *name = c->s.str;
-    if (name[0] == '/')
-        snprintf(path, sizeof path, "%s.seg", name);
-    else
-        snprintf(path, sizeof path, "%s/%s.seg", c->resources, name);
-    if (t->knots && strcmp(t->path, path) == 0) return 0;
-    table_free(t);
+    const char *base = strrchr(name, '/') ? strrchr(name, '/') + 1 : name;
+    int named_exists;
+    if (name[0] == '/') snprintf(npz, sizeof npz, "%s", name);
+    else snprintf(npz, sizeof npz, "%s/%s", c->resources, name);
+    snprintf(path, sizeof path, "%s.seg", npz);
     fp = fopen(path, "rb");
     if (fp == NULL) {
-        logmsg(c, fmi2Error, "%s = '%s' (%s) refused: file not found (the C FMU reads the "
-               "table exported from a nominal by cosim/cgen/nominal.py)",
-               VAR_NAME[VR_SEG_FILE], name, path);
+        snprintf(path, sizeof path, "%s/%s.seg", c->resources, base);
+        fp = fopen(path, "rb");
+    }
+    if (fp == NULL) {
+        logmsg(c, fmi2Error, "%s = '%s' (%s) refused: no table %s.seg beside it or in the "
+               "FMU's resources (write it with python -m cosim.cgen.nominal %s)",
+               VAR_NAME[VR_SEG_FILE], name, npz, npz, npz);
         return 1;
     }
     if (fread(magic, 1, 8, fp) != 8 || memcmp(magic, "ZPMSEG1\n", 8) != 0 ||
-        fread(hdr, sizeof(int), 3, fp) != 3 || hdr[0] < 2 || hdr[1] < 0 || hdr[2] < 0 ||
-        3 + hdr[2] + hdr[1] != N_SEG) {
+        fread(hdr, sizeof(int), 3, fp) != 3 || fread(&hash, sizeof hash, 1, fp) != 1 ||
+        hdr[0] < 2 || hdr[1] < 0 || hdr[2] < 0 || 3 + hdr[2] + hdr[1] != N_SEG) {
         fclose(fp);
         logmsg(c, fmi2Error, "%s = '%s' (%s) refused: not a table of this FMU (%d doubles per "
                "segment expected)", VAR_NAME[VR_SEG_FILE], name, path, N_SEG);
         return 1;
     }
+    named_exists = file_hash(npz, &have);
+    if (named_exists && have != hash) {
+        fclose(fp);
+        logmsg(c, fmi2Error, "%s = '%s' refused: the table %s was not exported from this file "
+               "(re-export it with python -m cosim.cgen.nominal %s)", VAR_NAME[VR_SEG_FILE],
+               name, path, npz);
+        return 1;
+    }
+    if (t->knots && strcmp(t->path, path) == 0) {
+        fclose(fp);
+        return 0;
+    }
+    table_free(t);
     t->m = hdr[0];
     t->w = hdr[1];
     t->nc = hdr[2];
