@@ -33,6 +33,19 @@ def built_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 
 @pytest.fixture(scope="session")
+def c_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """Folder name -> path of the C FMU generated from the same kernels (``zpm build
+    --backend c``; skipped without gcc)."""
+    import shutil
+
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc not found on PATH: the C FMUs cannot be compiled")
+    from cosim.cgen.build import build_c
+
+    return build_c(dest=tmp_path_factory.mktemp("c_fmus"))
+
+
+@pytest.fixture(scope="session")
 def nominal() -> NominalTrajectory:
     return load_default_nominal()
 

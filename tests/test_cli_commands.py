@@ -120,20 +120,24 @@ def test_build_one_fmu_and_list(tmp_path, capsys):
 
 
 def test_build_c(tmp_path, capsys, built_fmus):
+    """``zpm build-c`` is ``zpm build --backend c``: C FMUs with the Python FMUs' variables."""
     import shutil
 
     from fmpy import read_model_description
 
     if shutil.which("gcc") is None:
         pytest.skip("gcc not installed")
-    assert main(["build-c", "--dest", str(tmp_path)]) == 0
+    assert main(["build-c", "zpm_environment", "--dest", str(tmp_path)]) == 0
     assert "fmpy validate: no problems" in capsys.readouterr().out
     md_c = read_model_description(str(tmp_path / "ZpmEnvironmentC.fmu"))
     md_py = read_model_description(str(built_fmus["zpm_environment"]))
     # a drop-in replacement: the Python environment's variables, same references
     assert [(v.name, v.valueReference, v.causality) for v in md_c.modelVariables] == \
         [(v.name, v.valueReference, v.causality) for v in md_py.modelVariables]
+    assert main(["build", "--backend", "c", "--list"]) == 0
+    assert "ZpmGuidanceC" in capsys.readouterr().out
     assert main(["build-c", "no_such_fmu", "--dest", str(tmp_path)]) == 1
+    assert "no C backend for ['no_such_fmu']" in capsys.readouterr().out
 
 
 def test_report_with_cosim_single_runs(tmp_path, fmus_here, capsys):

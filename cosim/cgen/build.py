@@ -24,7 +24,13 @@ from xml.etree import ElementTree as ET
 
 import casadi as ca
 
-from cosim.c_fmu import CFLAGS, CFmuError, CFmuSpec, derive_model_description, fmi2_headers
+from cosim.c_fmu import (
+    CFLAGS,
+    CFmuError,
+    derive_model_description,
+    fmi2_headers,
+    write_fmu_archive,
+)
 from cosim.fmu_build import DEFAULT_DEST, DEFAULT_OPTIONS, FMUS_DIR
 
 from .models import MODELS, CModel
@@ -66,16 +72,12 @@ def _python_slave_xml(model: CModel) -> str:
 
 
 def c_model_description(model: CModel, reference_xml: str | None = None) -> str:
-    """modelDescription.xml of the C FMU: the Python FMU's interface, this FMU's identity,
-    and the sources ``fmpy compile`` builds."""
-    spec = CFmuSpec(folder=FMUS_DIR / model.folder, model_name=model.model_name,
-                    guid=model.guid, description=model.description, sources=())
-    with tempfile.TemporaryDirectory() as tmp:
-        ref = Path(tmp) / "modelDescription.xml"
-        ref.write_text(reference_xml or _python_slave_xml(model))
-        text = derive_model_description(ref, spec)
+    """modelDescription.xml of the C FMU: the Python FMU's interface (``reference_xml``,
+    default: from its slave class), this FMU's identity, and the sources ``fmpy compile``
+    builds."""
+    text = derive_model_description(reference_xml or _python_slave_xml(model),
+                                    model.model_name, model.guid, model.description)
     root = ET.fromstring(text)
-    root.set("generationTool", "zpm-cosim cosim/cgen (CasADi code generation)")
     cs = root.find("CoSimulation")
     sf = ET.SubElement(cs, "SourceFiles")
     for name in (SHELL.name, f"{model.folder}_gen.c"):
@@ -196,10 +198,6 @@ def compile_shared(sources: list[Path], so: Path) -> None:
 def build_model(model: CModel, dest: Path | str = DEFAULT_DEST, validate: bool = True,
                 reference_xml: str | None = None) -> Path:
     """Generate, compile and zip one C FMU into ``dest/<model_name>.fmu``."""
-    import zipfile
-
-    from cosim.c_fmu import write_fmu_archive
-
     dest = Path(dest).resolve()
     dest.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f"zpm_cgen_{model.folder}_") as tmp:
@@ -220,7 +218,6 @@ def build_model(model: CModel, dest: Path | str = DEFAULT_DEST, validate: bool =
         if readme.is_file():
             entries["documentation/readme.md"] = readme.read_bytes()
         write_fmu_archive(target, entries)
-        assert zipfile.is_zipfile(target)
     if validate:
         from fmpy.validation import validate_fmu
 

@@ -1,5 +1,5 @@
-"""Fixtures of the interoperability tests: the session's PythonFMU FMUs (tests/conftest.py)
-and the C FMU, built with gcc into the same folder."""
+"""Fixtures of the interoperability tests: the session's PythonFMU FMUs and the generated C
+FMUs (tests/conftest.py)."""
 
 from __future__ import annotations
 
@@ -7,9 +7,6 @@ import shutil
 from pathlib import Path
 
 import pytest
-
-from cosim.c_fmu import build_c_fmu
-from cosim.fmu_build import FMUS_DIR
 
 REFERENCE_NAMES = ("zpm_plant", "zpm_environment", "zpm_cmg", "zpm_guidance", "zpm_dgcmg")
 
@@ -32,8 +29,7 @@ def fmu_dir(built_fmus: dict[str, Path]) -> Path:
 
 
 @pytest.fixture(scope="session")
-def c_env_fmu(fmu_dir: Path, ref_fmus: dict[str, Path]) -> Path:
-    """ZpmEnvironmentC built with gcc (its modelDescription checked against the reference)."""
+def c_env_fmu(c_fmus: dict[str, Path]) -> Path:
+    """ZpmEnvironmentC: C generated from zpm_models.environment (``zpm build --backend c``)."""
     _need_gcc()
-    return build_c_fmu(FMUS_DIR / "zpm_environment_c", fmu_dir,
-                       reference=ref_fmus["zpm_environment"])
+    return c_fmus["zpm_environment"]

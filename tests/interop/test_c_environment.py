@@ -1,8 +1,8 @@
-"""ZpmEnvironmentC, the environment FMU written in C (not built by PythonFMU), can replace
-ZpmEnvironment: same interface (checked by cosim.interface.check_interface), same outputs at
-sampled attitudes, rates, times and parameters (and equal to zpm_models.environment), the
-same handling of bad values; and a replacement whose interface differs is refused with
-every difference named."""
+"""ZpmEnvironmentC, the environment FMU in C generated from zpm_models.environment (not
+built by PythonFMU, ``zpm build --backend c``), can replace ZpmEnvironment: same interface
+(checked by cosim.interface.check_interface), same outputs at sampled attitudes, rates,
+times and parameters (and equal to zpm_models.environment), the same handling of bad values;
+and a replacement whose interface differs is refused with every difference named."""
 
 from __future__ import annotations
 
@@ -14,8 +14,8 @@ import pytest
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from cosim.c_fmu import derive_model_description, generate_header, load_c_spec
-from cosim.fmu_build import FMUS_DIR
+from cosim.cgen.build import c_model_description
+from cosim.cgen.models import MODELS
 from cosim.interface import InterfaceError, check_interface, interface, require_interface
 from zpm_models.environment import EnvironmentModel
 from zpm_models.mission import paper_mission
@@ -32,15 +32,21 @@ def test_fmpy_validate_reports_no_problem(c_env_fmu):
     with zipfile.ZipFile(c_env_fmu) as zf:
         names = set(zf.namelist())
     assert "binaries/linux64/ZpmEnvironmentC.so" in names
+    assert "sources/zpm_cshell.c" in names and "sources/zpm_environment_gen.c" in names
     assert not any(n.startswith("resources/") for n in names)  # no Python inside
 
 
-def test_model_description_is_derived_from_the_current_zpm_environment(ref_fmus):
-    """The checked-in modelDescription.xml is what ZpmEnvironment gives today: the two
-    interfaces cannot drift apart unnoticed."""
-    spec = load_c_spec(FMUS_DIR / "zpm_environment_c")
-    assert spec.model_description.read_text() == derive_model_description(
-        ref_fmus["zpm_environment"], spec), "run `zpm build-c --update-model-description`"
+def test_model_description_is_the_python_fmus_with_the_c_identity(ref_fmus, c_env_fmu):
+    """The C FMU's modelDescription.xml is that of the ZpmEnvironment built today, with its
+    own name, GUID, capabilities and sources: the two interfaces cannot drift apart."""
+    with zipfile.ZipFile(ref_fmus["zpm_environment"]) as zf:
+        ref = zf.read("modelDescription.xml").decode()
+    with zipfile.ZipFile(c_env_fmu) as zf:
+        text = zf.read("modelDescription.xml").decode()
+    assert text == c_model_description(MODELS["zpm_environment"], ref)
+    root = ET.fromstring(text)
+    assert root.get("modelName") == "ZpmEnvironmentC"
+    assert root.find("CoSimulation").get("needsExecutionTool") == "false"
 
 
 def test_interface_equals_zpm_environment_with_the_same_start_values(ref_fmus, c_env_fmu):
@@ -133,20 +139,23 @@ def test_bad_values_are_refused_with_the_variable_named(c_env_fmu, make_instance
     assert any("after initialization" in m for m in c.errors())
 
 
-@pytest.mark.parametrize(("values", "fragment"), [
-    ({"tf": -1.0}, "tf = -1.0 rejected: must be > t0 = 0.0 s"),
-    ({"J_B[1,2]": 4e7}, "positive definite"),
-    ({"orbit_rate": 0.0}, "orbit_rate"),
+@pytest.mark.parametrize(("name", "value", "fragment"), [
+    ("orbit_rate", 0.0, "orbit_rate = 0.0 rejected: must be finite and in (0, "),
+    ("density", -1e-11, "density = -1e-11 rejected: must be finite and in [0, "),
 ])
-def test_inconsistent_parameters_are_refused(c_env_fmu, make_instance, values, fragment):
+def test_out_of_range_parameters_are_refused(c_env_fmu, make_instance, name, value,
+                                             fragment):
+    """The declared ranges (mission.RANGES through zpm_models.interfaces): refused when set,
+    with fmi2Error, exitInitializationMode fails, doStep is refused until fmi2Reset."""
     c = make_instance(c_env_fmu)
     c.fmu.setupExperiment(startTime=0.0)
     c.fmu.enterInitializationMode()
-    for k, x in values.items():
-        c.set(k, x)
+    with pytest.raises(FMICallException) as exc:
+        c.set(name, value)
+    assert exc.value.status == FMI2_ERROR
+    assert any(fragment in m for m in c.errors()), c.errors()
     with pytest.raises(FMICallException):
         c.fmu.exitInitializationMode()
-    assert any(fragment in m for m in c.errors()), c.errors()
     with pytest.raises(FMICallException) as exc:
         c.fmu.doStep(0.0, 0.5)
     assert exc.value.status == FMI2_DISCARD
@@ -241,8 +250,15 @@ def test_the_cmg_cannot_replace_the_environment(ref_fmus):
     assert "missing variable tau_env_B[3] (output Real, N.m)" in problems
 
 
-def test_generated_header_tables_follow_the_model_description():
-    spec = load_c_spec(FMUS_DIR / "zpm_environment_c")
-    h = generate_header(spec.model_description.read_text(), spec.guid)
-    assert "#define VR_sigma_BO_1 23" in h and "#define VR_J_B_1_2 1" in h
-    assert "#define N_VARS 47" in h and f'#define MODEL_GUID "{spec.guid}"' in h
+def test_generated_tables_follow_the_model_description(c_env_fmu):
+    """zpm_model.h (from zpm_models.interfaces) lists the variables in value-reference
+    order, as the modelDescription.xml (from the Python FMU) does."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(c_env_fmu))
+    with zipfile.ZipFile(c_env_fmu) as zf:
+        h = zf.read("sources/zpm_model.h").decode()
+    table = h[h.index("VAR_NAME[N_VARS]"):h.index("};", h.index("VAR_NAME[N_VARS]"))]
+    names = [line.strip().strip(",").strip('"') for line in table.splitlines()[1:]]
+    assert names == [v.name for v in sorted(md.modelVariables, key=lambda v: v.valueReference)]
+    assert "#define N_VARS 47" in h and f'#define MODEL_GUID "{md.guid}"' in h
