@@ -33,6 +33,26 @@ def built_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 
 @pytest.fixture(scope="session")
+def host(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The C FMI 2.0 host of tests/interop/fmi2_host.c, compiled with gcc (skipped without)."""
+    import shutil
+    import subprocess
+
+    from cosim.c_fmu import fmi2_headers
+
+    gcc = shutil.which("gcc")
+    if gcc is None:
+        pytest.skip("gcc not found on PATH: cannot compile the C host")
+    exe = tmp_path_factory.mktemp("c_host") / "fmi2_host"
+    src = Path(__file__).parent / "interop" / "fmi2_host.c"
+    proc = subprocess.run([gcc, "-std=c99", "-Wall", "-Wextra", f"-I{fmi2_headers()}",
+                           str(src), "-ldl", "-o", str(exe)], capture_output=True, text=True,
+                          check=False)
+    assert proc.returncode == 0, proc.stderr
+    return exe
+
+
+@pytest.fixture(scope="session")
 def c_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """Folder name -> path of the C FMU generated from the same kernels (``zpm build
     --backend c``; skipped without gcc)."""

@@ -5,6 +5,7 @@ checked with ``fmpy validate``."""
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from pathlib import Path
 
 NAME = "build"
@@ -47,14 +48,22 @@ def run_c(args: argparse.Namespace) -> int:
         print("error: --write-references writes the Python FMUs' references (--backend python)")
         return 1
     dest = Path(args.dest) if args.dest else DEFAULT_DEST
+    built = _built(lambda: build_c(dest=dest, names=args.names or None,
+                                   validate=not args.no_validate), CFmuError, args)
+    return 0 if built is not None else 1
+
+
+def _built(build: Callable[[], dict[str, Path]], error: type[Exception],
+           args: argparse.Namespace) -> dict[str, Path] | None:
+    """``build()``, each FMU printed; None (the error printed) if it raised ``error``."""
     try:
-        built = build_c(dest=dest, names=args.names or None, validate=not args.no_validate)
-    except CFmuError as exc:
+        built = build()
+    except error as exc:
         print(f"error: {exc}")
-        return 1
+        return None
     for name, path in built.items():
         print(f"{name}: {path}" + ("" if args.no_validate else " (fmpy validate: no problems)"))
-    return 0
+    return built
 
 
 def run(args: argparse.Namespace) -> int:
@@ -75,13 +84,11 @@ def run(args: argparse.Namespace) -> int:
                   f"data {list(s.data)}")
         return 0
     dest = Path(args.dest) if args.dest else DEFAULT_DEST
-    try:
-        built = build_all(dest=dest, names=args.names or None, validate=not args.no_validate)
-    except BuildError as exc:
-        print(f"error: {exc}")
+    built = _built(lambda: build_all(dest=dest, names=args.names or None,
+                                     validate=not args.no_validate), BuildError, args)
+    if built is None:
         return 1
     for name, path in built.items():
-        print(f"{name}: {path}" + ("" if args.no_validate else " (fmpy validate: no problems)"))
         if args.write_references:
             ref = write_reference(path, FMUS_DIR / name / f"{path.stem}_ref.csv")
             print(f"  wrote {ref}")

@@ -1,6 +1,7 @@
-"""The C FMUs need no Python: the C host of tests/interop (fmi2_host.c) runs each with a
-bare environment (no libpython preloaded, no PYTHON* variables) to the numbers of the Python
-FMU; and ``fmpy compile`` rebuilds each from the sources its modelDescription lists."""
+"""The C FMUs need no Python: the C host of tests/interop (fmi2_host.c, fixture ``host``)
+runs each with a bare environment (no libpython preloaded, no PYTHON* variables) to the
+numbers of the Python FMU; and ``fmpy compile`` rebuilds each from the sources its
+modelDescription lists."""
 
 from __future__ import annotations
 
@@ -15,9 +16,6 @@ import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 
-from cosim.c_fmu import fmi2_headers
-
-HOST_SOURCE = Path(__file__).parents[1] / "interop" / "fmi2_host.c"
 H, NSTEPS = 0.5, 40
 # what the host sets during initialization (Reals), and what it reads back
 CASES = {
@@ -32,19 +30,6 @@ CASES = {
     "zpm_guidance": ({"sigma_BO": [0.1, 0.05, -0.2], "omega_BI_B": [1e-4, -1.2e-3, 2e-4]},
                      ["u_cmd_B", "u_cmd_dot_B", "sigma_hat_BO", "h_cmg_nominal_B"]),
 }
-
-
-@pytest.fixture(scope="module")
-def host(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    gcc = shutil.which("gcc")
-    if gcc is None:
-        pytest.skip("gcc not found on PATH: cannot compile the C host")
-    exe = tmp_path_factory.mktemp("c_host") / "fmi2_host"
-    proc = subprocess.run([gcc, "-std=c99", "-Wall", "-Wextra", f"-I{fmi2_headers()}",
-                           str(HOST_SOURCE), "-ldl", "-o", str(exe)], capture_output=True,
-                          text=True, check=False)
-    assert proc.returncode == 0, proc.stderr
-    return exe
 
 
 def _columns(md, names: list[str]) -> tuple[list[str], list[int]]:

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -14,11 +13,9 @@ import numpy as np
 import pytest
 from fmpy import extract, read_model_description
 
-from cosim.c_fmu import fmi2_headers
 from cosim.cli import main
 from cosim.commands.env import host_environment
 
-HOST_SOURCE = Path(__file__).with_name("fmi2_host.c")
 H = 0.5
 NSTEPS = 40
 
@@ -31,22 +28,6 @@ CASES = {
                          "v_d_B": [1.5, 1.5, 1.5]},
                         ["tau_env_B", "tau_aero_B", "tau_dist_B", "tau_env_dot_B"]),
 }
-
-
-@pytest.fixture(scope="module")
-def host(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    gcc = shutil.which("gcc")
-    if gcc is None:
-        pytest.skip("gcc not found on PATH: cannot compile the C host")
-    d = tmp_path_factory.mktemp("c_host")
-    src = d / HOST_SOURCE.name
-    src.write_text(HOST_SOURCE.read_text())
-    exe = d / "fmi2_host"
-    proc = subprocess.run([gcc, "-std=c99", "-Wall", "-Wextra", f"-I{fmi2_headers()}",
-                           str(src), "-ldl", "-o", str(exe)], capture_output=True, text=True,
-                          check=False)
-    assert proc.returncode == 0, proc.stderr
-    return exe
 
 
 def _names(md, names):
