@@ -57,7 +57,7 @@ def _python_slave_xml(model: CModel) -> str:
     added = [str(p) for p in (common, folder) if str(p) not in sys.path]
     sys.path[:0] = added
     try:
-        base = _load("fmu_common", common / "fmu_common.py")
+        base = _fmu_common()
         script = next(folder.glob("*.py"))
         mod = _load(f"cgen_{model.folder}", script)
         cls = next(c for c in vars(mod).values() if isinstance(c, type)
@@ -104,7 +104,6 @@ def _table(ctype: str, name: str, items: list[str], size: str) -> list[str]:
 def model_header(model: CModel, funcs: list[ca.Function]) -> str:
     """``zpm_model.h``: identity, sizes and the variable tables by value reference (from
     ``model.interface.scalars``), and the generated Functions the shell calls."""
-    from fmus_common_units import MAX_SUBSTEPS
 
     scalars = model.interface.scalars(model.sources())
     n = len(scalars)
@@ -126,7 +125,7 @@ def model_header(model: CModel, funcs: list[ca.Function]) -> str:
              f"#define N_SEG {max(model.n_seg, 1)}", f"#define HAS_SEG {int(bool(model.n_seg))}",
              f"#define N_OUT {len(outs)}", f"#define FEEDTHROUGH {int(model.feedthrough)}",
              f"#define VR_DT_MAX {dt_vr}", f"#define VR_SEG_FILE {seg_vr}",
-             f"#define MAX_SUBSTEPS {MAX_SUBSTEPS}",
+             f"#define MAX_SUBSTEPS {_fmu_common().MAX_SUBSTEPS}",
              f"#define SZ_ARG {max(f.sz_arg() for f in funcs)}",
              f"#define SZ_RES {max(f.sz_res() for f in funcs)}",
              f"#define SZ_IW {max(f.sz_iw() for f in funcs) + 1}",
@@ -154,22 +153,17 @@ def model_header(model: CModel, funcs: list[ca.Function]) -> str:
     return "\n".join(lines)
 
 
-def _units_module() -> None:
-    """``fmus/_common/fmu_common.py`` constants (MAX_SUBSTEPS) without importing it twice."""
-    if "fmus_common_units" not in sys.modules:
-        import re
-        import types
-
-        text = (FMUS_DIR / "_common" / "fmu_common.py").read_text()
-        mod = types.ModuleType("fmus_common_units")
-        mod.MAX_SUBSTEPS = int(re.search(r"^MAX_SUBSTEPS = ([\d_]+)", text, re.M)
-                               .group(1).replace("_", ""))
-        sys.modules["fmus_common_units"] = mod
+def _fmu_common() -> Any:
+    """``fmus/_common/fmu_common.py``, the Python FMUs' base (``MAX_SUBSTEPS``, ``ZpmSlave``),
+    loaded once under the name the slave scripts import it by."""
+    mod = sys.modules.get("fmu_common")
+    if mod is None or Path(getattr(mod, "__file__", "")) != FMUS_DIR / "_common" / "fmu_common.py":
+        mod = _load("fmu_common", FMUS_DIR / "_common" / "fmu_common.py")
+    return mod
 
 
 def generate_sources(model: CModel, out: Path) -> list[Path]:
     """Write ``<folder>_gen.c/.h`` (CasADi), ``zpm_model.h`` and the shell into ``out``."""
-    _units_module()
     out.mkdir(parents=True, exist_ok=True)
     funcs = model.functions()
     cg = ca.CodeGenerator(f"{model.folder}_gen.c", {"with_header": True})

@@ -332,7 +332,6 @@ class CModel:
     dt_max: str | None = "max_internal_step"
     n_seg: int = 0
     resources: Callable[[Any], list[str]] | None = None
-    c_sources: tuple[str, ...] = ()
     defines: dict[str, str] = field(default_factory=dict)
 
     @property
