@@ -88,7 +88,7 @@ def _model(p: dict) -> EnvironmentModel:
 def test_outputs_equal_zpm_environment_and_zpm_models(ref_fmus, c_env_fmu, make_instance):
     """Four random parameter sets x 25 samples (attitude, rate, time reached by variable
     communication steps): every output of the C FMU equals the Python FMU's to 1e-12
-    relative (measured: identical bits), and zpm_models.environment to 1e-12."""
+    relative, and zpm_models.environment to 1e-12."""
     rng = np.random.default_rng(11)
     worst = 0.0
     for _ in range(4):
