@@ -26,14 +26,14 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
 from zpm_models.interfaces import INTERFACES
 
 __all__ = ["InterfaceError", "Variable", "check_interface", "interface", "render_docs",
-           "require_interface", "stale_docs", "variable_table"]
+           "require_interface", "stale_docs", "variable_table", "variable_unit"]
 
 CAUSALITIES = ("parameter", "input", "output")
 
@@ -68,7 +68,16 @@ def _model_description(md: Any) -> Any:
     return md
 
 
-def interface(md: Any, causalities: Iterable[str] = CAUSALITIES) -> dict[str, Variable]:
+def variable_unit(v: Any) -> str:
+    """The unit of an fmpy model variable (its own, else its declared type's; ``""``)."""
+    unit = v.unit
+    if unit is None and v.declaredType is not None:
+        unit = getattr(v.declaredType, "unit", None)
+    return unit or ""
+
+
+def interface(md: Any, causalities: Iterable[str] = CAUSALITIES,
+              renames: Mapping[str, str] | None = None) -> dict[str, Variable]:
     """The interface of an FMU: variable name -> :class:`Variable`.
 
     Parameters
@@ -78,23 +87,25 @@ def interface(md: Any, causalities: Iterable[str] = CAUSALITIES) -> dict[str, Va
         description read by ``fmpy.read_model_description``.
     causalities : iterable of str
         Which causalities to include.
+    renames : mapping, optional
+        The FMU's name -> the name to list it under (a third-party FMU seen through the
+        rename table of the system it is connected to).
     """
     md = _model_description(md)
     wanted = set(causalities)
+    ren = dict(renames or {})
     deps: dict[str, tuple[str, ...] | None] = {}
     for u in md.outputs:
         d = u.dependencies
-        deps[u.variable.name] = None if d is None else tuple(sorted(v.name for v in d))
+        deps[u.variable.name] = None if d is None else tuple(
+            sorted(ren.get(v.name, v.name) for v in d))
     out: dict[str, Variable] = {}
     for v in md.modelVariables:
         if v.causality not in wanted:
             continue
-        unit = v.unit
-        if unit is None and v.declaredType is not None:
-            unit = getattr(v.declaredType, "unit", None)
-        out[v.name] = Variable(causality=v.causality, type=v.type, unit=unit or "",
-                               start=v.start, variability=v.variability,
-                               depends=deps.get(v.name))
+        out[ren.get(v.name, v.name)] = Variable(
+            causality=v.causality, type=v.type, unit=variable_unit(v), start=v.start,
+            variability=v.variability, depends=deps.get(v.name))
     return out
 
 
@@ -109,7 +120,8 @@ def _sorted_names(names: Iterable[str]) -> list[str]:
 
 def check_interface(reference_md: Any, replacement_md: Any, *, allow_extra_outputs: bool = False,
                     allow_extra_parameters: bool = False, compare_start: bool = False,
-                    check_dependencies: bool = True) -> list[str]:
+                    check_dependencies: bool = True,
+                    renames: Mapping[str, str] | None = None) -> list[str]:
     """Differences that keep ``replacement_md`` from replacing ``reference_md``.
 
     Parameters
@@ -125,6 +137,9 @@ def check_interface(reference_md: Any, replacement_md: Any, *, allow_extra_outpu
     check_dependencies : bool
         Report outputs that depend directly on inputs the reference's output does not
         depend on (new direct feedthrough: possible algebraic loop).
+    renames : mapping, optional
+        The replacement's variable name -> the reference's (see :func:`interface`); a
+        rename of a name the replacement does not have is a problem.
 
     Returns
     -------
@@ -132,8 +147,16 @@ def check_interface(reference_md: Any, replacement_md: Any, *, allow_extra_outpu
         One message per difference, each naming the variable; empty if it can replace it.
     """
     ref = interface(reference_md)
-    new = interface(replacement_md)
+    new = interface(replacement_md, renames=renames)
     problems: list[str] = []
+    if renames:
+        own = interface(replacement_md)
+        problems += [f"rename of {theirs} -> {ours}: the replacement has no variable {theirs}"
+                     for theirs, ours in sorted(renames.items()) if theirs not in own]
+        if len(new) != len(own):
+            problems += [f"rename of {theirs} -> {ours}: the replacement already has a "
+                         f"variable {ours}" for theirs, ours in sorted(renames.items())
+                         if ours in own and ours not in renames]
     for name in _sorted_names(set(ref) - set(new)):
         problems.append(f"missing variable {name} ({_describe(ref[name])})")
     for name in _sorted_names(set(new) - set(ref)):

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from cosim.components import COMPONENTS, ComponentSwap
 from zpm_models.case import Case
 from zpm_models.guidance import Strategy
 from zpm_models.metrics import TERMINAL_METRIC_NAMES
@@ -123,6 +124,7 @@ class Scenario:
     paper: dict[str, Any] = field(default_factory=dict)
     source: str = ""
     nominal_file: Path | None = None
+    components: Mapping[str, ComponentSwap] = field(default_factory=dict)
 
     def nominal(self) -> NominalTrajectory:
         """The nominal this scenario flies: its ``nominal_file``, else the shipped default."""
@@ -179,65 +181,30 @@ class Scenario:
     # ------------------------------------------------------------------ loading
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], source: str = "<dict>") -> Scenario:
-        top = {"name", "title", "strategies", "initial_error", "plant", "controller",
-               "dispersion", "paper", "mission", "mission_file", "nominal_file", "gains"}
-        _check_keys(source, data, top)
-        for key in ("name", "title"):
-            if not isinstance(data.get(key), str):
-                raise ScenarioError(f"{source}: '{key}' must be a string")
-        if not _NAME.fullmatch(data["name"]) or ".." in data["name"]:
-            raise ScenarioError(f"{source}: 'name' must be 1-64 letters, digits, '.', '_' or "
-                                f"'-', starting with a letter or digit, without '..' (it "
-                                f"names the output folder), got {data['name']!r}")
-        strategies = data.get("strategies", [s.value for s in Strategy])
-        if not isinstance(strategies, list) or not strategies:
-            raise ScenarioError(f"{source}: 'strategies' must be a non-empty list")
-        try:
-            strat = tuple(Strategy.parse(s) for s in strategies)
-        except MissionDataError as exc:
-            raise ScenarioError(f"{source}: {exc}") from None
+        """A scenario from its parsed TOML tables; ``source`` (the file) names it in errors
+        and is the folder relative paths start from."""
+        _check_keys(source, data, _TOP_KEYS)
+        name, title = _name_and_title(data, source)
         mission, nominal_file = _mission(data, source)
-
         ie = data.get("initial_error", {})
         _check_keys(f"{source}: initial_error", ie,
                     {"h_cmg_B", "omega_B", "attitude_axis_B", "attitude_angle_deg"})
-        att = np.zeros(3)
-        if "attitude_angle_deg" in ie:
-            angle = _num(f"{source}: initial_error.attitude_angle_deg",
-                         ie["attitude_angle_deg"], 0.0, 180.0)
-            axis = _vec3(f"{source}: initial_error.attitude_axis_B",
-                         ie.get("attitude_axis_B", [1.0, 0.0, 0.0]))
-            att = mrp_from_axis_angle(axis, math.radians(angle))
         plant = data.get("plant", {})
         _check_keys(f"{source}: plant", plant, {"inertia_scale", "disturbance_v_d_B"})
-        ctrl = data.get("controller", {})
-        _check_keys(f"{source}: controller", ctrl, {"knows_actual_inertia"})
-        knows = ctrl.get("knows_actual_inertia", True)
-        if not isinstance(knows, bool):
-            raise ScenarioError(f"{source}: controller.knows_actual_inertia must be true/false")
-
         disp = _dispersion(data["dispersion"], source, mission) if "dispersion" in data \
             else None
-        paper = data.get("paper", {})
-        _check_keys(f"{source}: paper", paper, {s.value for s in Strategy})
-        for strategy, entry in paper.items():
-            tables = [entry[k] for k in entry] if disp is not None else [entry]
-            if disp is not None:
-                _check_keys(f"{source}: paper.{strategy}", entry, {"average", "maximum"})
-            for table in tables:
-                _check_keys(f"{source}: paper.{strategy}", table, set(TERMINAL_METRIC_NAMES))
-
         return cls(
-            name=data["name"], title=data["title"], strategies=strat, mission=mission,
+            name=name, title=title, strategies=_strategies(data, source), mission=mission,
             h_cmg_error_B=_vec3(f"{source}: initial_error.h_cmg_B", ie.get("h_cmg_B", [0, 0, 0])),
             omega_error_B=_vec3(f"{source}: initial_error.omega_B", ie.get("omega_B", [0, 0, 0])),
-            attitude_error_BO=att,
+            attitude_error_BO=_attitude_error(ie, source),
             inertia_scale=_num(f"{source}: plant.inertia_scale", plant.get("inertia_scale", 1.0),
                                0.5, 2.0),
             v_d_B=_vec3(f"{source}: plant.disturbance_v_d_B",
                         plant.get("disturbance_v_d_B", [0, 0, 0])),
-            controller_knows_inertia=knows, dispersion=disp, paper=dict(paper), source=source,
-            nominal_file=nominal_file)
+            controller_knows_inertia=_knows_inertia(data, source), dispersion=disp,
+            paper=_paper(data, source, disp), source=source, nominal_file=nominal_file,
+            components=_components(data.get("components", {}), source))
 
     @classmethod
     def load(cls, path: str | Path) -> Scenario:
@@ -251,6 +218,101 @@ class Scenario:
         except (OSError, UnicodeDecodeError) as exc:
             raise ScenarioError(f"scenario: cannot read {path}: {exc}") from None
         return cls.from_dict(data, source=str(path))
+
+
+_TOP_KEYS = {"name", "title", "strategies", "initial_error", "plant", "controller",
+             "dispersion", "paper", "mission", "mission_file", "nominal_file", "gains",
+             "components"}
+
+
+def _name_and_title(data: Mapping[str, Any], source: str) -> tuple[str, str]:
+    for key in ("name", "title"):
+        if not isinstance(data.get(key), str):
+            raise ScenarioError(f"{source}: '{key}' must be a string")
+    if not _NAME.fullmatch(data["name"]) or ".." in data["name"]:
+        raise ScenarioError(f"{source}: 'name' must be 1-64 letters, digits, '.', '_' or "
+                            f"'-', starting with a letter or digit, without '..' (it "
+                            f"names the output folder), got {data['name']!r}")
+    return data["name"], data["title"]
+
+
+def _strategies(data: Mapping[str, Any], source: str) -> tuple[Strategy, ...]:
+    strategies = data.get("strategies", [s.value for s in Strategy])
+    if not isinstance(strategies, list) or not strategies:
+        raise ScenarioError(f"{source}: 'strategies' must be a non-empty list")
+    try:
+        return tuple(Strategy.parse(s) for s in strategies)
+    except MissionDataError as exc:
+        raise ScenarioError(f"{source}: {exc}") from None
+
+
+def _attitude_error(ie: Mapping[str, Any], source: str) -> np.ndarray:
+    """The initial attitude error MRP of ``[initial_error]`` (axis and angle)."""
+    if "attitude_angle_deg" not in ie:
+        return np.zeros(3)
+    angle = _num(f"{source}: initial_error.attitude_angle_deg", ie["attitude_angle_deg"],
+                 0.0, 180.0)
+    axis = _vec3(f"{source}: initial_error.attitude_axis_B",
+                 ie.get("attitude_axis_B", [1.0, 0.0, 0.0]))
+    return mrp_from_axis_angle(axis, math.radians(angle))
+
+
+def _knows_inertia(data: Mapping[str, Any], source: str) -> bool:
+    ctrl = data.get("controller", {})
+    _check_keys(f"{source}: controller", ctrl, {"knows_actual_inertia"})
+    knows = ctrl.get("knows_actual_inertia", True)
+    if not isinstance(knows, bool):
+        raise ScenarioError(f"{source}: controller.knows_actual_inertia must be true/false")
+    return knows
+
+
+def _paper(data: Mapping[str, Any], source: str, disp: Dispersion | None) -> dict[str, Any]:
+    """The paper's values to print beside ours (``average``/``maximum`` for Monte-Carlo)."""
+    paper = data.get("paper", {})
+    _check_keys(f"{source}: paper", paper, {s.value for s in Strategy})
+    for strategy, entry in paper.items():
+        tables = [entry[k] for k in entry] if disp is not None else [entry]
+        if disp is not None:
+            _check_keys(f"{source}: paper.{strategy}", entry, {"average", "maximum"})
+        for table in tables:
+            _check_keys(f"{source}: paper.{strategy}", table, set(TERMINAL_METRIC_NAMES))
+    return dict(paper)
+
+
+def _components(table: Any, source: str) -> dict[str, ComponentSwap]:
+    """``[components.<name>]``: ``fmu`` (relative to the scenario's folder), optional
+    ``[components.<name>.renames]`` (the FMU's name = our name) and
+    ``[components.<name>.parameters]`` (its extra parameters). The files are checked with
+    the interfaces, before a run (:func:`cosim.components.check_swaps`), not here: a
+    campaign's workers parse the scenario without them (they receive the FMU's bytes)."""
+    _check_keys(f"{source}: components", table, set(COMPONENTS))
+    base = Path(source).parent if source != "<dict>" else Path.cwd()
+    out = {}
+    for comp, entry in table.items():
+        where = f"{source}: components.{comp}"
+        _check_keys(where, entry, {"fmu", "renames", "parameters"})
+        fmu = entry.get("fmu")
+        if not isinstance(fmu, str) or not fmu:
+            raise ScenarioError(f"{where}.fmu must be the path of an .fmu (string), "
+                                f"got {fmu!r}")
+        renames = entry.get("renames", {})
+        _check_keys(f"{where}.renames", renames, set(renames))
+        bad = {k: v for k, v in renames.items() if not isinstance(v, str) or not v}
+        if bad:
+            raise ScenarioError(f"{where}.renames: values must be our variable names "
+                                f"(strings), got {bad}")
+        if len(set(renames.values())) != len(renames):
+            raise ScenarioError(f"{where}.renames: two of their variables renamed to the "
+                                f"same name: {renames}")
+        params = entry.get("parameters", {})
+        _check_keys(f"{where}.parameters", params, set(params))
+        bad = {k: v for k, v in params.items() if not isinstance(v, bool | int | float | str)}
+        if bad:
+            raise ScenarioError(f"{where}.parameters: values must be numbers, booleans or "
+                                f"strings, got {bad}")
+        path = Path(fmu) if Path(fmu).is_absolute() else base / fmu
+        out[comp] = ComponentSwap(comp, path, dict(renames), dict(params))
+    return out
 
 
 @functools.lru_cache(maxsize=8)

@@ -66,6 +66,13 @@ class Component:
     source: str  # path of the .fmu, relative to the .ssd's folder (or inside the .ssp)
     parameters: dict[str, float | int | bool | str] = field(default_factory=dict)
     connectors: list[Connector] = field(default_factory=list)
+    # the FMU's variable name -> the name the system's connections and parameters use
+    # (a third-party FMU connected without editing it; docs/interop.md)
+    renames: dict[str, str] = field(default_factory=dict)
+
+    def fmu_name(self, name: str) -> str:
+        """The FMU's own name of the variable the system calls ``name``."""
+        return next((theirs for theirs, ours in self.renames.items() if ours == name), name)
 
 
 @dataclass(frozen=True)
@@ -120,6 +127,7 @@ def _value_element(parent: ET.Element, value: float | int | bool | str, ns: str)
 
 def to_xml(system: SystemDescription) -> bytes:
     """The ``SystemStructure.ssd`` document of ``system``."""
+    system = _fmu_names(system)
     root = ET.Element(_q("ssd", "SystemStructureDescription"), version="1.0",
                       name=system.name, generationTool="zpm-cosim")
     sysel = ET.SubElement(root, _q("ssd", "System"), name=system.name)
@@ -158,6 +166,26 @@ def to_xml(system: SystemDescription) -> bytes:
         ET.SubElement(ann, _q("zpm", "Master"), stepSize=repr(system.step_size))
     ET.indent(root)
     return ET.tostring(root, xml_declaration=True, encoding="UTF-8")
+
+
+def _fmu_names(system: SystemDescription) -> SystemDescription:
+    """``system`` with every renamed variable under the FMU's own name (what an SSD holds:
+    other masters know nothing of our renames)."""
+    if not any(c.renames for c in system.components):
+        return system
+    comps = {c.name: c for c in system.components}
+
+    def name(element: str, var: str) -> str:
+        c = comps.get(element)
+        return var if c is None else c.fmu_name(var)
+
+    out = [Component(c.name, c.source, {c.fmu_name(k): v for k, v in c.parameters.items()},
+                     list(c.connectors)) for c in system.components]
+    conns = [Connection(cn.start_element, name(cn.start_element, cn.start_connector),
+                        cn.end_element, name(cn.end_element, cn.end_connector), cn.timing)
+             for cn in system.connections]
+    return SystemDescription(system.name, out, conns, system.start_time, system.stop_time,
+                             system.step_size)
 
 
 def validate_schema(xml: bytes, where: str) -> None:
@@ -305,7 +333,7 @@ def export_ssp(system: SystemDescription, fmu_files: dict[str, Path], path: str 
         if c.name not in fmu_files:
             raise SSPError(f"export: no FMU file for component {c.name!r}")
         comps.append(Component(c.name, f"resources/{Path(fmu_files[c.name]).name}",
-                               dict(c.parameters), list(c.connectors)))
+                               dict(c.parameters), list(c.connectors), dict(c.renames)))
     packed = SystemDescription(system.name, comps, list(system.connections),
                                system.start_time, system.stop_time, system.step_size)
     xml = to_xml(packed)

@@ -4,9 +4,12 @@ From a :class:`~cosim.ssp.SystemDescription` and the FMUs' model descriptions:
 
 * every component's FMU is found and has a co-simulation interface;
 * every parameter value names a parameter (or input) of its FMU and has its type;
-* every connection joins an output to an input of the same type, every input is fed by
-  exactly one connection; connections are grouped into :class:`Transfer` s (one per
-  source, target, timing and type: one FMI get and one set per group);
+* a component's renames (the FMU's name -> the system's) name variables of its FMU and
+  collide with none; the system then knows the variables by the renamed names;
+* every connection joins an output to an input of the same type and unit, every input is
+  fed by exactly one connection (or bound to a value); connections are grouped into
+  :class:`Transfer` s (one per source, target, timing and type: one FMI get and one set
+  per group);
 * the resolution order (direct-feedthrough sources before their targets; a cycle is an
   algebraic loop) and the step order (every ``after-step`` source before its target).
 
@@ -21,6 +24,7 @@ from typing import Any
 
 from fmpy import read_model_description
 
+from .interface import variable_unit
 from .ssp import SSPError, SystemDescription
 
 __all__ = ["Comp", "Transfer", "Wiring", "check_value", "wire"]
@@ -92,8 +96,26 @@ def _load_components(system: SystemDescription, base_dir: Path,
         if md.coSimulation is None:
             raise SSPError(f"component {c.name!r}: {path.name} has no co-simulation "
                            "interface")
-        comps[c.name] = Comp(c.name, path, md, {v.name: v for v in md.modelVariables})
+        comps[c.name] = Comp(c.name, path, md, _renamed_variables(c, md, path))
     return comps
+
+
+def _renamed_variables(c: Any, md: Any, path: Path) -> dict[str, Any]:
+    """The FMU's variables by the names the system uses (after ``c.renames``)."""
+    own = {v.name: v for v in md.modelVariables}
+    renames = getattr(c, "renames", {}) or {}
+    unknown = sorted(set(renames) - set(own))
+    if unknown:
+        raise SSPError(f"component {c.name!r}: renames name variables {unknown} that "
+                       f"{path.name} does not have")
+    out = {renames.get(n, n): v for n, v in own.items()}
+    if len(out) != len(own):
+        clash = sorted(ours for theirs, ours in renames.items()
+                       if ours in own and ours not in renames)
+        raise SSPError(f"component {c.name!r}: renames give {clash} a second variable of "
+                       f"{path.name}")
+    return out
+
 
 
 def check_value(comp: Comp, pname: str, value: Any) -> Any:
@@ -131,6 +153,9 @@ def _build_transfers(system: SystemDescription, comps: dict[str, Comp]
         dst = _endpoint(comps, cn, cn.end_element, cn.end_connector, "input")
         if src.type != dst.type:
             raise SSPError(f"connection {cn}: type mismatch {src.type} -> {dst.type}")
+        u_src, u_dst = variable_unit(src), variable_unit(dst)
+        if u_src and u_dst and u_src != u_dst:  # never converted
+            raise SSPError(f"connection {cn}: unit mismatch {u_src} -> {u_dst}")
         key_in = (cn.end_element, cn.end_connector)
         if key_in in fed:
             raise SSPError(f"connection {cn}: input {cn.end_element}.{cn.end_connector} "
@@ -140,10 +165,11 @@ def _build_transfers(system: SystemDescription, comps: dict[str, Comp]
                               Transfer(cn.start_element, cn.end_element, [], [], src.type))
         t.src_vrs.append(src.valueReference)
         t.dst_vrs.append(dst.valueReference)
+    fed_or_bound = set(fed) | {(c.name, p) for c in system.components for p in c.parameters}
     for comp in comps.values():
-        for v in comp.md.modelVariables:
-            if v.causality == "input" and (comp.name, v.name) not in fed:
-                raise SSPError(f"component {comp.name!r}: input {v.name!r} is not connected")
+        for name, v in comp.variables.items():
+            if v.causality == "input" and (comp.name, name) not in fed_or_bound:
+                raise SSPError(f"component {comp.name!r}: input {name!r} is not connected")
     point = [t for k, t in groups.items() if k[2] == "point"]
     after = [t for k, t in groups.items() if k[2] == "after-step"]
     return point, after

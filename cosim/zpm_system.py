@@ -17,12 +17,14 @@ import dataclasses
 import fnmatch
 import tempfile
 import zipfile
+from collections.abc import Mapping
 from pathlib import Path
 
 from zpm_models.case import Case
 from zpm_models.guidance import NominalLike
 from zpm_models.interfaces import INTERFACES
 
+from .components import ComponentSwap
 from .ssp import (
     Component,
     Connection,
@@ -106,19 +108,32 @@ def nominal_file_parameter(nominal: NominalLike) -> dict[str, str]:
 
 
 def zpm_system(case: Case, nominal: NominalLike, fmu_dir: str | Path = "fmus",
-               step_size: float = 1.0, name: str = "zpm") -> SystemDescription:
-    """The four-FMU system for ``case``; component sources are ``fmu_dir/<Id>.fmu``."""
+               step_size: float = 1.0, name: str = "zpm",
+               components: Mapping[str, ComponentSwap] | None = None) -> SystemDescription:
+    """The four-FMU system for ``case``; component sources are ``fmu_dir/<Id>.fmu``, or
+    the replacement FMUs of ``components`` (with their renames and extra parameters; check
+    them first with :func:`cosim.components.check_swaps`)."""
     params = case_parameters(case, nominal, max_internal_step=step_size)
-    comps = [Component(c, f"{Path(fmu_dir).as_posix()}/{ident}.fmu", params[c])
-             for c, ident in COMPONENT_FMUS.items()]
+    swaps = components or {}
+    comps = []
+    for c, ident in COMPONENT_FMUS.items():
+        swap = swaps.get(c)
+        if swap is None:
+            comps.append(Component(c, f"{Path(fmu_dir).as_posix()}/{ident}.fmu", params[c]))
+        else:
+            comps.append(Component(c, Path(swap.fmu).resolve().as_posix(),
+                                   {**params[c], **swap.parameters},
+                                   renames=dict(swap.renames)))
     return SystemDescription(name, comps, list(CONNECTIONS), case.mission.t0,
                              case.mission.tf, step_size)
 
 
 def export_zpm_ssp(case: Case, nominal: NominalLike, fmu_dir: str | Path, path: str | Path,
-                   step_size: float = 1.0) -> Path:
+                   step_size: float = 1.0,
+                   components: Mapping[str, ComponentSwap] | None = None) -> Path:
     """An ``.ssp`` archive of the system for ``case``: SSD (with every component's
-    connectors) and the four FMUs under ``resources/``.
+    connectors) and the four FMUs under ``resources/`` (a replaced component's FMU instead
+    of ours; the SSD names its variables by the FMU's own names, renames undone).
 
     A ``nominal`` loaded from a file travels inside the archive: the guidance FMU's
     bundled default is replaced by it in the archive's copy, so that the SSD sets no String
@@ -126,10 +141,12 @@ def export_zpm_ssp(case: Case, nominal: NominalLike, fmu_dir: str | Path, path: 
     from fmpy import read_model_description
 
     fmu_dir = Path(fmu_dir)
-    system = zpm_system(case, nominal, fmu_dir=fmu_dir, step_size=step_size)
+    system = zpm_system(case, nominal, fmu_dir=fmu_dir, step_size=step_size,
+                        components=components)
     files = {}
     for comp in system.components:
-        f = fmu_dir / f"{COMPONENT_FMUS[comp.name]}.fmu"
+        f = Path(comp.source) if comp.name in (components or {}) else \
+            fmu_dir / f"{COMPONENT_FMUS[comp.name]}.fmu"
         comp.connectors = connectors_from_model_description(read_model_description(str(f)))
         files[comp.name] = f
     path_of_nominal = system.component("guidance").parameters.pop("nominal_file", None)
