@@ -44,6 +44,17 @@ def scenario_arguments(p: argparse.ArgumentParser) -> None:
     strategy_argument(p)
 
 
+def fmu_argument(p: argparse.ArgumentParser) -> None:
+    """``--fmu COMPONENT=PATH`` of the commands that build the four-FMU system."""
+    from cosim.components import fmu_option
+
+    p.add_argument("--fmu", action="append", type=fmu_option, default=[],
+                   metavar="COMPONENT=PATH",
+                   help="replace a component (plant, environment, cmg, guidance) by this "
+                   "FMU, repeatable; overrides the scenario's [components] FMU, keeps its "
+                   "renames and parameters; the interface is checked before anything runs")
+
+
 def seconds(text: str) -> float:
     """argparse type of a duration option: a positive finite number of seconds.
 

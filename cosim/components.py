@@ -21,8 +21,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .interface import check_interface, interface
-
 __all__ = ["ComponentSwap", "SwapError", "check_swaps", "file_sha256", "fmu_option",
            "merge_swaps", "require_swaps", "swap_record", "swaps_from_options",
            "swaps_to_options"]
@@ -98,6 +96,8 @@ def file_sha256(path: str | Path) -> str:
 
 
 def _check_parameters(swap: ComponentSwap, reference: Path, where: str) -> list[str]:
+    from .interface import interface
+
     ref = interface(reference)
     new = interface(swap.fmu, renames=swap.renames)
     problems = []
@@ -130,6 +130,7 @@ def check_swaps(swaps: Mapping[str, ComponentSwap], fmu_dir: str | Path,
     interface asked for, its wiring is checked too (direct feedthrough that closes an
     algebraic loop, a unit mismatch through a rename).
     """
+    from .interface import check_interface
     from .zpm_system import COMPONENT_FMUS
 
     problems: list[str] = []

@@ -11,7 +11,7 @@ import fnmatch
 import functools
 import tempfile
 import zipfile
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,6 +22,7 @@ from zpm_models.guidance import NominalLike, Strategy
 from zpm_models.metrics import TerminalMetrics, terminal_metrics
 from zpm_models.nominal import NominalTrajectory, nominal_version
 
+from .components import ComponentSwap
 from .fmu_build import DEFAULT_DEST, FMUS_DIR, MODELS_DIR, build_all
 from .master import Master, MasterResult
 from .step_check import DEFAULT_STEP
@@ -106,10 +107,14 @@ class CosimRunner:
         default: the one bundled in the guidance FMU (:func:`fmu_nominal`). A nominal
         loaded from a file is passed to the guidance FMU by its path, no rebuild; one
         without a path must be the FMU's own (same content hash).
+    components:
+        Replaced components (:class:`cosim.components.ComponentSwap`, checked before with
+        :func:`cosim.components.check_swaps`).
     """
 
     def __init__(self, fmu_dir: str | Path | None = None, step_size: float = DEFAULT_STEP,
-                 nominal: NominalLike | None = None) -> None:
+                 nominal: NominalLike | None = None,
+                 components: Mapping[str, ComponentSwap] | None = None) -> None:
         self.fmu_dir = Path(fmu_dir) if fmu_dir is not None else ensure_fmus()
         self.step_size = float(step_size)
         carried = fmu_nominal(self.fmu_dir / f"{COMPONENT_FMUS['guidance']}.fmu")
@@ -121,6 +126,7 @@ class CosimRunner:
                 f"is not that of the nominal the guidance FMU in {self.fmu_dir} carries "
                 f"({carried.metadata['content_hash'][:12]}...); load it from its file")
         self.nominal: NominalLike = nominal or carried
+        self.components = dict(components or {})
         self._master: Master | None = None
 
     def setup(self) -> None:
@@ -130,7 +136,7 @@ class CosimRunner:
 
             template = load_scenario("4.1").case(Strategy.RTAC)
             system = zpm_system(template, self.nominal, fmu_dir=self.fmu_dir.resolve(),
-                                step_size=self.step_size)
+                                step_size=self.step_size, components=self.components)
             self._master = Master(system)
 
     def run(self, case: Case, record: list[str] | None = None, record_every_s: float = 10.0,

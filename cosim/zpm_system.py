@@ -34,7 +34,7 @@ from .ssp import (
 )
 
 __all__ = ["COMPONENT_FMUS", "CONNECTIONS", "RECORD", "case_parameters", "export_zpm_ssp",
-           "nominal_file_parameter", "zpm_system"]
+           "missing_rate_connections", "nominal_file_parameter", "zpm_system"]
 
 # component name -> model identifier (the .fmu file is <identifier>.fmu)
 COMPONENT_FMUS = {"plant": "ZpmPlant", "environment": "ZpmEnvironment", "cmg": "ZpmCmg",
@@ -68,6 +68,20 @@ CONNECTIONS: list[Connection] = [
     *_vec("cmg", "h_cmg_dot_mean_B", "plant", "h_cmg_dot_B", "after-step"),
     *_vec("cmg", "h_cmg_dot_B", "plant", "h_cmg_dot_start_B"),
 ]
+
+def missing_rate_connections(system: SystemDescription) -> list[Connection]:
+    """The connections of our coupling that carry rates or after-step values (the second
+    order of the scheme) and that ``system`` lacks, among its components of our names;
+    without them a master runs at the plain (first) order: inputs held over the step."""
+    have = {(cn.start_element, cn.start_connector, cn.end_element, cn.end_connector,
+             cn.timing) for cn in system.connections}
+    names = {c.name for c in system.components}
+    return [cn for cn in CONNECTIONS
+            if ("_dot" in cn.end_connector or cn.timing != "point")
+            and {cn.start_element, cn.end_element} <= names
+            and (cn.start_element, cn.start_connector, cn.end_element, cn.end_connector,
+                 cn.timing) not in have]
+
 
 # What `zpm run` records (vectors expand to [1..3]).
 RECORD = ["plant.sigma_BO", "plant.omega_BI_B", "plant.H_O", "plant.H_I", "cmg.h_cmg_B",

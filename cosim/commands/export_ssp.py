@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from cosim.cli import STRATEGIES, seconds
+from cosim.cli import STRATEGIES, fmu_argument, seconds
 from cosim.step_check import DEFAULT_STEP
 
 NAME = "export-ssp"
@@ -14,7 +14,9 @@ HELP = "write a scenario's four-FMU system as an .ssp archive (SSD + FMUs) for o
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", nargs="?", default="4.1", help="scenario name")
+    p.add_argument("scenario", nargs="?", default="4.1",
+                   help="scenario name or .toml file (its [components] are exported too)")
+    fmu_argument(p)
     p.add_argument("--strategy", default="rtac", choices=STRATEGIES,
                    help="guidance strategy of the exported system")
     p.add_argument("--step", type=seconds, default=DEFAULT_STEP,
@@ -24,10 +26,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from cosim.components import merge_swaps, require_swaps
     from cosim.run import ensure_fmus, fmu_nominal
     from cosim.scenario import load_scenario
     from cosim.step_check import check_step
-    from cosim.zpm_system import COMPONENT_FMUS, export_zpm_ssp
+    from cosim.zpm_system import COMPONENT_FMUS, export_zpm_ssp, zpm_system
 
     sc = load_scenario(args.scenario)
     step = args.step
@@ -42,6 +45,11 @@ def run(args: argparse.Namespace) -> int:
     # the scenario's nominal (carried in the archive), else the one the guidance FMU carries
     nominal = sc.nominal() if sc.nominal_file is not None else \
         fmu_nominal(fmu_dir / f"{COMPONENT_FMUS['guidance']}.fmu")
-    path = export_zpm_ssp(sc.case(args.strategy), nominal, fmu_dir, out, step_size=step)
+    case = sc.case(args.strategy)
+    swaps = merge_swaps(sc.components, args.fmu)
+    if swaps:  # every problem listed before anything is written
+        require_swaps(swaps, fmu_dir, lambda: zpm_system(case, nominal, fmu_dir, step,
+                                                         components=swaps))
+    path = export_zpm_ssp(case, nominal, fmu_dir, out, step_size=step, components=swaps)
     print(f"wrote {path}")
     return 0

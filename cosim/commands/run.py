@@ -8,19 +8,33 @@ import math
 import os
 from pathlib import Path
 
-from cosim.cli import scenario_arguments, seconds
+from cosim.cli import fmu_argument, scenario_arguments, seconds
 from cosim.signals import exits_on_signals
 from cosim.step_check import DEFAULT_STEP
 
 NAME = "run"
-HELP = "co-simulate a Section 4 scenario (4.1, 4.2, 4.3) with the four FMUs"
+HELP = ("co-simulate a Section 4 scenario (4.1, 4.2, 4.3) with the four FMUs, or an "
+        ".ssp/.ssd system")
+
+EPILOG = """\
+examples:
+  zpm run 4.1
+  zpm run 4.1 --fmu cmg=build/fmus/ZpmDgcmg.fmu        # the double-gimbal CMG array
+  zpm run 4.1 --fmu environment=build/fmus/ZpmEnvironmentC.fmu
+  zpm run my_scenario.toml      # with a [components] table (renames, extra parameters)
+  zpm run rtac.ssp              # an SSP (ours, edited, or another tool's) with our master
+"""
+
+SYSTEM_FILES = (".ssp", ".ssd")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.epilog = EPILOG
     scenario_arguments(p)
-    p.add_argument("--step", type=seconds, default=DEFAULT_STEP,
-                   help="communication step [s] (the default is within 1 Nms of the truth "
-                   "model); "
+    fmu_argument(p)
+    p.add_argument("--step", type=seconds, default=None,
+                   help=f"communication step [s] (default {DEFAULT_STEP:g} s, within 1 Nms "
+                   "of the truth model; an .ssp's own step if it has one); "
                    "checked against the horizon and the tracking gains of Eq. 32")
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default results/<scenario>)")
@@ -59,19 +73,25 @@ def run(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
+    from cosim.components import merge_swaps, require_swaps, swap_record
     from cosim.master import CosimError
     from cosim.run import CosimRunner, ensure_fmus
     from cosim.scenario import load_scenario
     from cosim.step_check import check_step
     from cosim.tables import format_single_table
+    from cosim.zpm_system import zpm_system
     from zpm_models.guidance import Strategy
 
     console = Console(stderr=True)
+    if Path(args.scenario).suffix in SYSTEM_FILES:
+        from cosim.ssp_run import run_system_file
+
+        return run_system_file(args, console)
     sc = load_scenario(args.scenario)
     if sc.dispersion is not None:
         console.print(f"[red]{sc.name} is a Monte-Carlo scenario: use 'zpm mc {sc.name}'")
         return 2
-    step = args.step
+    step = args.step or DEFAULT_STEP
     m = sc.mission
     warning = check_step(step, m.tf - m.t0, m.gains.omega_n, m.gains.zeta)
     if args.record_every > m.tf - m.t0:
@@ -85,7 +105,15 @@ def run(args: argparse.Namespace) -> int:
         fmu_dir = ensure_fmus(rebuild=args.rebuild)
     ours, paper, runs, problems = {}, {}, {}, 0
     nominal = sc.nominal() if sc.nominal_file is not None else None  # None: the FMU's own
-    with CosimRunner(fmu_dir, step, nominal=nominal) as runner, Progress(
+    swaps = merge_swaps(sc.components, args.fmu)
+    runner = CosimRunner(fmu_dir, step, nominal=nominal, components=swaps)
+    if swaps:  # every problem listed before anything runs
+        require_swaps(swaps, fmu_dir, lambda: zpm_system(
+            sc.case(strategies[0]), runner.nominal, fmu_dir, step, components=swaps))
+        for comp, sw in sorted(swaps.items()):
+            console.print(f"{comp}: {sw.fmu} (interface checked"
+                          f"{', ' + str(len(sw.renames)) + ' renames' if sw.renames else ''})")
+    with runner, Progress(
             TextColumn("{task.description}"), BarColumn(), TextColumn("t = {task.completed:.0f} s"),
             TimeRemainingColumn(), console=console) as bar:
         for s in strategies:
@@ -108,6 +136,7 @@ def run(args: argparse.Namespace) -> int:
     _write_json(out / "metrics.json", {"scenario": sc.name, "step_size": step,
                                        "mission": sc.mission.fingerprint(),
                                        "nominal": runner.nominal.metadata["content_hash"],
+                                       "components": swap_record(swaps),
                                        "warnings": [warning] if warning else [],
                                        "metrics": {s.value: _finite_or_none(v)
                                                    for s, v in ours.items()}})
