@@ -156,7 +156,12 @@ def check_swaps(swaps: Mapping[str, ComponentSwap], fmu_dir: str | Path,
         problems += [f"{where}: {p}" for p in found]
         structural |= any(not p.startswith("dependencies of ") for p in found)
         problems += _check_parameters(swap, reference, where)
-    if not structural and system_of is not None:
+    loop = _algebraic_loop(swaps, Path(fmu_dir)) if not any(
+        p.endswith(("no such FMU file", "not a component")) or "cannot read" in p
+        for p in problems) else None
+    if loop:
+        problems.append("algebraic loop closed by direct feedthrough: " + " -> ".join(loop))
+    elif not structural and system_of is not None:
         from .ssp import SSPError
         from .wiring import wire
 
@@ -165,6 +170,47 @@ def check_swaps(swaps: Mapping[str, ComponentSwap], fmu_dir: str | Path,
         except SSPError as exc:
             problems.append(f"swapped system: {exc}")
     return problems
+
+
+def _algebraic_loop(swaps: Mapping[str, ComponentSwap], fmu_dir: Path) -> list[str] | None:
+    """A cycle of ``component.variable`` through the point connections of our system and
+    the direct dependencies of every output (each replacement's, seen through its
+    renames); ``None`` if there is none. After-step connections break loops."""
+    from .interface import interface
+    from .zpm_system import COMPONENT_FMUS, CONNECTIONS
+
+    edges: dict[str, set[str]] = {}
+    for cn in CONNECTIONS:
+        if cn.timing == "point":
+            edges.setdefault(f"{cn.start_element}.{cn.start_connector}", set()).add(
+                f"{cn.end_element}.{cn.end_connector}")
+    for comp, ident in COMPONENT_FMUS.items():
+        s = swaps.get(comp)
+        iface = interface(s.fmu, renames=s.renames) if s else interface(
+            fmu_dir / f"{ident}.fmu")
+        inputs = [n for n, v in iface.items() if v["causality"] == "input"]
+        for n, v in iface.items():
+            if v["causality"] == "output":
+                for d in inputs if v["depends"] is None else v["depends"]:
+                    edges.setdefault(f"{comp}.{d}", set()).add(f"{comp}.{n}")
+    state: dict[str, int] = {}  # 1 on the path, 2 done
+    for root in sorted(edges):
+        if root in state:
+            continue
+        path, stack = [root], [iter(sorted(edges.get(root, ())))]
+        state[root] = 1
+        while stack:
+            nxt = next(stack[-1], None)
+            if nxt is None:
+                state[path.pop()] = 2
+                stack.pop()
+            elif state.get(nxt) == 1:
+                return [*path[path.index(nxt):], nxt]
+            elif nxt not in state:
+                state[nxt] = 1
+                path.append(nxt)
+                stack.append(iter(sorted(edges.get(nxt, ()))))
+    return None
 
 
 def require_swaps(swaps: Mapping[str, ComponentSwap], fmu_dir: str | Path,
