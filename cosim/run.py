@@ -14,6 +14,7 @@ import zipfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -22,7 +23,7 @@ from zpm_models.guidance import NominalLike, Strategy
 from zpm_models.metrics import TerminalMetrics, terminal_metrics
 from zpm_models.nominal import NominalTrajectory, nominal_version
 
-from .components import ComponentSwap
+from .components import ComponentSwap, file_sha256, swaps_from_options
 from .fmu_build import DEFAULT_DEST, FMUS_DIR, MODELS_DIR, build_all
 from .master import Master, MasterResult
 from .step_check import DEFAULT_STEP
@@ -190,28 +191,43 @@ class CampaignRunner:
         Folder of the built FMUs; default ``build/fmus`` (built if missing or stale; the
         campaign's main process builds them before the workers start).
     nominal_file:
-        The nominal to fly, passed to the guidance FMU (default: the FMU's own).
+        The nominal to fly, passed to the guidance FMU (default: the FMU's own): a path or
+        the content reference of a shipped file (:mod:`cosim.campaign.shipping`).
+    components:
+        Replaced components, ``{"cmg": {"fmu": <content reference>, "renames": {...},
+        "parameters": {...}}}`` (:func:`cosim.components.swaps_to_options`); their content
+        hashes are part of ``nominal_version``, so one campaign never mixes two FMUs.
     """
 
     engine = "cosim"
 
     def __init__(self, step_size: float = DEFAULT_STEP, fmu_dir: str | None = None,
-                 nominal_file: str | None = None) -> None:
+                 nominal_file: str | None = None,
+                 components: Mapping[str, Mapping[str, Any]] | None = None) -> None:
         if not (isinstance(step_size, int | float) and 0 < step_size <= 100):
             raise ValueError(f"engine option step_size: must be in (0, 100] s, "
                              f"got {step_size!r}")
         self.step_size = float(step_size)
         self.fmu_dir = fmu_dir
         self.nominal_file = nominal_file
+        self.components = dict(components or {})
+        swaps_from_options(self.components, Path)  # checks the option's shape, here
         self.nominal_version = ""
         self._runner: CosimRunner | None = None
 
     def setup(self) -> None:
-        nominal = NominalTrajectory.load(self.nominal_file) if self.nominal_file else None
-        self._runner = CosimRunner(self.fmu_dir or ensure_fmus(), self.step_size, nominal)
+        from .campaign.shipping import local_path
+
+        nominal = NominalTrajectory.load(local_path(self.nominal_file)) \
+            if self.nominal_file else None
+        swaps = swaps_from_options(self.components, local_path)
+        self._runner = CosimRunner(self.fmu_dir or ensure_fmus(), self.step_size, nominal,
+                                   components=swaps)
         self._runner.setup()
-        # the nominal flown (by default the guidance FMU's own) and its mission
-        self.nominal_version = f"{nominal_version(self._runner.nominal)}/h={self.step_size:g}"
+        # the nominal flown (by default the guidance FMU's own) and its mission, and the
+        # content of every replacement FMU
+        self.nominal_version = f"{nominal_version(self._runner.nominal)}/h={self.step_size:g}" \
+            + "".join(f"/{c}=sha256:{file_sha256(s.fmu)}" for c, s in sorted(swaps.items()))
 
     def run(self, case: Case) -> TerminalMetrics:
         if self._runner is None:

@@ -9,6 +9,7 @@ time into the same folder.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 from cosim.run import DEFAULT_STEP, CampaignRunner, ensure_fmus
@@ -26,8 +27,10 @@ class CosimCampaignRunner(CampaignRunner):
     """
 
     def __init__(self, step_size: float = DEFAULT_STEP, fmu_dir: str | None = None,
-                 nominal_file: str | None = None) -> None:
-        super().__init__(step_size=step_size, fmu_dir=fmu_dir, nominal_file=nominal_file)
+                 nominal_file: str | None = None,
+                 components: Mapping[str, Mapping[str, Any]] | None = None) -> None:
+        super().__init__(step_size=step_size, fmu_dir=fmu_dir, nominal_file=nominal_file,
+                         components=components)
         m = MissionData()
         check_step(self.step_size, m.tf - m.t0, m.gains.omega_n, m.gains.zeta,
                    option="engine option step_size")

@@ -42,6 +42,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from cosim.campaign import shipping
 from cosim.campaign.runner import (
     DEFAULT_ENGINE,
     _scenario,
@@ -328,8 +329,8 @@ def _check_nominal(result: dict[str, Any], nominals: set[str], spec: CampaignSpe
         raise CampaignError(
             f"nominal_version: campaign {spec.scenario!r} (seed {spec.seed}, engine "
             f"{spec.engine!r}) in {store.path} holds results of nominal {sorted(nominals)}, "
-            f"but this run computes {nv!r} (the nominal trajectory or step changed since); "
-            f"use --db another file for a new campaign")
+            f"but this run computes {nv!r} (the nominal trajectory, the step or a replaced "
+            f"FMU changed since); use --db another file for a new campaign")
     nominals.add(nv)
 
 
@@ -413,6 +414,9 @@ def _run(spec: CampaignSpec, store: ResultStore, info: CampaignInfo, token: str,
         summary.startup_time = time.perf_counter() - t_start
         plugin = _worker_plugin()
         client.register_plugin(plugin, name=plugin.name)
+        shipped = shipping.plugin(spec.engine_options)  # the FMUs/nominal, by content
+        if shipped is not None:
+            client.register_plugin(shipped, name=shipped.name)
         d = _Dispatch(spec, store, info, token, client, as_completed([]), summary, bar,
                       window=_IN_FLIGHT_PER_THREAD * max(1, threads))
         d.refill()
@@ -428,6 +432,9 @@ def _run(spec: CampaignSpec, store: ResultStore, info: CampaignInfo, token: str,
                 client.cancel(pending)
             with contextlib.suppress(Exception):
                 client.unregister_worker_plugin(plugin.name)
+            if shipped is not None:
+                with contextlib.suppress(Exception):
+                    client.unregister_worker_plugin(shipped.name)
             summary.wall_time = time.perf_counter() - t_start
 
 

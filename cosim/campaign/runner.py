@@ -100,7 +100,8 @@ class TruthRunner:
     method:
         ``solve_ivp`` method (default ``DOP853``).
     nominal_file:
-        The nominal to fly (default: the shipped one); see docs/missions.md.
+        The nominal to fly (default: the shipped one; a path or the content reference of a
+        file shipped to the workers, :mod:`cosim.campaign.shipping`); see docs/missions.md.
     """
 
     engine: ClassVar[str] = "truth"
@@ -127,10 +128,11 @@ class TruthRunner:
         self.nominal_file = nominal_file
 
     def setup(self) -> None:
+        from cosim.campaign.shipping import local_path
         from zpm_models.nominal import NominalTrajectory, load_default_nominal, nominal_version
 
-        self._nominal = (NominalTrajectory.load(self.nominal_file) if self.nominal_file
-                         else load_default_nominal())
+        self._nominal = (NominalTrajectory.load(local_path(self.nominal_file))
+                         if self.nominal_file else load_default_nominal())
         self.nominal_version = nominal_version(self._nominal)
 
     def run(self, case: Case) -> TerminalMetrics:

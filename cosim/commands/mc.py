@@ -10,7 +10,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from cosim.cli import seconds, strategy_argument
+from cosim.cli import fmu_argument, seconds, strategy_argument
 
 NAME = "mc"
 HELP = "run a Monte-Carlo campaign (Tables 3-5) on a dask cluster into a results store"
@@ -22,11 +22,16 @@ examples:
   zpm mc table3 --resume                       # continue an interrupted campaign
   zpm mc table5 --scheduler tcp://127.0.0.1:8786
   zpm mc table3 --engine truth --db truth.db   # the monolithic reference instead
+  zpm mc table3 --fmu cmg=build/fmus/ZpmDgcmg.fmu --db dgcmg.db   # a swapped component
   zpm report --db campaigns.db --out report/
 
 engines: 'cosim' (default) co-simulates the four FMUs; 'truth' is the monolithic
 reference runner (one ODE, not a co-simulation). 'package.module:Class' names any class
 with setup()/run(case)/close().
+
+A replaced component (--fmu, or the scenario's [components]) and the scenario's nominal go
+to the workers by content, also to a remote --scheduler; the campaign's identity holds
+their content hashes, not their paths (a moved checkout resumes).
 """
 
 
@@ -71,11 +76,44 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--db", type=Path, default=Path("campaigns.db"),
                    help="SQLite results store")
     strategy_argument(p)
+    fmu_argument(p)
     p.add_argument("--resume", action="store_true",
                    help="continue the campaign of the same scenario, seed and engine in --db")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--connect-timeout", type=seconds, default=20.0,
                    help="seconds to reach --scheduler and see a worker")
+
+
+def _shipped_options(sc: Any, options: dict[str, Any], fmu: list[Any], engine: str
+                     ) -> dict[str, Any]:
+    """The engine options with the scenario's nominal and replaced components as content
+    references (shipped to the workers; checked against our interfaces first)."""
+    from cosim.campaign import shipping
+    from cosim.components import merge_swaps, require_swaps, swaps_to_options
+
+    if sc.nominal_file is not None:  # the scenario's nominal, recorded with the campaign
+        options.setdefault("nominal_file", str(sc.nominal_file))
+    if isinstance(options.get("nominal_file"), str) and \
+            not shipping.is_ref(options["nominal_file"]):
+        options["nominal_file"] = shipping.ship(options["nominal_file"])
+    swaps = merge_swaps(sc.components, fmu)
+    if not swaps:
+        return options
+    if engine != "cosim":
+        raise ValueError(f"--fmu / [components]: engine {engine!r} runs no FMUs; use the "
+                         "cosim engine")
+    from cosim.run import DEFAULT_STEP, ensure_fmus, fmu_nominal
+    from cosim.zpm_system import COMPONENT_FMUS, zpm_system
+
+    fmu_dir = ensure_fmus()
+    nominal = sc.nominal() if sc.nominal_file is not None else \
+        fmu_nominal(fmu_dir / f"{COMPONENT_FMUS['guidance']}.fmu")
+    case = sc.sample_case(sc.strategies[0], 0)[0]
+    step = float(options.get("step_size", DEFAULT_STEP))
+    require_swaps(swaps, fmu_dir, lambda: zpm_system(case, nominal, fmu_dir, step,
+                                                     components=swaps))
+    options["components"] = swaps_to_options(swaps, shipping.ship)
+    return options
 
 
 def run(args: argparse.Namespace) -> int:
@@ -94,10 +132,8 @@ def run(args: argparse.Namespace) -> int:
     console = Console(stderr=True)
     if args.workers is not None and args.workers < 1:
         raise CampaignError(f"workers: --workers must be >= 1, got {args.workers}")
-    options = dict(args.engine_option)
-    nominal_file = load_scenario(args.scenario).nominal_file
-    if nominal_file is not None:  # the scenario's nominal, recorded with the campaign
-        options.setdefault("nominal_file", str(nominal_file))
+    options = _shipped_options(load_scenario(args.scenario), dict(args.engine_option),
+                               args.fmu, args.engine)
     spec = CampaignSpec.from_scenario(
         args.scenario, samples=args.samples, seed=args.seed, strategies=args.strategy,
         engine=args.engine, engine_options=options)
