@@ -168,37 +168,43 @@ def test_extra_parameters_stay_at_start_unless_the_scenario_sets_them(
     assert any("has no parameter wheel" in p for p in problems)
 
 
+def _edit_xml(src: Path, dst: Path, member: str, edit) -> Path:
+    """A copy of the zip archive ``src`` (an FMU, an SSP) with ``edit(root)`` applied to
+    its XML ``member``."""
+    with zipfile.ZipFile(src) as z:
+        members = {n: z.read(n) for n in z.namelist()}
+    root = ET.fromstring(members[member])
+    edit(root)
+    members[member] = ET.tostring(root, xml_declaration=True, encoding="UTF-8")
+    with zipfile.ZipFile(dst, "w") as z:
+        for n, data in members.items():
+            z.writestr(n, data)
+    return dst
+
+
 def _broken_cmg(source: Path, out: Path) -> Path:
     """ZpmCmg's FMU with four defects in its model description: ``envelope_active`` renamed
     (missing), ``u_cmd_B[1]`` in N.m.s (wrong unit), a new input ``solar_flux`` (extra
     input), ``h_cmg_B[1]`` depending directly on ``u_cmd_B[1]`` (feedthrough that closes
     guidance -> cmg -> guidance)."""
-    with zipfile.ZipFile(source) as z:
-        md = ET.fromstring(z.read("modelDescription.xml"))
-        members = {n: z.read(n) for n in z.namelist()}
-    mv = md.find("ModelVariables")
-    variables = list(mv)
-    index = {v.get("name"): k + 1 for k, v in enumerate(variables)}
-    for v in variables:
-        if v.get("name") == "envelope_active":
-            v.set("name", "on_envelope")
-        if v.get("name") == "u_cmd_B[1]":
-            v.find("Real").set("unit", "N.m.s")
-    extra = ET.SubElement(mv, "ScalarVariable", name="solar_flux",
-                          valueReference="9999", causality="input", variability="continuous")
-    ET.SubElement(extra, "Real", start="0.0")
-    for u in md.find("ModelStructure/Outputs"):
-        if int(u.get("index")) == index["h_cmg_B[1]"]:
-            u.set("dependencies", str(index["u_cmd_B[1]"]))
-            u.set("dependenciesKind", "dependent")
-    ud = md.find("UnitDefinitions")
-    if ud is not None and not any(x.get("name") == "N.m.s" for x in ud):
-        ET.SubElement(ud, "Unit", name="N.m.s")
-    members["modelDescription.xml"] = ET.tostring(md, xml_declaration=True, encoding="UTF-8")
-    with zipfile.ZipFile(out, "w") as z:
-        for n, data in members.items():
-            z.writestr(n, data)
-    return out
+
+    def edit(md: ET.Element) -> None:
+        mv = md.find("ModelVariables")
+        index = {v.get("name"): k + 1 for k, v in enumerate(mv)}
+        for v in list(mv):
+            if v.get("name") == "envelope_active":
+                v.set("name", "on_envelope")
+            if v.get("name") == "u_cmd_B[1]":
+                v.find("Real").set("unit", "N.m.s")
+        extra = ET.SubElement(mv, "ScalarVariable", name="solar_flux", valueReference="9999",
+                              causality="input", variability="continuous")
+        ET.SubElement(extra, "Real", start="0.0")
+        for u in md.find("ModelStructure/Outputs"):
+            if int(u.get("index")) == index["h_cmg_B[1]"]:
+                u.set("dependencies", str(index["u_cmd_B[1]"]))
+                u.set("dependenciesKind", "dependent")
+
+    return _edit_xml(source, out, "modelDescription.xml", edit)
 
 
 def test_a_replacement_that_cannot_be_connected_is_refused_before_the_run_listing_all(
@@ -239,18 +245,6 @@ def test_exported_ssp_with_a_swap_runs_as_the_scenario(ref_fmus, tmp_path, capsy
     assert a["metrics"] == b["metrics"]["rtac"] and a["warnings"] == []
 
 
-def _edit_ssp(src: Path, dst: Path, edit) -> Path:
-    with zipfile.ZipFile(src) as z:
-        members = {n: z.read(n) for n in z.namelist()}
-    root = ET.fromstring(members["SystemStructure.ssd"])
-    edit(root)
-    members["SystemStructure.ssd"] = ET.tostring(root, xml_declaration=True, encoding="UTF-8")
-    with zipfile.ZipFile(dst, "w") as z:
-        for n, data in members.items():
-            z.writestr(n, data)
-    return dst
-
-
 def test_an_edited_ssp_without_our_rate_connections_runs_as_is_at_plain_order(
         tmp_path, capsys):
     """The exported 4.1 system edited as another tool would write it: 600 s, an initial
@@ -272,8 +266,8 @@ def test_an_edited_ssp_without_our_rate_connections_runs_as_is_at_plain_order(
             if "_dot" in c.get("endConnector") or c.find("ssd:Annotations", NS) is not None:
                 conns.remove(c)
 
-    edited = _edit_ssp(ssp, tmp_path / "edited.ssp", edit)
-    full = _edit_ssp(ssp, tmp_path / "full.ssp", bindings)
+    edited = _edit_xml(ssp, tmp_path / "edited.ssp", "SystemStructure.ssd", edit)
+    full = _edit_xml(ssp, tmp_path / "full.ssp", "SystemStructure.ssd", bindings)
     runs = {}
     for name, path, step in (("full", full, 0.25), ("plain1", edited, 1.0),
                              ("plain05", edited, 0.5)):
