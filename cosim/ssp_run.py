@@ -28,10 +28,19 @@ from .zpm_system import RECORD, missing_rate_connections
 __all__ = ["plain_order", "run_system_file"]
 
 
-def plain_order(system: SystemDescription) -> list[str]:
+def plain_order(system: SystemDescription, base_dir: Path) -> list[str]:
     """Bind the rate inputs ``system`` leaves unconnected to 0 (and the plant's quadratic
-    CMG ramp off) where our coupling's connections are missing; one note per change."""
-    missing = missing_rate_connections(system)
+    CMG ramp off) where our coupling's connections are missing; one note per change.
+    Component sources are relative to ``base_dir``."""
+    from fmpy import read_model_description
+
+    inputs = {}
+    for c in system.components:
+        f = base_dir / c.source
+        if f.is_file():  # else the master names the missing file
+            inputs[c.name] = {v.name for v in read_model_description(str(f)).modelVariables
+                              if v.causality == "input"}
+    missing = missing_rate_connections(system, inputs)
     if not missing:
         return []
     fed = {(cn.end_element, cn.end_connector) for cn in system.connections}
@@ -48,9 +57,8 @@ def plain_order(system: SystemDescription) -> list[str]:
         if cn.end_connector.startswith("h_cmg_dot_start_B") and \
                 comp.parameters.get("quadratic_cmg_ramp") is not False:
             comp.parameters["quadratic_cmg_ramp"] = False
-            if "plant.quadratic_cmg_ramp = false" not in notes:
-                notes.append(f"{cn.end_element}.quadratic_cmg_ramp = false (its start rate "
-                             "is not connected)")
+            notes.append(f"{cn.end_element}.quadratic_cmg_ramp = false (its start rate is "
+                         "not connected)")
     if held:
         notes.append(f"bound to 0 (not connected): {', '.join(held)}")
     return notes
@@ -106,9 +114,6 @@ def run_system_file(args: argparse.Namespace, console: Any) -> int:
         raise ValueError("--strategy: an .ssp's guidance strategy is its parameter binding "
                          "guidance.strategy")
     system = read_ssd(path)
-    notes = plain_order(system)
-    for note in notes:
-        console.print(f"[yellow]NOTE {note}")
     step = args.step or system.step_size or DEFAULT_STEP
     horizon = system.stop_time - system.start_time
     out = output_folder(args.out or Path("results") / path.stem)
@@ -118,6 +123,9 @@ def run_system_file(args: argparse.Namespace, console: Any) -> int:
             with zipfile.ZipFile(path) as z:
                 z.extractall(tmp)
             base = Path(tmp)
+        notes = plain_order(system, base)
+        for note in notes:
+            console.print(f"[yellow]NOTE {note}")
         with Master(system, base_dir=base) as master, Progress(
                 TextColumn("{task.description}"), BarColumn(),
                 TextColumn("t = {task.completed:.0f} s"), TimeRemainingColumn(),

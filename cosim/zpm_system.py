@@ -69,18 +69,20 @@ CONNECTIONS: list[Connection] = [
     *_vec("cmg", "h_cmg_dot_B", "plant", "h_cmg_dot_start_B"),
 ]
 
-def missing_rate_connections(system: SystemDescription) -> list[Connection]:
+def missing_rate_connections(system: SystemDescription,
+                             inputs: Mapping[str, set[str]] | None = None) -> list[Connection]:
     """The connections of our coupling that carry rates or after-step values (the second
-    order of the scheme) and that ``system`` lacks, among its components of our names;
-    without them a master runs at the plain (first) order: inputs held over the step."""
-    have = {(cn.start_element, cn.start_connector, cn.end_element, cn.end_connector,
-             cn.timing) for cn in system.connections}
+    order of the scheme) whose input ``system`` does not feed with that timing (from any
+    source: a renamed output counts), among its components of our names; ``inputs``
+    (component -> its FMU's inputs) limits them to inputs the FMUs have. Without them a
+    master runs at the plain (first) order: inputs held over the step."""
+    fed = {(cn.end_element, cn.end_connector, cn.timing) for cn in system.connections}
     names = {c.name for c in system.components}
     return [cn for cn in CONNECTIONS
             if ("_dot" in cn.end_connector or cn.timing != "point")
             and {cn.start_element, cn.end_element} <= names
-            and (cn.start_element, cn.start_connector, cn.end_element, cn.end_connector,
-                 cn.timing) not in have]
+            and (inputs is None or cn.end_connector in inputs.get(cn.end_element, ()))
+            and (cn.end_element, cn.end_connector, cn.timing) not in fed]
 
 
 # What `zpm run` records (vectors expand to [1..3]).

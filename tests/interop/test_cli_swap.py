@@ -144,6 +144,18 @@ def test_third_party_names_connected_through_renames_give_our_run_to_the_last_bi
     sc = _scenario(tmp_path, f'\n[components.cmg]\nfmu = "{third_party_cmg}"\n'
                              f"[components.cmg.renames]\n{renames}\n")
     _assert_same(_cli(tmp_path / "out", sc), reference)
+    # exported, the SSD names the FMU's variables by its own names: other masters need no
+    # renames, and ours runs it as is to the same run
+    ssp = tmp_path / "tp.ssp"
+    assert _zpm("export-ssp", sc, "--strategy", "rtac", "--step", H, "--out", ssp) == 0
+    with zipfile.ZipFile(ssp) as z:
+        ssd = z.read("SystemStructure.ssd").decode()
+    assert 'endConnector="torque_demand[1]"' in ssd and 'endConnector="u_cmd_B[1]"' not in ssd
+    assert _zpm("run", ssp, "--out", tmp_path / "ssp") == 0
+    got = _series(tmp_path / "ssp" / "tp.csv")
+    assert {c for c in reference if c.startswith("plant.")} <= set(got)
+    for col in got:
+        np.testing.assert_array_equal(got[col], reference[col], err_msg=col)
     # without the renames nothing of it connects: every variable is named
     sc2 = _scenario(tmp_path, f'\n[components.cmg]\nfmu = "{third_party_cmg}"\n')
     problems = check_swaps(load_scenario(sc2).components, fmu_dir)
