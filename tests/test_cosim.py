@@ -113,9 +113,10 @@ def test_algebraic_loop_is_detected(nominal, fmu_dir):
                                          "sigma_BO[1]"))
     system.connections = [c for c in system.connections
                           if not (c.end_element == "guidance" and c.end_connector ==
-                                  "omega_dot_BI_B[1]")]
+                                  "h_cmg_dot_B[1]")]
+    # (an input of the same unit, N.m: the wiring refuses a unit mismatch first)
     system.connections.append(Connection("environment", "tau_env_B[1]", "guidance",
-                                         "omega_dot_BI_B[1]"))
+                                         "h_cmg_dot_B[1]"))
     with pytest.raises(SSPError, match="algebraic loop"):
         Master(system)
 

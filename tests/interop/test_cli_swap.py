@@ -304,3 +304,18 @@ def test_an_edited_ssp_without_our_rate_connections_runs_as_is_at_plain_order(
 
     e1, e05 = err_h(runs["plain1"][0]), err_h(runs["plain05"][0])
     assert e1 > 1e-3 and 1.6 < e1 / e05 < 2.6, (e1, e05)
+
+
+def test_the_wiring_refuses_a_connection_between_two_units(fmu_dir):
+    """Units are never converted: a connection (or a rename) that joins an output to an
+    input of another unit is an error naming it."""
+    from cosim.ssp import Connection, SSPError
+
+    system = zpm_system(load_scenario("4.1").case("rtac"), load_default_nominal(),
+                        fmu_dir=fmu_dir)
+    system.connections = [c for c in system.connections
+                          if (c.end_element, c.end_connector) != ("plant", "tau_env_B[1]")]
+    system.connections.append(Connection("cmg", "h_cmg_B[1]", "plant", "tau_env_B[1]"))
+    with pytest.raises(SSPError, match=r"cmg.h_cmg_B\[1\] -> plant.tau_env_B\[1\]: unit "
+                                       r"mismatch N.m.s -> N.m"):
+        Master(system)
