@@ -242,19 +242,18 @@ def test_a_replacement_that_cannot_be_connected_is_refused_before_the_run_listin
     assert _zpm("run", "4.1", "--fmu", "wheel=x.fmu") == 2
 
 
-def test_exported_ssp_with_a_swap_runs_as_the_scenario(ref_fmus, tmp_path, capsys):
-    """``zpm export-ssp --fmu`` then ``zpm run X.ssp``: the run of ``zpm run --fmu``."""
+def test_exported_ssp_with_a_swap_runs_as_the_scenario(ref_fmus, tmp_path, dgcmg_api):
+    """``zpm export-ssp --fmu`` then ``zpm run X.ssp``: the Python-API swap's run (which
+    ``zpm run --fmu`` equals, above), with its terminal errors."""
     dg = ref_fmus["zpm_dgcmg"]
     ssp = tmp_path / "dg.ssp"
     assert _zpm("export-ssp", "4.1", "--strategy", "rtac", "--step", H, "--fmu", f"cmg={dg}",
                 "--out", ssp) == 0
     assert _zpm("run", ssp, "--out", tmp_path / "ssp") == 0
-    got = _series(tmp_path / "ssp" / "dg.csv")
-    want = _cli(tmp_path / "run", "4.1", "--fmu", f"cmg={dg}")
-    _assert_same(got, want)
-    a = json.loads((tmp_path / "ssp" / "metrics.json").read_text())
-    b = json.loads((tmp_path / "run" / "metrics.json").read_text())
-    assert a["metrics"] == b["metrics"]["rtac"] and a["warnings"] == []
+    _assert_same(_series(tmp_path / "ssp" / "dg.csv"), dgcmg_api)
+    meta = json.loads((tmp_path / "ssp" / "metrics.json").read_text())
+    assert meta["warnings"] == [] and meta["step_size"] == H
+    assert 0 < meta["metrics"]["h_cmg_error"] < 5 and meta["metrics"]["attitude_error_deg"] < 0.01
 
 
 def test_an_edited_ssp_without_our_rate_connections_runs_as_is_at_plain_order(
