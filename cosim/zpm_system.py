@@ -17,12 +17,14 @@ import dataclasses
 import fnmatch
 import tempfile
 import zipfile
+from collections.abc import Mapping
 from pathlib import Path
 
 from zpm_models.case import Case
 from zpm_models.guidance import NominalLike
 from zpm_models.interfaces import INTERFACES
 
+from .components import ComponentSwap
 from .ssp import (
     Component,
     Connection,
@@ -32,7 +34,7 @@ from .ssp import (
 )
 
 __all__ = ["COMPONENT_FMUS", "CONNECTIONS", "RECORD", "case_parameters", "export_zpm_ssp",
-           "nominal_file_parameter", "zpm_system"]
+           "missing_rate_connections", "nominal_file_parameter", "zpm_system"]
 
 # component name -> model identifier (the .fmu file is <identifier>.fmu)
 COMPONENT_FMUS = {"plant": "ZpmPlant", "environment": "ZpmEnvironment", "cmg": "ZpmCmg",
@@ -66,6 +68,22 @@ CONNECTIONS: list[Connection] = [
     *_vec("cmg", "h_cmg_dot_mean_B", "plant", "h_cmg_dot_B", "after-step"),
     *_vec("cmg", "h_cmg_dot_B", "plant", "h_cmg_dot_start_B"),
 ]
+
+def missing_rate_connections(system: SystemDescription,
+                             inputs: Mapping[str, set[str]] | None = None) -> list[Connection]:
+    """The connections of our coupling that carry rates or after-step values (the second
+    order of the scheme) whose input ``system`` does not feed with that timing (from any
+    source: a renamed output counts), among its components of our names; ``inputs``
+    (component -> its FMU's inputs) limits them to inputs the FMUs have. Without them a
+    master runs at the plain (first) order: inputs held over the step."""
+    fed = {(cn.end_element, cn.end_connector, cn.timing) for cn in system.connections}
+    names = {c.name for c in system.components}
+    return [cn for cn in CONNECTIONS
+            if ("_dot" in cn.end_connector or cn.timing != "point")
+            and {cn.start_element, cn.end_element} <= names
+            and (inputs is None or cn.end_connector in inputs.get(cn.end_element, ()))
+            and (cn.end_element, cn.end_connector, cn.timing) not in fed]
+
 
 # What `zpm run` records (vectors expand to [1..3]).
 RECORD = ["plant.sigma_BO", "plant.omega_BI_B", "plant.H_O", "plant.H_I", "cmg.h_cmg_B",
@@ -106,19 +124,32 @@ def nominal_file_parameter(nominal: NominalLike) -> dict[str, str]:
 
 
 def zpm_system(case: Case, nominal: NominalLike, fmu_dir: str | Path = "fmus",
-               step_size: float = 1.0, name: str = "zpm") -> SystemDescription:
-    """The four-FMU system for ``case``; component sources are ``fmu_dir/<Id>.fmu``."""
+               step_size: float = 1.0, name: str = "zpm",
+               components: Mapping[str, ComponentSwap] | None = None) -> SystemDescription:
+    """The four-FMU system for ``case``; component sources are ``fmu_dir/<Id>.fmu``, or
+    the replacement FMUs of ``components`` (with their renames and extra parameters; check
+    them first with :func:`cosim.components.check_swaps`)."""
     params = case_parameters(case, nominal, max_internal_step=step_size)
-    comps = [Component(c, f"{Path(fmu_dir).as_posix()}/{ident}.fmu", params[c])
-             for c, ident in COMPONENT_FMUS.items()]
+    swaps = components or {}
+    comps = []
+    for c, ident in COMPONENT_FMUS.items():
+        swap = swaps.get(c)
+        if swap is None:
+            comps.append(Component(c, f"{Path(fmu_dir).as_posix()}/{ident}.fmu", params[c]))
+        else:
+            comps.append(Component(c, Path(swap.fmu).resolve().as_posix(),
+                                   {**params[c], **swap.parameters},
+                                   renames=dict(swap.renames)))
     return SystemDescription(name, comps, list(CONNECTIONS), case.mission.t0,
                              case.mission.tf, step_size)
 
 
 def export_zpm_ssp(case: Case, nominal: NominalLike, fmu_dir: str | Path, path: str | Path,
-                   step_size: float = 1.0) -> Path:
+                   step_size: float = 1.0,
+                   components: Mapping[str, ComponentSwap] | None = None) -> Path:
     """An ``.ssp`` archive of the system for ``case``: SSD (with every component's
-    connectors) and the four FMUs under ``resources/``.
+    connectors) and the four FMUs under ``resources/`` (a replaced component's FMU instead
+    of ours; the SSD names its variables by the FMU's own names, renames undone).
 
     A ``nominal`` loaded from a file travels inside the archive: the guidance FMU's
     bundled default is replaced by it in the archive's copy, so that the SSD sets no String
@@ -126,10 +157,12 @@ def export_zpm_ssp(case: Case, nominal: NominalLike, fmu_dir: str | Path, path: 
     from fmpy import read_model_description
 
     fmu_dir = Path(fmu_dir)
-    system = zpm_system(case, nominal, fmu_dir=fmu_dir, step_size=step_size)
+    system = zpm_system(case, nominal, fmu_dir=fmu_dir, step_size=step_size,
+                        components=components)
     files = {}
     for comp in system.components:
-        f = fmu_dir / f"{COMPONENT_FMUS[comp.name]}.fmu"
+        f = Path(comp.source) if comp.name in (components or {}) else \
+            fmu_dir / f"{COMPONENT_FMUS[comp.name]}.fmu"
         comp.connectors = connectors_from_model_description(read_model_description(str(f)))
         files[comp.name] = f
     path_of_nominal = system.component("guidance").parameters.pop("nominal_file", None)
