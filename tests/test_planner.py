@@ -16,7 +16,7 @@ import pytest
 casadi = pytest.importorskip("casadi")
 
 from zpm_models import casadi_model as cm  # noqa: E402
-from zpm_models import dynamics, mrp  # noqa: E402
+from zpm_models import mrp  # noqa: E402
 from zpm_models.environment import EnvironmentModel  # noqa: E402
 from zpm_models.mission import CMGLimits, MissionData, MissionDataError, paper_mission  # noqa: E402
 from zpm_models.nominal import NominalTrajectory  # noqa: E402
@@ -52,11 +52,24 @@ def stored() -> NominalTrajectory:
 
 
 # ---------------------------------------------------------------- symbolic == numpy
+def _dcm_closed_form(s: np.ndarray) -> np.ndarray:
+    """``I + (8 [s x]^2 - 4 (1 - s^2) [s x]) / (1 + s^2)^2``, written here independently."""
+    S = mrp.skew(s)
+    return np.eye(3) + (8 * S @ S - 4 * (1 - s @ s) * S) / (1 + s @ s) ** 2
+
+
 @pytest.mark.parametrize("rotating", [True, False])
-def test_casadi_model_equals_numpy_at_random_points(rotating):
+def test_casadi_model_traced_once_equals_numpy_at_random_points(rotating):
+    """The planner's model is the kernels traced once on SX; evaluated at random points it
+    gives the float physics (the trace followed every branch) and the closed forms."""
     env = EnvironmentModel.from_mission(M, rotating_atmosphere=rotating)
     J = M.inertia_B
     n = M.orbit_rate
+    s_, w_, h_, u_, tau_ = (casadi.SX.sym(k, 3) for k in ("s", "w", "h", "u", "tau"))
+    t_ = casadi.SX.sym("t")
+    f = casadi.Function("f", [s_, w_, h_, u_, tau_, t_], [
+        cm.dcm(s_), cm.T_matrix(s_), cm.sigma_dot(s_, w_, n), cm.omega_dot(w_, J, tau_, u_),
+        cm.h_dot(h_, w_, u_), cm.tau_env_B(env, s_, t_), cm.tau_env_O(env, s_, t_)])
     for _ in range(25):
         s = RNG.uniform(-0.6, 0.6, 3)
         w = RNG.normal(0.0, 2e-3, 3)
@@ -64,19 +77,16 @@ def test_casadi_model_equals_numpy_at_random_points(rotating):
         u = RNG.normal(0.0, 100.0, 3)
         t = RNG.uniform(-100.0, 7000.0)
         tau = env.modelled_B(s, t)
-        np.testing.assert_allclose(_np(cm.dcm(casadi.DM(s))), mrp.dcm(s), rtol=0, atol=1e-15)
-        np.testing.assert_allclose(_np(cm.T_matrix(casadi.DM(s))), mrp.T_matrix(s), atol=1e-15)
-        np.testing.assert_allclose(_np(cm.sigma_dot(casadi.DM(s), casadi.DM(w), n)),
-                                   dynamics.sigma_dot(s, w, n), rtol=1e-13, atol=1e-18)
+        C, T, sd, wd, hd, tB, tO = (_np(x) for x in f(s, w, h, u, tau, t))
+        np.testing.assert_allclose(C, _dcm_closed_form(s), rtol=0, atol=1e-15)
+        np.testing.assert_allclose(T, mrp.T_matrix(s), atol=1e-15)
+        np.testing.assert_allclose(sd, T @ (w - C @ [0.0, -n, 0.0]), rtol=1e-13, atol=1e-18)
         np.testing.assert_allclose(
-            _np(cm.omega_dot(casadi.DM(w), J, casadi.DM(tau), casadi.DM(u))),
-            dynamics.omega_dot(w, J, tau, u), rtol=1e-10, atol=1e-20)
-        np.testing.assert_allclose(_np(cm.h_dot(casadi.DM(h), casadi.DM(w), casadi.DM(u))),
-                                   dynamics.cmg_momentum_dot(h, w, u), rtol=1e-13, atol=1e-12)
-        np.testing.assert_allclose(_np(cm.tau_env_B(env, casadi.DM(s), t)), tau,
-                                   rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(_np(cm.tau_env_O(env, casadi.DM(s), t)),
-                                   env.modelled_O(s, t), rtol=1e-12, atol=1e-12)
+            wd, np.linalg.solve(J, tau - u - np.cross(w, J @ w)), rtol=1e-10, atol=1e-20)
+        np.testing.assert_allclose(hd, u - np.cross(w, h), rtol=1e-13, atol=1e-12)
+        np.testing.assert_allclose(tB, tau, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(tO, env.modelled_O(s, t), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(tO, C.T @ tB, rtol=1e-12, atol=1e-12)
 
 
 def test_C_and_its_time_derivatives_match_finite_differences():
@@ -156,19 +166,26 @@ def test_reference_is_close_to_the_collocation_solution(fresh):
 
 
 def test_stored_file_matches_a_fresh_default_plan(fresh, stored):
-    """The shipped file is what 'zpm plan' writes: same metadata, same sigma within 1e-6."""
+    """The shipped file is what 'zpm plan' writes: same metadata, the same solution within
+    IPOPT's sensitivity to round-off."""
     meta = json.loads(json.dumps(fresh.metadata))  # as it would be stored
     keys = ("format", "version", "planner", "mission", "mission_fingerprint")
     for k in keys:
         assert stored.metadata[k] == meta[k], f"metadata[{k!r}] differs: re-run 'zpm plan'"
     assert stored.metadata["solve"]["status"] == meta["solve"]["status"]
-    # (iteration counts and the content hash are results, not settings: on another machine
-    # MUMPS/BLAS rounding may differ; sigma must still agree within 1e-6)
+    # Iteration counts and the content hash are results, not settings: IPOPT's path follows
+    # round-off. Measured (issue 13): scaling the torque model by 1 +- 1e-15 moves a fresh plan
+    # by up to 5e-7 in sigma and 2.2 Nms in h (mostly near t = 5945 s, where the min-peak
+    # objective is flat); tracing the kernels instead of the hand-typed CasADi model (same
+    # functions within 7e-15 relative) moved it by 9.3e-7 and 4.1 Nms, peak_h by 0.02 Nms.
+    # Tolerances about twice that; a modelling change moves h by far more.
     np.testing.assert_allclose(stored.grid["t"], fresh.arrays["t"], rtol=0, atol=1e-9)
     np.testing.assert_allclose(stored.grid["sigma_BO"], fresh.arrays["sigma_BO"],
-                               rtol=0, atol=1e-6)
+                               rtol=0, atol=2e-6)
     np.testing.assert_allclose(stored.grid["h_cmg_B"], fresh.arrays["h_cmg_B"],
-                               rtol=0, atol=1e-2)
+                               rtol=0, atol=10.0)
+    assert fresh.summary()["peak_h"] == pytest.approx(stored.metadata["summary"]["peak_h"],
+                                                      abs=0.05)
 
 
 def test_metadata_records_settings_mission_versions(fresh):

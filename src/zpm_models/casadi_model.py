@@ -1,14 +1,14 @@
-"""Symbolic (CasADi) twins of the numpy physics of zpm_models, for the planner.
+"""The planner's model: the kernels of zpm_models traced on CasADi symbols.
 
-Only this module and :mod:`zpm_models.planner` import CasADi. Every function mirrors a numpy
-function of :mod:`zpm_models.mrp`, :mod:`zpm_models.dynamics` or
-:mod:`zpm_models.environment` term by term; ``tests/test_planner.py`` evaluates both at
-random points so that the two never drift apart.
+Nothing here writes an equation. Each function takes CasADi ``SX``/``MX`` 3x1 columns, hands
+their components to the kernel of :mod:`zpm_models.mrp`, :mod:`zpm_models.dynamics` or
+:mod:`zpm_models.environment` (which pick CasADi's elementary functions through
+:mod:`zpm_models.elementary`) and stacks the result, so planner, truth model and FMUs share
+one copy of Eq. 2-8 and of the environment torques. Only this module and
+:mod:`zpm_models.planner` import CasADi.
 
-The functions accept CasADi ``SX``/``MX`` column vectors (3x1) and return the same type.
-
-* :func:`dcm` is ``R_o^b = [BO]`` of the MRP (Schaub and Junkins), :func:`T_matrix` the
-  kinematic matrix of Eq. 2.
+* :func:`dcm` is ``R_o^b = [BO]`` of the MRP (:func:`~zpm_models.mrp.dcm_rows`),
+  :func:`T_matrix` the kinematic matrix of Eq. 2 (:func:`~zpm_models.mrp.T_times`).
 * :func:`sigma_dot` is Eq. 2, :func:`omega_dot` Eq. 3, :func:`h_dot` Eq. 4.
 * :func:`tau_env_B` is the modelled environmental torque (gravity gradient + aerodynamic
   drag in a rotating atmosphere) in body components; :func:`tau_env_O` the same in orbit
@@ -22,7 +22,10 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .environment import EnvironmentModel
+from .dynamics import h_dot_kernel, omega_dot_kernel, sigma_dot_kernel
+from .environment import EnvironmentModel, modelled_torque_kernel
+from .mrp import T_times, dcm_rows
+from .vec3 import Vec, mtv, rows
 
 __all__ = [
     "T_matrix",
@@ -31,7 +34,6 @@ __all__ = [
     "h_dot",
     "omega_dot",
     "sigma_dot",
-    "skew",
     "tau_env_B",
     "tau_env_O",
 ]
@@ -39,77 +41,56 @@ __all__ = [
 Sym = Any  # ca.SX | ca.MX
 
 
-def skew(v: Sym) -> Sym:
-    """Cross-product matrix ``[v x]``."""
-    return ca.vertcat(
-        ca.horzcat(0, -v[2], v[1]),
-        ca.horzcat(v[2], 0, -v[0]),
-        ca.horzcat(-v[1], v[0], 0),
-    )
+def _xyz(v: Sym) -> Vec:
+    return v[0], v[1], v[2]
+
+
+def _col(x: Vec) -> Sym:
+    return ca.vertcat(*x)
+
+
+def _mat(M: Any) -> Sym:
+    return ca.vertcat(*(ca.horzcat(*r) for r in M))
 
 
 def dcm(sigma: Sym) -> Sym:
-    """``R_o^b = [BO] = I + (8 [s x]^2 - 4 (1 - s^2) [s x]) / (1 + s^2)^2``."""
-    s2 = ca.dot(sigma, sigma)
-    S = skew(sigma)
-    return ca.DM.eye(3) + (8 * (S @ S) - 4 * (1 - s2) * S) / (1 + s2) ** 2
+    """``R_o^b = [BO]`` of the MRP ``sigma`` (3x3)."""
+    return _mat(dcm_rows(_xyz(sigma)))
 
 
 def T_matrix(sigma: Sym) -> Sym:
-    """Kinematic matrix of Eq. 2, ``T = 1/4 [(1 - s^2) I + 2 [s x] + 2 s s^T]``."""
-    s2 = ca.dot(sigma, sigma)
-    return 0.25 * ((1 - s2) * ca.DM.eye(3) + 2 * skew(sigma) + 2 * (sigma @ sigma.T))
+    """Kinematic matrix ``T(sigma)`` of Eq. 2 (3x3), column by column from ``T e_k``."""
+    s = _xyz(sigma)
+    return ca.horzcat(*(_col(T_times(s, e)) for e in np.eye(3).tolist()))
 
 
 def sigma_dot(sigma: Sym, omega_BI_B: Sym, n: float) -> Sym:
     """Eq. 2: ``sigma_dot = T(sigma) (omega - R_o^b [0, -n, 0])``."""
-    omega_o = dcm(sigma) @ ca.DM([0.0, -n, 0.0])
-    return T_matrix(sigma) @ (omega_BI_B - omega_o)
+    return _col(sigma_dot_kernel(_xyz(sigma), _xyz(omega_BI_B), n))
 
 
 def omega_dot(omega_BI_B: Sym, J: np.ndarray, tau_B: Sym, u_B: Sym) -> Sym:
     """Eq. 3: ``omega_dot = J^-1 (tau_e - u - omega x (J omega))``."""
-    Jd = ca.DM(np.asarray(J, float))
-    Jinv = ca.DM(np.linalg.inv(np.asarray(J, float)))
-    return Jinv @ (tau_B - u_B - ca.cross(omega_BI_B, Jd @ omega_BI_B))
+    J = np.asarray(J, float)
+    return _col(omega_dot_kernel(_xyz(omega_BI_B), rows(J), rows(np.linalg.inv(J)),
+                                 _xyz(tau_B), _xyz(u_B)))
 
 
 def h_dot(h_cmg_B: Sym, omega_BI_B: Sym, u_B: Sym) -> Sym:
     """Eq. 4: ``h_dot = u - omega x h_c``."""
-    return u_B - ca.cross(omega_BI_B, h_cmg_B)
-
-
-def _relative_wind_O(env: EnvironmentModel, t: Sym) -> Sym:
-    r = env.orbit_radius
-    v = ca.vertcat(env.n * r, 0, 0)
-    if env.rotating_atmosphere:
-        u = env.arg_latitude0 + env.n * (t - env.t0)
-        we_r = env.earth_rate * r
-        v = v - we_r * ca.vertcat(np.cos(env.inclination), ca.cos(u) * np.sin(env.inclination),
-                                  0)
-    return v
+    return _col(h_dot_kernel(_xyz(h_cmg_B), _xyz(omega_BI_B), _xyz(u_B)))
 
 
 def tau_env_B(env: EnvironmentModel, sigma: Sym, t: Sym) -> Sym:
-    """Gravity gradient + aerodynamic torque [Nm], body frame (``EnvironmentModel.modelled_B``).
-
-    ``tau_gg = 3 n^2 z x (J z)`` with ``z = R_o^b [0, 0, 1]``; ``tau_a = r_cp x F`` with
-    ``F = -1/2 rho Cd A |v_rel| v_rel`` and the rotating-atmosphere wind of ``env``.
-    """
-    C = dcm(sigma)
-    z = C[:, 2]
-    J = ca.DM(np.asarray(env.J_B, float))
-    gg = 3.0 * env.n**2 * ca.cross(z, J @ z)
-    v_B = C @ _relative_wind_O(env, t)
-    q = 0.5 * env.density * env.drag_coefficient * env.area
-    F = -q * ca.norm_2(v_B) * v_B
-    aero = ca.cross(ca.DM(np.asarray(env.r_cp_B, float)), F)
-    return gg + aero
+    """Gravity gradient + aerodynamic torque [Nm], body frame (``EnvironmentModel.modelled_B``,
+    :func:`~zpm_models.environment.modelled_torque_kernel`)."""
+    return _col(modelled_torque_kernel(dcm_rows(_xyz(sigma)), t, env.params))
 
 
 def tau_env_O(env: EnvironmentModel, sigma: Sym, t: Sym) -> Sym:
     """``tau_e^o = R_o^b(sigma)^T tau_e`` [Nm] (Eq. 8, 14; ``EnvironmentModel.modelled_O``)."""
-    return dcm(sigma).T @ tau_env_B(env, sigma, t)
+    C = dcm_rows(_xyz(sigma))
+    return _col(mtv(C, modelled_torque_kernel(C, t, env.params)))
 
 
 def env_torque_functions(env: EnvironmentModel) -> dict[str, ca.Function]:

@@ -28,7 +28,8 @@ from .vec3 import Mat, Vec, add, cross, mv, rows, scale, xyz
 __all__ = ["EnvParams", "EnvironmentModel", "aero_torque_kernel", "disturbance_kernel",
            "disturbance_profile", "disturbance_profile_rate", "drag_force_kernel",
            "environment_rate_kernel", "environment_torques_kernel", "gravity_gradient_kernel",
-           "relative_wind_kernel"]
+           "modelled_torque_kernel", "relative_wind_kernel"]
+
 
 class EnvParams(NamedTuple):
     """The constants of the environment kernels (SI; floats, or CasADi symbols)."""
@@ -102,6 +103,12 @@ def aero_torque_kernel(C: Mat, t: Any, p: EnvParams) -> Vec:
     f1, f2, f3 = drag_force_kernel(C, t, p)
     r1, r2, r3 = p.r_cp_B
     return r2 * f3 - r3 * f2, r3 * f1 - r1 * f3, r1 * f2 - r2 * f1
+
+
+def modelled_torque_kernel(C: Mat, t: Any, p: EnvParams) -> Vec:
+    """Gravity gradient + aerodynamic torque [Nm], body frame: the ``tau_e`` that planner and
+    guidance model (Eq. 8, 14 take it in orbit components); no Eq. 33 disturbance."""
+    return add(gravity_gradient_kernel(C, p.n, p.J_B), aero_torque_kernel(C, t, p))
 
 
 def environment_torques_kernel(C: Mat, t: Any, p: EnvParams) -> tuple[Vec, Vec, Vec]:
@@ -207,7 +214,7 @@ class EnvironmentModel:
         return drag_force_kernel(C, t, self.params)
 
     def _modelled(self, C: Mat, t: float) -> Vec:
-        return add(self._gg(C), aero_torque_kernel(C, t, self.params))
+        return modelled_torque_kernel(C, t, self.params)
 
     @staticmethod
     def _C(sigma_BO: np.ndarray, C_BO: np.ndarray | None) -> Mat:
