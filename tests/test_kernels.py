@@ -181,6 +181,21 @@ def test_kernel_on_float_complex_and_casadi(name):
                                    atol=1e-6 * scale, err_msg=name)
 
 
+@pytest.mark.parametrize("name", list(CASES))
+def test_kernel_on_numpy_arrays_equals_floats_point_by_point(name):
+    """One call on arrays (a component per argument, a column per point, points on both
+    sides of the branches) gives each point's float result: elementary dispatches to numpy
+    and if_else to numpy.where."""
+    f, points = CASES[name]
+    cols = np.array([_flat(a) for a in points], dtype=float).T
+    out = _flat(f(*_unflat(points[0], iter(cols))))
+    ref = np.array([[float(o) for o in _flat(f(*a))] for a in points]).T
+    assert len(out) == len(ref)
+    for o, r in zip(out, ref, strict=True):
+        np.testing.assert_allclose(np.broadcast_to(o, r.shape), r, rtol=2e-16,
+                                   atol=1e-300, err_msg=name)
+
+
 def test_limiter_branches_follow_the_point_in_one_trace():
     """One trace of limit_h_dot reproduces each branch's closed form: free, rate limited,
     outward part removed on the envelope, inward command passed."""

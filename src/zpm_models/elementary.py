@@ -4,6 +4,8 @@ kinds of number:
 * ``float`` (and ``int``, numpy scalars): :mod:`math`, the FMU hot path;
 * ``complex``: :mod:`cmath`, for exact derivatives by complex step (``f'(x) =
   Im f(x + i h) / h``); comparisons use the real part;
+* numpy arrays: numpy's ufuncs, element by element, to evaluate a kernel at many points
+  at once (``NominalTrajectory.sample_many``);
 * CasADi ``SX``/``MX``/``DM``: :mod:`casadi`, for planning and code generation. CasADi is
   imported only when a symbol is met, so the FMUs never load it.
 
@@ -21,6 +23,8 @@ import cmath
 import math
 from collections.abc import Callable
 from typing import Any
+
+import numpy as np
 
 __all__ = ["atan2", "cos", "exp", "fabs", "fmax", "ge", "gt", "if_else", "is_symbolic",
            "logic_and", "logic_or", "norm3", "sin", "sqrt"]
@@ -41,14 +45,16 @@ def is_symbolic(x: Any) -> bool:
 
 
 def _unary(name: str, doc: str) -> Callable[[Any], Any]:
-    """The function ``name`` of math, cmath or casadi, chosen by the argument's type."""
-    real, cplx = getattr(math, name), getattr(cmath, name)
+    """The function ``name`` of math, cmath, numpy or casadi, chosen by the argument's type."""
+    real, cplx, arr = getattr(math, name), getattr(cmath, name), getattr(np, name)
 
     def f(x: Any) -> Any:
         if isinstance(x, _REAL):
             return real(x)
         if isinstance(x, complex):
             return cplx(x)
+        if isinstance(x, np.ndarray):
+            return arr(x)
         return getattr(_casadi(), name)(x)
 
     f.__name__ = f.__qualname__ = name
@@ -72,6 +78,8 @@ def atan2(y: Any, x: Any) -> Any:
         yc, xc = complex(y), complex(x)
         d = (xc.real * yc.imag - yc.real * xc.imag) / (xc.real ** 2 + yc.real ** 2)
         return complex(math.atan2(yc.real, xc.real), d)
+    if isinstance(y, np.ndarray) or isinstance(x, np.ndarray):
+        return np.arctan2(y, x)
     return _casadi().atan2(y, x)
 
 
@@ -82,6 +90,8 @@ def fabs(x: Any) -> Any:
         return abs(x)
     if isinstance(x, complex):
         return -x if x.real < 0.0 else x
+    if isinstance(x, np.ndarray):
+        return np.abs(x)
     return _casadi().fabs(x)
 
 
@@ -108,6 +118,8 @@ def _logic(a: Any, b: Any, absorbing: bool, name: str) -> Any:
         return not absorbing
     if is_symbolic(a) or is_symbolic(b):
         return getattr(_casadi(), name)(a, b)
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return getattr(np, name.replace("logic_", "logical_"))(a, b)
     return absorbing if absorbing in (bool(a), bool(b)) else not absorbing
 
 
@@ -125,9 +137,14 @@ def if_else(cond: Any, a: Any, b: Any) -> Any:
     """``a if cond else b``; ``a`` and ``b`` may be numbers or tuples of numbers.
 
     A Python (or numpy) bool selects without arithmetic, so the result is ``a`` or ``b`` bit
-    for bit; a CasADi condition gives ``casadi.if_else``, element by element for tuples."""
+    for bit; a boolean array gives ``numpy.where`` and a CasADi condition ``casadi.if_else``,
+    element by element for tuples."""
     if cond is True:
         return a
+    if isinstance(cond, np.ndarray) and cond.ndim:
+        if isinstance(a, tuple):
+            return tuple(np.where(cond, x, y) for x, y in zip(a, b, strict=True))
+        return np.where(cond, a, b)
     if cond is False or not is_symbolic(cond):
         return a if cond else b
     ca = _casadi()
@@ -140,6 +157,8 @@ def fmax(a: Any, b: Any) -> Any:
     """``max(a, b)`` (by real part for complex)."""
     if is_symbolic(a) or is_symbolic(b):
         return _casadi().fmax(a, b)
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return np.fmax(a, b)
     return a if ge(a, b) else b
 
 
@@ -149,7 +168,7 @@ def norm3(x: Any, y: Any, z: Any) -> Any:
     In the usual range the plain formula (bit for bit what the models computed before);
     outside it ``math.hypot``, which scales first: a 1e155 vector has norm 1.7e155, not inf
     (issue 15 item 6). Complex: the analytic ``sqrt(x x + y y + z z)`` (no conjugation, for
-    the complex step); symbolic: the plain formula."""
+    the complex step); arrays and symbols: the plain formula."""
     s = x * x + y * y + z * z
     if isinstance(s, _REAL):
         if _SAFE_LO < s < _SAFE_HI or s == 0.0:

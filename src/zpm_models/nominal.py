@@ -36,8 +36,9 @@ from typing import Any
 
 import numpy as np
 
-from .environment import EnvironmentModel
+from .environment import EnvironmentModel, modelled_torque_kernel
 from .mission import MissionData
+from .vec3 import mtv
 
 __all__ = [
     "FORMAT_VERSION",
@@ -339,23 +340,10 @@ class NominalTrajectory:
         }
 
     def _tau_env_O_many(self, sig: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """``EnvironmentModel.modelled_O`` vectorised over (sigma_k, t_k) (same formulas)."""
-        e = self.env
-        z = R[:, :, 2]
-        gg = 3.0 * e.n**2 * np.cross(z, z @ e.J_B.T)
-        r = e.orbit_radius
-        v_O = np.zeros((t.size, 3))
-        v_O[:, 0] = e.n * r
-        if e.rotating_atmosphere:
-            u = e.arg_latitude0 + e.n * (t - e.t0)
-            we_r = e.earth_rate * r
-            v_O[:, 0] -= we_r * np.cos(e.inclination)
-            v_O[:, 1] -= we_r * np.cos(u) * np.sin(e.inclination)
-        v_B = np.einsum("kij,kj->ki", R, v_O)
-        qd = 0.5 * e.density * e.drag_coefficient * e.area
-        F = -qd * np.linalg.norm(v_B, axis=1)[:, None] * v_B
-        tau_B = gg + np.cross(e.r_cp_B, F)
-        return np.einsum("kji,kj->ki", R, tau_B)  # R^T tau_B
+        """``EnvironmentModel.modelled_O`` at every (sigma_k, t_k): the kernel evaluated once
+        on numpy arrays (one array per component of ``[BO]`` = ``R``)."""
+        C = tuple(tuple(R[:, i, j] for j in range(3)) for i in range(3))
+        return np.column_stack(mtv(C, modelled_torque_kernel(C, t, self.env.params)))
 
     def __repr__(self) -> str:
         s = self.metadata.get("planner", {}).get("settings", {})
