@@ -22,6 +22,7 @@ import pytest
 
 from zpm_models import elementary as el
 from zpm_models.cmg import limit_cmg_kernel, limit_h_dot
+from zpm_models.dgcmg import DGCMGArray, command_kernel, momentum_kernel
 from zpm_models.dynamics import (
     h_dot_kernel,
     omega_dot_kernel,
@@ -96,6 +97,23 @@ def _env_rate(s, w, t):
     return environment_rate_kernel(dcm_rows(s), w, t, ENV)
 
 
+def _dgcmg(p, d, u, w):
+    return command_kernel(p, list(d), u, w)
+
+
+def _dgcmg_envelope(p, d, u, w):
+    return command_kernel(p, list(d), u, w, on_envelope=True)
+
+
+DG = DGCMGArray()
+DG_P = DG.kernel_params()  # the axes and limits are arguments too (C generation)
+_E = np.array(E_H)
+_DG_KICK = np.array([1.0, -1.0, 0.5, 0.3, -0.2, 0.4, -0.6, 0.1])
+dg_free = tuple(DG.default_angles().tolist())  # m = 4.26
+dg_sat = tuple((DG.saturation_angles(_E) + 0.05 * _DG_KICK).tolist())  # gimbal-rate limited
+dg_int = tuple((DG.internal_singular_angles(_E) + 0.02 * _DG_KICK).tolist())  # m = 0.07
+
+
 s1, s2 = (0.1, -0.2, 0.3), (0.5, 0.6, -0.7)  # inside and outside the short set
 w1 = (1e-3, -1.1e-3, 2e-4)
 on = tuple(1.001 * HMAX * x for x in E_H)  # on the envelope (a margin for the differences)
@@ -133,6 +151,15 @@ CASES: dict[str, tuple[Kernel, list[tuple[Any, ...]]]] = {
                              (tuple(5 * x for x in out_e), on), (small_e, on)]),
     "limit_h_dot forced": (_limit_forced, [(small_e, inner), (out_e, on), (in_e, on)]),
     "limit_h_dot sliding": (_limit_sliding, [(out_e, on), (in_e, on), (small_e, inner)]),
+    # DGCMG steering: free, Eq. 6 rate limit, gimbal-rate limit, near-internal singularity
+    "dgcmg command_kernel": (_dgcmg, [(DG_P, dg_free, (30.0, 10.0, -5.0), w1),
+                                      (DG_P, dg_free, (900.0, -300.0, 400.0), w1),
+                                      (DG_P, dg_sat, out_e, w1),
+                                      (DG_P, dg_int, (30.0, 10.0, -5.0), w1)]),
+    "dgcmg command_kernel on envelope": (_dgcmg_envelope, [(DG_P, dg_sat, out_e, w1),
+                                                           (DG_P, dg_sat, in_e, w1)]),
+    "dgcmg momentum_kernel": (lambda p, d: momentum_kernel(p, list(d)),
+                              [(DG_P, dg_free), (DG_P, dg_sat)]),
     "limit_cmg_kernel": (_cmg, [(small_e, inner, w1), (out_e, on, w1), (in_e, on, w1),
                                 ((900.0, 0.0, 0.0), inner, w1)]),
 }

@@ -58,6 +58,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .cmg import limit_cmg_torque, limit_h_dot
+from .elementary import cos, exp, fabs, fmax, gt, if_else, sin, sqrt
 from .mission import CMGLimits
 from .mrp import cross
 from .vec3 import cross as cross3
@@ -312,7 +313,13 @@ def command_kernel(p: tuple[float, ...], delta: list[float], u: tuple[float, flo
                    w: tuple[float, float, float], on_envelope: bool | None = None
                    ) -> tuple[list[float], tuple[float, ...]]:
     """Scalar implementation of :meth:`DGCMGArray.command` (see :meth:`command_scalar`);
-    ``p`` is :meth:`DGCMGArray.kernel_params`."""
+    ``p`` is :meth:`DGCMGArray.kernel_params`.
+
+    A kernel (:mod:`zpm_models.elementary`): ``delta``, ``u``, ``w`` and ``p`` may be floats,
+    complex numbers or CasADi symbols; the branches (``m = 0`` at a singularity, the
+    gimbal-rate limit, Eq. 5-6 in :func:`~zpm_models.cmg.limit_h_dot`) are ``if_else``, so
+    a symbolic trace follows them. On floats the result is bit for bit the branching code's.
+    """
     hw, gmax, l0, mu, hmax, hdmax = p[36:42]
     cols: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)] * 8
     h1 = h2 = h3 = 0.0
@@ -321,7 +328,7 @@ def command_kernel(p: tuple[float, ...], delta: list[float], u: tuple[float, flo
         b1, b2, b3 = p[12 + 3 * i:15 + 3 * i]
         o1, o2, o3 = p[24 + 3 * i:27 + 3 * i]
         al, be = delta[i], delta[4 + i]
-        ca, sa, cb, sb = math.cos(al), math.sin(al), math.cos(be), math.sin(be)
+        ca, sa, cb, sb = cos(al), sin(al), cos(be), sin(be)
         c1, c2, c3 = ca * a1 + sa * b1, ca * a2 + sa * b2, ca * a3 + sa * b3
         h1 += cb * c1 + sb * o1
         h2 += cb * c2 + sb * o2
@@ -342,8 +349,8 @@ def command_kernel(p: tuple[float, ...], delta: list[float], u: tuple[float, flo
         m33 += x3 * x3
     det = (m11 * (m22 * m33 - m23 * m23) - m12 * (m12 * m33 - m23 * m13)
            + m13 * (m12 * m23 - m22 * m13))
-    m = math.sqrt(det) if det > 0.0 else 0.0
-    lam = l0 * math.exp(-mu * m)
+    m = sqrt(fmax(det, 0.0))  # det < 0 only by round-off at a singularity
+    lam = l0 * exp(-mu * m)
     n11, n22, n33 = m11 + lam, m22 + lam, m33 + lam
     i11 = n22 * n33 - m23 * m23
     i12 = m13 * m23 - m12 * n33
@@ -357,11 +364,12 @@ def command_kernel(p: tuple[float, ...], delta: list[float], u: tuple[float, flo
     y2 = (i12 * r1 + i22 * r2 + i23 * r3) / dn
     y3 = (i13 * r1 + i23 * r2 + i33 * r3) / dn
     dd = [x1 * y1 + x2 * y2 + x3 * y3 for x1, x2, x3 in cols]
-    peak = max(abs(x) for x in dd)
-    grate = peak > gmax
-    if grate:
-        k = gmax / peak
-        dd = [x * k for x in dd]
+    peak = fabs(dd[0])
+    for x in dd[1:]:
+        peak = fmax(peak, fabs(x))
+    grate = gt(peak, gmax)
+    k = gmax / if_else(grate, peak, gmax)  # 1 when not limited; no division by a zero peak
+    dd = list(if_else(grate, tuple(x * k for x in dd), tuple(dd)))
     hd1 = hd2 = hd3 = 0.0
     for (x1, x2, x3), r in zip(cols, dd, strict=True):
         hd1 += x1 * r
@@ -378,7 +386,7 @@ def momentum_kernel(p: tuple[float, ...], delta: list[float]) -> tuple[float, fl
     h1 = h2 = h3 = 0.0
     for i in range(4):
         al, be = delta[i], delta[4 + i]
-        ca, sa, cb, sb = math.cos(al), math.sin(al), math.cos(be), math.sin(be)
+        ca, sa, cb, sb = cos(al), sin(al), cos(be), sin(be)
         h1 += cb * (ca * p[3 * i] + sa * p[12 + 3 * i]) + sb * p[24 + 3 * i]
         h2 += cb * (ca * p[3 * i + 1] + sa * p[13 + 3 * i]) + sb * p[25 + 3 * i]
         h3 += cb * (ca * p[3 * i + 2] + sa * p[14 + 3 * i]) + sb * p[26 + 3 * i]
