@@ -42,6 +42,7 @@ from zpm_models.environment import (
 from zpm_models.frames import dcm_OI_rows
 from zpm_models.mission import paper_mission
 from zpm_models.mrp import T_inverse_times, T_times, dcm_rows, short_set_kernel
+from zpm_models.pytrace import Recorder, compile_kernel
 from zpm_models.vec3 import rows
 
 M = paper_mission()
@@ -287,3 +288,82 @@ def test_elementary_functions_dispatch_on_type():
     x = ca.SX.sym("x")
     sel = ca.Function("s", [x], [el.if_else(el.gt(x, 0.0), x, -x)])
     assert float(sel(-3.0)) == 3.0 and float(sel(2.0)) == 2.0
+
+
+# ---------------------------------------------------------------- traced to straight-line code
+def _jitter(args: tuple[Any, ...], rng: np.random.Generator) -> tuple[Any, ...]:
+    """``args`` with every number scaled by 1 + 1e-3 N(0, 1): nearby points on both sides."""
+    return _unflat(args, iter(x * (1.0 + 1e-3 * rng.normal()) for x in _flat(args)))
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_traced_kernel_is_bit_identical_to_its_float_evaluation(name):
+    """compile_kernel (the FMUs' hot path): one trace, run at every point and near it, gives
+    the float kernel's results bit for bit, through every branch."""
+    f, points = CASES[name]
+    n = len(_flat(points[0]))
+    g = compile_kernel(lambda *x: f(*_unflat(points[0], iter(x))), n, "k")
+    assert "(" in g.source  # single-use values were written into their users
+    rng = np.random.default_rng(3)
+    for args in points:
+        for a in (args, *(_jitter(args, rng) for _ in range(30))):
+            ref = tuple(_flat(f(*a)))
+            assert g(*_flat(a)) == ref, name
+
+
+def test_traced_kernel_keeps_norm3_safe_for_huge_and_tiny_vectors():
+    g = compile_kernel(lambda x, y, z: el.norm3(x, y, z) * 1.0, 3, "n")
+    for x in [(3.0, 4.0, 12.0), (1e155, -2e155, 2e155), (1e-160, 0.0, 0.0)]:
+        assert g(*x) == (el.norm3(*x) * 1.0,)
+
+
+def test_traced_values_refuse_a_python_branch():
+    rec = Recorder()
+    with pytest.raises(TypeError, match="if_else"):
+        bool(rec.var("x") > 0.0)
+
+
+def test_rk4_program_is_the_float_rk4_bit_for_bit():
+    """The generated sub-step loop (plant-like stage, a mode and an after map with a flag)
+    equals _rk4_substep run on floats with the same mode and map."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "fmus" / "_common" / "fmu_common.py"
+    spec = importlib.util.spec_from_file_location("fmu_common_for_test", path)
+    fc = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(fc)
+
+    def stage(y, c, P, m):
+        tau = (P[0] + P[1] * c, P[2], -P[0] * c)
+        sd, Hd, _ = plant_rhs_kernel(y[0:3], y[3:6], (1.0, -2.0, 3.0), tau, J_INV,
+                                     P[3] * 2.0 if m else P[3])
+        return sd + Hd
+
+    def mode(y, P):
+        return y[0] * y[0] > P[4]
+
+    def after(y, P):
+        s, switched = short_set_kernel(y[0:3])
+        return (*s, *y[3:6]), switched
+
+    loop = fc.rk4_program(stage, 6, 5, mode=mode, after=after)
+    rng = np.random.default_rng(11)
+    seen = set()
+    for _ in range(40):
+        y = tuple(rng.uniform(-0.9, 0.9, 3).tolist() + rng.normal(0, 3e4, 3).tolist())
+        P = (rng.normal(0, 2.0), rng.normal(0, 0.1), 0.3, M.orbit_rate, rng.uniform(0, 0.5))
+        h, dt_max = rng.uniform(0.5, 40.0), rng.uniform(0.5, 10.0)
+        got, count = fc.ZpmSlave.rk4_traced(loop, y, P, h, dt_max)
+        nsub, dt, half, w = fc._substeps(h, dt_max)
+        ref, n_switch = y, 0
+        for j in range(nsub):
+            m = mode(ref, P)
+            seen.add(("mode", m))
+            ref = fc._rk4_substep(lambda yy, c, mm, P=P: stage(yy, c, P, mm), ref, j * dt, half,
+                                  dt, w, m)
+            ref, sw = after(ref, P)
+            n_switch += sw
+        assert got == list(ref) and count == n_switch
+        seen.add(("switched", n_switch > 0))
+    assert len(seen) == 4  # both modes, sub-steps with and without the shadow switch

@@ -45,7 +45,6 @@ Messages are only delivered when the instance was created with ``loggingOn = fmi
 
 from __future__ import annotations
 
-import functools
 import json
 import math
 import sys
@@ -60,7 +59,7 @@ from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 from pythonfmu.variables import Boolean, Integer, Real, String
 
-__all__ = ["MAX_SUBSTEPS", "UNITS", "StepRefusedError", "Var", "ZpmSlave"]
+__all__ = ["MAX_SUBSTEPS", "UNITS", "StepRefusedError", "Var", "ZpmSlave", "rk4_program"]
 
 INF = math.inf
 # Internal steps one doStep may take: bounds the time of one call (doStep(0, 1e12) with 1 s
@@ -107,37 +106,87 @@ class StepRefusedError(Exception):
     """A doStep that is refused for a reason the message states (no traceback is logged)."""
 
 
-@functools.cache
-def _rk4_loop(n: int) -> Callable[..., tuple[float, ...]]:
-    """The sub-step loop of :meth:`ZpmSlave.rk4` for states of ``n`` floats, unrolled into
-    local variables: on a few floats, indexing and comprehensions cost more than the RK4
-    arithmetic itself in CPython 3.11. The arithmetic is that of the textbook loop."""
-    i = range(n)
-    y = ", ".join(f"y{j}" for j in i)
+def _rk4_substep(f: Callable[..., Sequence[Any]], y: Sequence[Any], tc: Any, half: Any,
+                 dt: Any, w: Any, m: Any) -> tuple[Any, ...]:
+    """One classical RK4 sub-step of ``y' = f(y, c, m)`` from ``c = tc`` (``half = dt / 2``,
+    ``w = dt / 6``): the one RK4 of the FMUs, run on floats (:meth:`ZpmSlave.rk4`) or traced
+    into straight-line code (:func:`rk4_program`)."""
+    a = f(tuple(y), tc, m)
+    b = f(tuple(yj + half * aj for yj, aj in zip(y, a, strict=True)), tc + half, m)
+    c = f(tuple(yj + half * bj for yj, bj in zip(y, b, strict=True)), tc + half, m)
+    d = f(tuple(yj + dt * cj for yj, cj in zip(y, c, strict=True)), tc + dt, m)
+    return tuple(yj + w * (aj + 2.0 * (bj + cj) + dj)
+                 for yj, aj, bj, cj, dj in zip(y, a, b, c, d, strict=True))
 
-    def stage(a: str, k: str) -> str:
-        return "(" + ", ".join(f"y{j} + {a} * {k}{j}" for j in i) + ",)"
 
-    src = "\n".join([
-        "def loop(f, y, nsub, dt, half, w, mode, after):",
-        f"    {y}, = y",
-        "    m = None",
-        "    for j in range(nsub):",
-        "        tc = j * dt",
-        "        if mode is not None:",
-        f"            m = mode(({y},))",
-        f"        {', '.join(f'a{j}' for j in i)}, = f(({y},), tc, m)",
-        f"        {', '.join(f'b{j}' for j in i)}, = f({stage('half', 'a')}, tc + half, m)",
-        f"        {', '.join(f'c{j}' for j in i)}, = f({stage('half', 'b')}, tc + half, m)",
-        f"        {', '.join(f'd{j}' for j in i)}, = f({stage('dt', 'c')}, tc + dt, m)",
-        *(f"        y{j} = y{j} + w * (a{j} + 2.0 * (b{j} + c{j}) + d{j})" for j in i),
-        "        if after is not None:",
-        f"            {y}, = after(({y},))",
-        f"    return ({y},)",
-    ])
+def _substeps(h: float, dt_max: float) -> tuple[int, float, float, float]:
+    """``(nsub, dt, dt / 2, dt / 6)`` of ``ceil(h / dt_max)`` equal sub-steps; refuses more
+    than :data:`MAX_SUBSTEPS` before any work."""
+    ratio = h / dt_max
+    if not ratio <= MAX_SUBSTEPS:
+        raise StepRefusedError(f"step_size = {h!r} s would need {ratio:.3g} internal steps "
+                               f"of at most max_internal_step = {dt_max!r} s; at most "
+                               f"{MAX_SUBSTEPS} are allowed per doStep: take smaller "
+                               "communication steps or a larger max_internal_step")
+    nsub = max(1, math.ceil(ratio - 1e-9))
+    dt = h / nsub
+    return nsub, dt, 0.5 * dt, dt / 6.0
+
+
+def rk4_program(stage: Callable[..., Sequence[Any]], n: int, n_par: int,
+                mode: Callable[..., Any] | None = None,
+                after: Callable[..., tuple[Sequence[Any], Any]] | None = None
+                ) -> Callable[..., tuple[tuple[float, ...], int]]:
+    """The sub-step loop of :meth:`ZpmSlave.rk4_traced` for ``y' = stage(y, c, P, m)``,
+    generated once by tracing the kernels (``zpm_models.pytrace``): straight-line Python,
+    bit for bit the float evaluation of :func:`_rk4_substep` on the same kernels, without
+    their calls, tuples and type dispatch.
+
+    ``y`` has ``n`` floats, ``P`` (the constants of one doStep) ``n_par``. ``m = mode(y, P)``
+    (a condition) is decided at the start of each sub-step and the stages are traced with
+    ``m`` a Python ``True`` or ``False``, so a kernel may take its fast path; ``after(y, P)
+    -> (y, flag)`` maps the state after each sub-step (shadow set, envelope projection); the
+    loop returns the new ``y`` and the number of sub-steps whose flag was true.
+    """
+    from zpm_models.pytrace import Recorder
+
     scope: dict[str, Any] = {}
-    exec(compile(src, f"<rk4 loop, n = {n}>", "exec"), scope)
-    return scope["loop"]
+    ys = [f"y{j}" for j in range(n)]
+    ps = [f"p{j}" for j in range(n_par)]
+
+    def traced(prefix: str, fn: Callable[..., Any]) -> tuple[Any, Any]:
+        rec = Recorder(prefix, scope)
+        out = fn(tuple(rec.var(x) for x in ys), tuple(rec.var(x) for x in ps), rec)
+        return rec, out
+
+    def substep(m: bool | None, indent: str) -> list[str]:
+        def body(y: Any, P: Any, rec: Any) -> Any:
+            y = _rk4_substep(lambda yy, c, mm: stage(yy, c, P, mm), y, rec.var("tc"),
+                             rec.var("half"), rec.var("dt"), rec.var("w"), m)
+            return after(y, P) if after is not None else (y, False)
+
+        rec, (y, flag) = traced(f"s{int(bool(m))}_" if m is not None else "s_", body)
+        lines = rec.body([*y, flag])
+        lines += [f"{ys[j]} = {rec.src(v)}" for j, v in enumerate(y)]
+        lines.append(f"count = count + {rec.src(flag)}")
+        return [indent + x for x in lines]
+
+    src = ["def loop(y, P, nsub, dt, half, w):", f"    {', '.join(ys)}, = y",
+           f"    {', '.join(ps)}, = P" if ps else "    pass", "    count = 0",
+           "    for j in range(nsub):", "        tc = j * dt"]
+    if mode is None:
+        src += substep(None, "        ")
+    else:
+        rec, m = traced("m_", lambda y, P, rec: mode(y, P))
+        src += ["        " + x for x in rec.body([m])]
+        src += [f"        if {rec.src(m)}:", *substep(True, "            "), "        else:",
+                *substep(False, "            ")]
+    src.append(f"    return ({', '.join(ys)},), count")
+    text = "\n".join(src)
+    exec(compile(text, "<rk4 program>", "exec"), scope)
+    loop = scope["loop"]
+    loop.source = text
+    return loop
 
 
 def _fmt(x: float) -> str:
@@ -345,29 +394,30 @@ class ZpmSlave(Fmi2Slave):
 
     # ------------------------------------------------------------------ integration
     @staticmethod
-    def rk4(f: Callable[[list[float], float, Any], Sequence[float]], y: Sequence[float],
-            h: float, dt_max: float, mode: Callable[[list[float]], Any] | None = None,
-            after: Callable[[list[float]], list[float]] | None = None) -> list[float]:
+    def rk4(f: Callable[[tuple[float, ...], float, Any], Sequence[float]], y: Sequence[float],
+            h: float, dt_max: float, mode: Callable[[tuple[float, ...]], Any] | None = None
+            ) -> list[float]:
         """``y`` after one communication step ``h`` of ``y' = f(y, c, m)``: classical RK4 in
-        ``ceil(h / dt_max)`` equal sub-steps (the common integrator of plant and CMG FMUs).
+        ``ceil(h / dt_max)`` equal sub-steps, ``f`` called on floats (the DGCMG FMU).
 
         ``c`` is the time since the step start. ``m = mode(y)`` is decided at the start of
         each sub-step and kept for its four stages (e.g. on the momentum envelope or not, as
-        an event-driven integrator would); ``after(y)`` maps the state after each sub-step
-        (shadow MRP set, projection onto the envelope). Raises :class:`StepRefusedError`, before
-        any work, if more than :data:`MAX_SUBSTEPS` sub-steps would be needed.
+        an event-driven integrator would). Raises :class:`StepRefusedError`, before any work,
+        if more than :data:`MAX_SUBSTEPS` sub-steps would be needed.
         """
-        ratio = h / dt_max
-        if not ratio <= MAX_SUBSTEPS:
-            raise StepRefusedError(f"step_size = {h!r} s would need {ratio:.3g} internal steps "
-                                   f"of at most max_internal_step = {dt_max!r} s; at most "
-                                   f"{MAX_SUBSTEPS} are allowed per doStep: take smaller "
-                                   "communication steps or a larger max_internal_step")
-        nsub = max(1, math.ceil(ratio - 1e-9))
-        dt = h / nsub
-        half = 0.5 * dt
-        w = dt / 6.0
-        return list(_rk4_loop(len(y))(f, y, nsub, dt, half, w, mode, after))
+        nsub, dt, half, w = _substeps(h, dt_max)
+        y = tuple(y)
+        for j in range(nsub):
+            y = _rk4_substep(f, y, j * dt, half, dt, w, None if mode is None else mode(y))
+        return list(y)
+
+    @staticmethod
+    def rk4_traced(loop: Callable[..., tuple[tuple[float, ...], int]], y: Sequence[float],
+                   P: Sequence[float], h: float, dt_max: float) -> tuple[list[float], int]:
+        """:meth:`rk4` with a :func:`rk4_program` ``loop`` (the plant and CMG FMUs): the new
+        ``y`` and the number of sub-steps whose ``after`` flag was set."""
+        y, count = loop(y, P, *_substeps(h, dt_max))
+        return list(y), count
 
     # ------------------------------------------------------------------ logging
     def error(self, key: str, msg: str) -> None:

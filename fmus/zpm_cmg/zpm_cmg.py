@@ -20,16 +20,60 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 from cmg_interface import input_curvature
-from fmu_common import ZpmSlave
+from fmu_common import ZpmSlave, rk4_program
 
 from zpm_models.cmg import limit_cmg_kernel, limit_h_dot
-from zpm_models.elementary import norm3
+from zpm_models.elementary import gt, if_else, norm3
 from zpm_models.interfaces import CMG
 from zpm_models.mission import paper_mission
-from zpm_models.vec3 import Vec, cross, sub, xyz
+from zpm_models.pytrace import compile_kernel
+from zpm_models.vec3 import Vec, cross, sub
 
 _M = paper_mission()
 _ENVELOPE_TOL = 1e-12  # relative: |h| >= h_max (1 - tol) counts as on the envelope
+
+
+def _inputs_at(c: Any, P: Any) -> tuple[Vec, Vec]:
+    """``(u_cmd_B, omega_BI_B)`` extrapolated to offset ``c`` in the step: ``P`` holds the
+    values, rates and half curvatures of both (18 numbers)."""
+    u1, u2, u3, ud1, ud2, ud3, w1, w2, w3, wd1, wd2, wd3, uq1, uq2, uq3, wq1, wq2, wq3 = P[:18]
+    cc = c * c
+    return ((u1 + ud1 * c + uq1 * cc, u2 + ud2 * c + uq2 * cc, u3 + ud3 * c + uq3 * cc),
+            (w1 + wd1 * c + wq1 * cc, w2 + wd2 * c + wq2 * cc, w3 + wd3 * c + wq3 * cc))
+
+
+def _stage(x: Vec, c: Any, P: Any, sat: bool) -> Vec:
+    """RK4 stage: Eq. 4-6 on the extrapolated inputs; ``P[18:21]`` = h_max, hdot_max,
+    (h_max (1 - tol))^2."""
+    u, w = _inputs_at(c, P)
+    return limit_h_dot(sub(u, cross(w, x)), x, P[18], P[19], sat)[0]
+
+
+def _on_envelope(x: Vec, P: Any) -> Any:
+    # decided once per sub-step (as an event-driven integrator would): RK4 stage points
+    # straddle the sphere
+    return x[0] * x[0] + x[1] * x[1] + x[2] * x[2] >= P[20]
+
+
+def _onto_envelope(x: Vec, P: Any) -> tuple[Vec, bool]:
+    """After a sub-step that ends outside the envelope, h projected radially back onto it."""
+    hmax = P[18]
+    hn = norm3(*x)
+    out = gt(hn, hmax)
+    k = hmax / if_else(out, hn, 1.0)
+    return if_else(out, (x[0] * k, x[1] * k, x[2] * k), x), False
+
+
+def _outputs_kernel(*a: Any) -> tuple[Any, ...]:
+    """h, limited h_dot, delivered u, flags and |h| at offset ``a[0]`` from h ``a[1:4]``, the
+    input data ``a[4:22]`` (as ``P``) and the envelope radius and rate limit ``a[22:24]``."""
+    u, w = _inputs_at(a[0], a[4:22])
+    x = a[1:4]
+    return (*limit_cmg_kernel(u, x, w, a[22], a[23]), norm3(*x))
+
+
+_LOOP = rk4_program(_stage, 3, 21, mode=_on_envelope, after=_onto_envelope)
+_OUTPUTS = compile_kernel(_outputs_kernel, 24, "cmg_outputs")
 
 
 class ZpmCmg(ZpmSlave):
@@ -62,49 +106,21 @@ class ZpmCmg(ZpmSlave):
         self._curv = [0.0] * 6
         self._outputs(0.0, self._h)
 
-    def _extrapolation(self, q: list[float]) -> Any:
-        """``at(c) -> (u_cmd_B, omega_BI_B)``: the inputs extrapolated to offset ``c`` in the
-        step, with half curvatures ``q``."""
+    def _input_data(self, q: list[float]) -> list[float]:
+        """The inputs, their rates and the half curvatures ``q``: the ``P`` of
+        :func:`_inputs_at`."""
         v = self._v
-        u1, u2, u3 = v[self.vr_u:self.vr_u + 3]
-        ud1, ud2, ud3 = v[self.vr_ud:self.vr_ud + 3]
-        w1, w2, w3 = v[self.vr_w:self.vr_w + 3]
-        wd1, wd2, wd3 = v[self.vr_wd:self.vr_wd + 3]
-        uq1, uq2, uq3, wq1, wq2, wq3 = q
-
-        def at(c: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
-            cc = c * c
-            return ((u1 + ud1 * c + uq1 * cc, u2 + ud2 * c + uq2 * cc, u3 + ud3 * c + uq3 * cc),
-                    (w1 + wd1 * c + wq1 * cc, w2 + wd2 * c + wq2 * cc, w3 + wd3 * c + wq3 * cc))
-
-        return at
+        return [*v[self.vr_u:self.vr_u + 3], *v[self.vr_ud:self.vr_ud + 3],
+                *v[self.vr_w:self.vr_w + 3], *v[self.vr_wd:self.vr_wd + 3], *q]
 
     def step(self, t: float, h: float) -> None:
         v = self._v
         rates = v[self.vr_ud:self.vr_ud + 3] + v[self.vr_wd:self.vr_wd + 3]
         q = self._curv = input_curvature(rates, self._prev, self._order)
         hmax = self._hmax
-        hsat2 = (hmax * (1.0 - _ENVELOPE_TOL)) ** 2
-        hdmax = self._hdmax
-        at = self._extrapolation(q)
-
-        def f(x: list[float], c: float, sat: bool) -> Vec:
-            u, w = at(c)
-            return limit_h_dot(sub(u, cross(w, x)), x, hmax, hdmax, sat)[0]
-
-        def on_envelope(x: list[float]) -> bool:
-            # decided once per sub-step (as an event-driven integrator would): RK4 stage
-            # points straddle the sphere
-            return x[0] * x[0] + x[1] * x[1] + x[2] * x[2] >= hsat2
-
-        def onto_envelope(x: list[float]) -> list[float]:
-            hn = norm3(*x)
-            return [x[0] * (hmax / hn), x[1] * (hmax / hn), x[2] * (hmax / hn)] \
-                if hn > hmax else x
-
+        P = [*self._input_data(q), hmax, self._hdmax, (hmax * (1.0 - _ENVELOPE_TOL)) ** 2]
         h_old = self._h
-        x1, x2, x3 = self.rk4(f, h_old, h, self._dt_max, mode=on_envelope,
-                              after=onto_envelope)
+        (x1, x2, x3), _ = self.rk4_traced(_LOOP, h_old, P, h, self._dt_max)
         chk = x1 + x2 + x3
         if chk - chk != 0.0:  # NaN or overflow: refuse the step, keep state and outputs
             raise FloatingPointError(f"h_cmg_B not finite after the step: {[x1, x2, x3]} "
@@ -118,16 +134,14 @@ class ZpmCmg(ZpmSlave):
     def _outputs(self, c: float, hv: list[float]) -> None:
         """h, limited h_dot, delivered u and flags at the communication point (offset c)."""
         v = self._v
-        u, w = self._extrapolation(self._curv if c > 0.0 else [0.0] * 6)(c)
-        x = xyz(hv)
-        u_B, h_dot, env, rate = limit_cmg_kernel(u, x, w, self._hmax * (1.0 - _ENVELOPE_TOL),
-                                                 self._hdmax)
+        o = _OUTPUTS(c, *hv, *self._input_data(self._curv if c > 0.0 else [0.0] * 6),
+                     self._hmax * (1.0 - _ENVELOPE_TOL), self._hdmax)
         i = self.vr_h
-        v[i:i + 3] = x
+        v[i:i + 3] = hv
         i = self.vr_hd
-        v[i:i + 3] = h_dot
+        v[i:i + 3] = o[3:6]
         i = self.vr_uB
-        v[i:i + 3] = u_B
-        v[self.vr_env] = env
-        v[self.vr_rate] = rate
-        v[self.vr_hn] = norm3(*x)
+        v[i:i + 3] = o[0:3]
+        v[self.vr_env] = o[6]
+        v[self.vr_rate] = o[7]
+        v[self.vr_hn] = o[8]

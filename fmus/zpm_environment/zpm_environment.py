@@ -28,9 +28,31 @@ from zpm_models.environment import (
 from zpm_models.interfaces import ENVIRONMENT
 from zpm_models.mission import paper_mission
 from zpm_models.mrp import dcm_rows
-from zpm_models.vec3 import add, xyz
+from zpm_models.pytrace import compile_kernel
+from zpm_models.vec3 import add
 
 _M = paper_mission()
+
+
+def _params(p: Any) -> EnvParams:
+    """The EnvParams of the kernels from their flat form (the FMU state): J (6), n, q,
+    r_cp (3), r, omega_E, cos i, sin i, u0, t0, tf, v_d (3)."""
+    j11, j12, j13, j22, j23, j33 = p[0:6]
+    return EnvParams(p[6], ((j11, j12, j13), (j12, j22, j23), (j13, j23, j33)), p[7],
+                     tuple(p[8:11]), *p[11:18], tuple(p[18:21]))
+
+
+def _torques(s1: Any, s2: Any, s3: Any, w1: Any, w2: Any, w3: Any, t: Any, *p: Any
+             ) -> tuple[Any, ...]:
+    """gg, aero, disturbance, modelled (gg + aero), total torque and its rate [Nm, Nm/s]."""
+    P = _params(p)
+    C = dcm_rows((s1, s2, s3))
+    gg, aero, dist = environment_torques_kernel(C, t, P)
+    mod = add(gg, aero)
+    return gg, aero, dist, mod, add(mod, dist), environment_rate_kernel(C, (w1, w2, w3), t, P)
+
+
+_TORQUES = compile_kernel(_torques, 28, "environment_torques")  # traced once per process
 
 
 class ZpmEnvironment(ZpmSlave):
@@ -44,8 +66,6 @@ class ZpmEnvironment(ZpmSlave):
         super().__init__(**kwargs)
         self.declare(ENVIRONMENT, _M)  # zpm_models.interfaces: the variable table
         self._p: list[float] = []
-        self._params_of: list[float] | None = None
-        self._env: EnvParams | None = None
 
     def initialize(self) -> None:
         v = self._v
@@ -62,15 +82,6 @@ class ZpmEnvironment(ZpmSlave):
                    + list(v[self.vr_vd:self.vr_vd + 3]))
         self._dirty = True
 
-    def _kernel_params(self) -> EnvParams:
-        p = self._p
-        if self._params_of is not p:  # rebuilt after initialize or setFMUstate
-            j11, j12, j13, j22, j23, j33 = p[0:6]
-            self._env = EnvParams(p[6], ((j11, j12, j13), (j12, j22, j23), (j13, j23, j33)),
-                                  p[7], tuple(p[8:11]), *p[11:18], tuple(p[18:21]))
-            self._params_of = p
-        return self._env
-
     def step(self, t: float, h: float) -> None:
         pass  # stateless: time advances in ZpmSlave.do_step, outputs are lazy
 
@@ -78,21 +89,16 @@ class ZpmEnvironment(ZpmSlave):
         if not self._p:
             return
         v = self._v
-        s = xyz(v[self.vr_sigma:self.vr_sigma + 3])
-        w = xyz(v[self.vr_omega:self.vr_omega + 3])
         t = self._time
-        p = self._kernel_params()
-        C = dcm_rows(s)
-        gg, aero, dist = environment_torques_kernel(C, t, p)
-        rate = environment_rate_kernel(C, w, t, p)
-        mod = add(gg, aero)
-        tau = add(mod, dist)
-        chk = sum(tau) + sum(rate)
+        o = _TORQUES(*v[self.vr_sigma:self.vr_sigma + 3], *v[self.vr_omega:self.vr_omega + 3],
+                     t, *self._p)
+        chk = sum(o[12:18])
         if chk - chk != 0.0:  # keep the last valid outputs; the next doStep is refused
             self.error("outputs", f"torque not finite at t = {t!r} s for sigma_BO = "
-                                  f"{list(s)}, omega_BI_B = {list(w)}")
+                                  f"{v[self.vr_sigma:self.vr_sigma + 3]}, omega_BI_B = "
+                                  f"{v[self.vr_omega:self.vr_omega + 3]}")
             return
         self._errors.pop("outputs", None)
-        for vr, x in ((self.vr_gg, gg), (self.vr_aero, aero), (self.vr_dist, dist),
-                      (self.vr_mod, mod), (self.vr_tau, tau), (self.vr_taud, rate)):
-            v[vr:vr + 3] = x
+        for k, vr in enumerate((self.vr_gg, self.vr_aero, self.vr_dist, self.vr_mod,
+                                self.vr_tau, self.vr_taud)):
+            v[vr:vr + 3] = o[3 * k:3 * k + 3]

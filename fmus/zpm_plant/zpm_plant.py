@@ -20,16 +20,56 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 import numpy as np
-from fmu_common import ZpmSlave
+from fmu_common import ZpmSlave, rk4_program
 
 from zpm_models.dynamics import plant_rhs_kernel
 from zpm_models.frames import dcm_OI_rows
 from zpm_models.interfaces import PLANT
 from zpm_models.mission import paper_mission
 from zpm_models.mrp import dcm_rows, short_set_kernel
-from zpm_models.vec3 import Mat, cross, mtv, mv, sub, xyz
+from zpm_models.pytrace import compile_kernel
+from zpm_models.vec3 import Mat, Vec, cross, mtv, mv, sub, xyz
 
 _M = paper_mission()
+
+
+def _J_inv_rows(a11: Any, a12: Any, a13: Any, a22: Any, a23: Any, a33: Any) -> Mat:
+    """The symmetric ``J^-1`` from its six distinct entries."""
+    return (a11, a12, a13), (a12, a22, a23), (a13, a23, a33)
+
+
+def _stage(y: Vec, c: Any, P: Any, _m: Any) -> tuple[Any, ...]:
+    """RK4 stage: h_cmg and tau ramped over the step (``P`` = h, its two rates' start and
+    slope, tau, tau_dot, J^-1, n), then Eq. 2 and ``H_dot = tau - omega x H``."""
+    h1, h2, h3, b1, b2, b3, g1, g2, g3, q1, q2, q3, qd1, qd2, qd3 = P[:15]
+    hc = (h1 + (b1 + g1 * c) * c, h2 + (b2 + g2 * c) * c, h3 + (b3 + g3 * c) * c)
+    sd, Hd, _w = plant_rhs_kernel((y[0], y[1], y[2]), (y[3], y[4], y[5]), hc,
+                                  (q1 + qd1 * c, q2 + qd2 * c, q3 + qd3 * c),
+                                  _J_inv_rows(*P[15:21]), P[21])
+    return sd + Hd
+
+
+def _short_set(y: Vec, _P: Any) -> tuple[tuple[Any, ...], Any]:
+    """The shadow set whenever ``|sigma| > 1`` (the same attitude), and whether it switched."""
+    s, switched = short_set_kernel((y[0], y[1], y[2]))
+    return (*s, y[3], y[4], y[5]), switched
+
+
+def _outputs_kernel(s1: Any, s2: Any, s3: Any, H1: Any, H2: Any, H3: Any, c1: Any, c2: Any,
+                    c3: Any, d1: Any, d2: Any, d3: Any, q1: Any, q2: Any, q3: Any, t: Any,
+                    n: Any, t0: Any, *Ji: Any) -> tuple[Vec, ...]:
+    """omega, omega_dot = J^-1 (tau - omega x H - h_dot), H_O (Eq. 8) and H_I from the state
+    and the CMG momentum ``c``, its rate ``d`` and the torque ``q`` at time t."""
+    J_inv = _J_inv_rows(*Ji)
+    s, H = (s1, s2, s3), (H1, H2, H3)
+    w = mv(J_inv, sub(H, (c1, c2, c3)))
+    H_O = mtv(dcm_rows(s), H)
+    return (w, mv(J_inv, sub(sub((q1, q2, q3), cross(w, H)), (d1, d2, d3))), H_O,
+            mtv(dcm_OI_rows(t, n, t0), H_O))
+
+
+_LOOP = rk4_program(_stage, 6, 22, after=_short_set)  # traced once per process
+_OUTPUTS = compile_kernel(_outputs_kernel, 24, "plant_outputs")
 
 
 class ZpmPlant(ZpmSlave):
@@ -79,10 +119,6 @@ class ZpmPlant(ZpmSlave):
         self._y[3:6] = [float(H[0]), float(H[1]), float(H[2])]
 
     # ------------------------------------------------------------------ step
-    def _J_inv(self) -> Mat:
-        a11, a12, a13, a22, a23, a33 = self._Ji
-        return (a11, a12, a13), (a12, a22, a23), (a13, a23, a33)
-
     def step(self, t: float, h: float) -> None:
         v = self._v
         if not self._started:  # the master may have set h_cmg_B after initialization
@@ -98,24 +134,10 @@ class ZpmPlant(ZpmSlave):
             g1 = g2 = g3 = 0.0
         q1, q2, q3 = v[self.vr_tau:self.vr_tau + 3]
         qd1, qd2, qd3 = v[self.vr_taud:self.vr_taud + 3]
-        Ji = self._J_inv()
-        n = self._n
-
-        def f(y: list[float], c: float, _: Any) -> tuple[float, ...]:
-            # h_cmg and tau ramped over the step, then Eq. 2 and H_dot = tau - omega x H
-            hc = (h1 + (b1 + g1 * c) * c, h2 + (b2 + g2 * c) * c, h3 + (b3 + g3 * c) * c)
-            sd, Hd, _w = plant_rhs_kernel((y[0], y[1], y[2]), (y[3], y[4], y[5]), hc,
-                                          (q1 + qd1 * c, q2 + qd2 * c, q3 + qd3 * c), Ji, n)
-            return sd + Hd
-
-        def short_set(y: list[float]) -> list[float]:
-            s, switched = short_set_kernel((y[0], y[1], y[2]))
-            if switched:  # shadow set: the same attitude with |sigma| < 1
-                self._nshadow += 1
-                return [*s, y[3], y[4], y[5]]
-            return y
-
-        y = self.rk4(f, self._y, h, self._dt_max, after=short_set)
+        y, nshadow = self.rk4_traced(
+            _LOOP, self._y, (h1, h2, h3, b1, b2, b3, g1, g2, g3, q1, q2, q3, qd1, qd2, qd3,
+                             *self._Ji, self._n), h, self._dt_max)
+        self._nshadow += nshadow
         chk = sum(y)
         if chk - chk != 0.0:  # NaN or overflow: refuse the step, keep state and outputs
             raise FloatingPointError(f"state not finite after the step: sigma_BO = {y[0:3]}, "
@@ -130,22 +152,19 @@ class ZpmPlant(ZpmSlave):
         """Outputs at the communication point from the state and the CMG momentum ``hc``."""
         v = self._v
         y = self._y
-        s, H = (y[0], y[1], y[2]), (y[3], y[4], y[5])
-        Ji = self._J_inv()
-        w = mv(Ji, sub(H, xyz(hc)))
-        H_O = mtv(dcm_rows(s), H)  # Eq. 8
-        OI = dcm_OI_rows(self._time if t is None else t, self._n, self._t0)
+        o = _OUTPUTS(*y, *hc, *hd, *tau, self._time if t is None else t, self._n, self._t0,
+                     *self._Ji)
         i = self.vr_sigma
-        v[i:i + 3] = s
+        v[i:i + 3] = y[0:3]
         i = self.vr_omega
-        v[i:i + 3] = w
-        i = self.vr_omegad  # omega_dot = J^-1 (tau - omega x H - h_dot)
-        v[i:i + 3] = mv(Ji, sub(sub(xyz(tau), cross(w, H)), xyz(hd)))
+        v[i:i + 3] = o[0:3]
+        i = self.vr_omegad
+        v[i:i + 3] = o[3:6]
         i = self.vr_H
-        v[i:i + 3] = H
+        v[i:i + 3] = y[3:6]
         i = self.vr_HO
-        v[i:i + 3] = H_O
+        v[i:i + 3] = o[6:9]
         i = self.vr_HI
-        v[i:i + 3] = mtv(OI, H_O)
+        v[i:i + 3] = o[9:12]
         i = self.vr_hend
         v[i:i + 3] = [float(hc[0]), float(hc[1]), float(hc[2])]

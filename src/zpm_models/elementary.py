@@ -7,7 +7,9 @@ kinds of number:
 * numpy arrays: numpy's ufuncs, element by element, to evaluate a kernel at many points
   at once (``NominalTrajectory.sample_many``);
 * CasADi ``SX``/``MX``/``DM``: :mod:`casadi`, for planning and code generation. CasADi is
-  imported only when a symbol is met, so the FMUs never load it.
+  imported only when a symbol is met, so the FMUs never load it;
+* :class:`~zpm_models.pytrace.Traced`: a record of the float operations, compiled to
+  straight-line Python for the FMUs' hot path (:mod:`zpm_models.pytrace`).
 
 The kernels of :mod:`zpm_models` call these functions (and :mod:`zpm_models.vec3`) instead of
 :mod:`math`, and express every data-dependent branch with :func:`if_else` and the comparison
@@ -26,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["atan2", "cos", "exp", "fabs", "fmax", "ge", "gt", "if_else", "is_symbolic",
+__all__ = ["Traced", "atan2", "cos", "exp", "fabs", "fmax", "ge", "gt", "if_else", "is_symbolic",
            "logic_and", "logic_or", "norm3", "sin", "sqrt"]
 
 _REAL = (float, int)
@@ -37,6 +39,79 @@ def _casadi() -> Any:
     import casadi
 
     return casadi
+
+
+class Traced:
+    """A value in a trace (:mod:`zpm_models.pytrace`): the name of a local variable of the
+    generated code; ``rec`` is its ``pytrace.Recorder``."""
+
+    __slots__ = ("name", "rec")
+
+    def __init__(self, name: str, rec: Any) -> None:
+        self.name = name
+        self.rec = rec
+
+    def _op(self, op: str, other: Any, reflected: bool = False) -> Traced:
+        a, b = (other, self) if reflected else (self, other)
+        return self.rec.emit(f"{{}} {op} {{}}", a, b)
+
+    def __add__(self, o: Any) -> Traced:
+        return self._op("+", o)
+
+    def __radd__(self, o: Any) -> Traced:
+        return self._op("+", o, True)
+
+    def __sub__(self, o: Any) -> Traced:
+        return self._op("-", o)
+
+    def __rsub__(self, o: Any) -> Traced:
+        return self._op("-", o, True)
+
+    def __mul__(self, o: Any) -> Traced:
+        return self._op("*", o)
+
+    def __rmul__(self, o: Any) -> Traced:
+        return self._op("*", o, True)
+
+    def __truediv__(self, o: Any) -> Traced:
+        return self._op("/", o)
+
+    def __rtruediv__(self, o: Any) -> Traced:
+        return self._op("/", o, True)
+
+    def __pow__(self, o: Any) -> Traced:
+        return self._op("**", o)
+
+    def __rpow__(self, o: Any) -> Traced:
+        return self._op("**", o, True)
+
+    def __gt__(self, o: Any) -> Traced:
+        return self._op(">", o)
+
+    def __ge__(self, o: Any) -> Traced:
+        return self._op(">=", o)
+
+    def __lt__(self, o: Any) -> Traced:
+        return self._op("<", o)
+
+    def __le__(self, o: Any) -> Traced:
+        return self._op("<=", o)
+
+    def __neg__(self) -> Traced:
+        return self.rec.emit("-{}", self)
+
+    def __pos__(self) -> Traced:
+        return self.rec.emit("+{}", self)
+
+    def __abs__(self) -> Traced:
+        return self.rec.emit("abs({})", self)
+
+    def __bool__(self) -> bool:
+        raise TypeError(f"{self.name}: a traced value has no truth value; branch with "
+                        "zpm_models.elementary.if_else")
+
+    def __repr__(self) -> str:
+        return f"Traced({self.name})"
 
 
 def is_symbolic(x: Any) -> bool:
@@ -55,6 +130,8 @@ def _unary(name: str, doc: str) -> Callable[[Any], Any]:
             return cplx(x)
         if isinstance(x, np.ndarray):
             return arr(x)
+        if isinstance(x, Traced):
+            return x.rec.call(real, x)
         return getattr(_casadi(), name)(x)
 
     f.__name__ = f.__qualname__ = name
@@ -80,6 +157,8 @@ def atan2(y: Any, x: Any) -> Any:
         return complex(math.atan2(yc.real, xc.real), d)
     if isinstance(y, np.ndarray) or isinstance(x, np.ndarray):
         return np.arctan2(y, x)
+    if isinstance(y, Traced) or isinstance(x, Traced):
+        return (y if isinstance(y, Traced) else x).rec.call(math.atan2, y, x)
     return _casadi().atan2(y, x)
 
 
@@ -92,6 +171,8 @@ def fabs(x: Any) -> Any:
         return -x if x.real < 0.0 else x
     if isinstance(x, np.ndarray):
         return np.abs(x)
+    if isinstance(x, Traced):
+        return abs(x)
     return _casadi().fabs(x)
 
 
@@ -120,6 +201,9 @@ def _logic(a: Any, b: Any, absorbing: bool, name: str) -> Any:
         return getattr(_casadi(), name)(a, b)
     if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
         return getattr(np, name.replace("logic_", "logical_"))(a, b)
+    if isinstance(a, Traced) or isinstance(b, Traced):  # operands are Python bools at run time
+        op = " or " if absorbing else " and "
+        return (a if isinstance(a, Traced) else b).rec.emit("({}" + op + "{})", a, b)
     return absorbing if absorbing in (bool(a), bool(b)) else not absorbing
 
 
@@ -145,6 +229,10 @@ def if_else(cond: Any, a: Any, b: Any) -> Any:
         if isinstance(a, tuple):
             return tuple(np.where(cond, x, y) for x, y in zip(a, b, strict=True))
         return np.where(cond, a, b)
+    if isinstance(cond, Traced):
+        if isinstance(a, tuple):
+            return tuple(cond.rec.select(cond, x, y) for x, y in zip(a, b, strict=True))
+        return cond.rec.select(cond, a, b)
     if cond is False or not is_symbolic(cond):
         return a if cond else b
     ca = _casadi()
@@ -159,6 +247,9 @@ def fmax(a: Any, b: Any) -> Any:
         return _casadi().fmax(a, b)
     if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
         return np.fmax(a, b)
+    if isinstance(a, Traced) or isinstance(b, Traced):
+        rec = (a if isinstance(a, Traced) else b).rec
+        return rec.select(a >= b, a, b)
     return a if ge(a, b) else b
 
 
@@ -174,4 +265,6 @@ def norm3(x: Any, y: Any, z: Any) -> Any:
         if _SAFE_LO < s < _SAFE_HI or s == 0.0:
             return math.sqrt(s)
         return math.hypot(x, y, z)
+    if isinstance(s, Traced):  # this function on the floats at run time (s is dropped)
+        return s.rec.call(norm3, x, y, z)
     return sqrt(s)
