@@ -154,17 +154,9 @@ class ZpmPlant(ZpmSlave):
         y = self._y
         o = _OUTPUTS(*y, *hc, *hd, *tau, self._time if t is None else t, self._n, self._t0,
                      *self._Ji)
-        i = self.vr_sigma
-        v[i:i + 3] = y[0:3]
-        i = self.vr_omega
-        v[i:i + 3] = o[0:3]
-        i = self.vr_omegad
-        v[i:i + 3] = o[3:6]
-        i = self.vr_H
-        v[i:i + 3] = y[3:6]
-        i = self.vr_HO
-        v[i:i + 3] = o[6:9]
-        i = self.vr_HI
-        v[i:i + 3] = o[9:12]
+        v[self.vr_sigma:self.vr_sigma + 3] = y[0:3]
+        v[self.vr_H:self.vr_H + 3] = y[3:6]
+        for k, i in enumerate((self.vr_omega, self.vr_omegad, self.vr_HO, self.vr_HI)):
+            v[i:i + 3] = o[3 * k:3 * k + 3]
         i = self.vr_hend
         v[i:i + 3] = [float(hc[0]), float(hc[1]), float(hc[2])]

@@ -51,52 +51,6 @@ class Traced:
         self.name = name
         self.rec = rec
 
-    def _op(self, op: str, other: Any, reflected: bool = False) -> Traced:
-        a, b = (other, self) if reflected else (self, other)
-        return self.rec.emit(f"{{}} {op} {{}}", a, b)
-
-    def __add__(self, o: Any) -> Traced:
-        return self._op("+", o)
-
-    def __radd__(self, o: Any) -> Traced:
-        return self._op("+", o, True)
-
-    def __sub__(self, o: Any) -> Traced:
-        return self._op("-", o)
-
-    def __rsub__(self, o: Any) -> Traced:
-        return self._op("-", o, True)
-
-    def __mul__(self, o: Any) -> Traced:
-        return self._op("*", o)
-
-    def __rmul__(self, o: Any) -> Traced:
-        return self._op("*", o, True)
-
-    def __truediv__(self, o: Any) -> Traced:
-        return self._op("/", o)
-
-    def __rtruediv__(self, o: Any) -> Traced:
-        return self._op("/", o, True)
-
-    def __pow__(self, o: Any) -> Traced:
-        return self._op("**", o)
-
-    def __rpow__(self, o: Any) -> Traced:
-        return self._op("**", o, True)
-
-    def __gt__(self, o: Any) -> Traced:
-        return self._op(">", o)
-
-    def __ge__(self, o: Any) -> Traced:
-        return self._op(">=", o)
-
-    def __lt__(self, o: Any) -> Traced:
-        return self._op("<", o)
-
-    def __le__(self, o: Any) -> Traced:
-        return self._op("<=", o)
-
     def __neg__(self) -> Traced:
         return self.rec.emit("-{}", self)
 
@@ -112,6 +66,21 @@ class Traced:
 
     def __repr__(self) -> str:
         return f"Traced({self.name})"
+
+
+def _traced_op(op: str, reflected: bool) -> Callable[[Traced, Any], Traced]:
+    # one line per operation, operands in the expression's order (``2.0 - t``: reflected);
+    # == stays identity: the kernels compare data only through gt/ge
+    if reflected:
+        return lambda self, o: self.rec.emit(f"{{}} {op} {{}}", o, self)
+    return lambda self, o: self.rec.emit(f"{{}} {op} {{}}", self, o)
+
+
+for _name, _op in (("add", "+"), ("sub", "-"), ("mul", "*"), ("truediv", "/"), ("pow", "**")):
+    setattr(Traced, f"__{_name}__", _traced_op(_op, False))
+    setattr(Traced, f"__r{_name}__", _traced_op(_op, True))
+for _name, _op in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<=")):
+    setattr(Traced, f"__{_name}__", _traced_op(_op, False))
 
 
 def is_symbolic(x: Any) -> bool:

@@ -152,6 +152,19 @@ def environment_rate_kernel(C: Mat, omega_BI_B: Vec, t: Any, p: EnvParams) -> Ve
     return add(add(ggd, cross(p.r_cp_B, fd)), scale(pd, p.v_d_B))
 
 
+def _on_arrays(kernel: Any, doc: str) -> Any:
+    """A method of :class:`EnvironmentModel`: ``kernel(C, t, params)`` at ``sigma_BO`` (or
+    the given ``C_BO = [BO]``) and time ``t`` [s], as an array."""
+
+    def method(self: EnvironmentModel, sigma_BO: np.ndarray, t: float,
+               C_BO: np.ndarray | None = None) -> np.ndarray:
+        return np.array(kernel(self._C(sigma_BO, C_BO), t, self.params))
+
+    method.__name__ = method.__qualname__ = kernel.__name__.replace("_kernel", "")
+    method.__doc__ = doc
+    return method
+
+
 @dataclass(frozen=True)
 class EnvironmentModel:
     """Environmental torque model; frozen so that the controller's and the truth model's
@@ -207,12 +220,6 @@ class EnvironmentModel:
             cos_i=math.cos(self.inclination), sin_i=math.sin(self.inclination),
             arg_latitude0=self.arg_latitude0, t0=self.t0, tf=self.tf, v_d_B=xyz(self.v_d_B))
 
-    def _gg(self, C: Mat) -> Vec:
-        return gravity_gradient_kernel(C, self.n, self.params.J_B)
-
-    def _drag(self, C: Mat, t: float) -> Vec:
-        return drag_force_kernel(C, t, self.params)
-
     def _modelled(self, C: Mat, t: float) -> Vec:
         return modelled_torque_kernel(C, t, self.params)
 
@@ -224,31 +231,23 @@ class EnvironmentModel:
     def gravity_gradient_B(self, sigma_BO: np.ndarray, C_BO: np.ndarray | None = None
                            ) -> np.ndarray:
         """``tau_gg = 3 n^2 z x (J z)`` [Nm], body frame."""
-        return np.array(self._gg(self._C(sigma_BO, C_BO)))
+        return np.array(gravity_gradient_kernel(self._C(sigma_BO, C_BO), self.n,
+                                                self.params.J_B))
 
     def relative_wind_O(self, t: float) -> np.ndarray:
         """Velocity of the station relative to the air [m/s], orbit frame."""
         return np.array(relative_wind_kernel(t, self.params))
 
-    def drag_force_B(self, sigma_BO: np.ndarray, t: float, C_BO: np.ndarray | None = None
-                     ) -> np.ndarray:
-        """Drag force [N] in body components."""
-        return np.array(self._drag(self._C(sigma_BO, C_BO), t))
-
-    def aero_B(self, sigma_BO: np.ndarray, t: float, C_BO: np.ndarray | None = None
-               ) -> np.ndarray:
-        """Aerodynamic torque ``r_cp x F`` [Nm], body frame."""
-        return np.array(aero_torque_kernel(self._C(sigma_BO, C_BO), t, self.params))
+    drag_force_B = _on_arrays(drag_force_kernel, "Drag force [N] in body components.")
+    aero_B = _on_arrays(aero_torque_kernel, "Aerodynamic torque ``r_cp x F`` [Nm], body frame.")
 
     def disturbance_B(self, t: float) -> np.ndarray:
         """Eq. 33 disturbance [Nm], body frame."""
         return np.array(disturbance_kernel(t, self.params))
 
     # ------------------------------------------------------------------ totals
-    def modelled_B(self, sigma_BO: np.ndarray, t: float, C_BO: np.ndarray | None = None
-                   ) -> np.ndarray:
-        """Gravity gradient + aerodynamic torque: the model of planner and guidance."""
-        return np.array(self._modelled(self._C(sigma_BO, C_BO), t))
+    modelled_B = _on_arrays(modelled_torque_kernel, "Gravity gradient + aerodynamic torque "
+                            "[Nm], body frame: the model of planner and guidance.")
 
     def total_B(self, sigma_BO: np.ndarray, t: float, C_BO: np.ndarray | None = None
                 ) -> np.ndarray:
