@@ -6,13 +6,14 @@ s omega_dot_BI_B``, and
 
     h_dot = limit(u_cmd - omega x h)                                   (Eq. 4)
 
-is integrated with fixed-step RK4 (``ZpmSlave.rk4``, sub-steps of at most
+is integrated with fixed-step RK4 (``ZpmSlave.rk4_traced``, sub-steps of at most
 ``max_internal_step``; whether h is on the envelope is decided at the start of each sub-step
 and kept for its four stages, as ``limit_h_dot(..., on_envelope=...)`` allows). ``limit`` is
 the kernel zpm_models.cmg.limit_h_dot: on the envelope ``|h| >= h_max`` the outward radial
 part of h_dot is removed (Eq. 5), then ``|h_dot|`` is scaled to at most ``hdot_max``
 (Eq. 6). After a sub-step that ends outside the envelope, h is projected radially back onto
-it. The delivered torque is ``u = h_dot + omega x h`` (``limit_cmg_kernel``).
+it. The delivered torque is ``u = h_dot + omega x h`` (``limit_cmg_kernel``). Stages and
+outputs are the kernels traced once into straight-line Python (``zpm_models.pytrace``).
 """
 
 from __future__ import annotations

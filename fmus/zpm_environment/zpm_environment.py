@@ -10,7 +10,8 @@ or a step is taken (direct feedthrough):
 
 and their time derivative along the motion, ``tau_env_dot_B`` (d[BO]/dt = -[omega_BO x][BO]),
 so that a master can ramp or extrapolate the torque over a step. The kernels of
-zpm_models.environment (``environment_torques_kernel``, ``environment_rate_kernel``).
+zpm_models.environment (``environment_torques_kernel``, ``environment_rate_kernel``), traced
+once into one straight-line Python function (``zpm_models.pytrace``; bit for bit).
 """
 
 from __future__ import annotations

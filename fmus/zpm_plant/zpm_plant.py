@@ -9,10 +9,11 @@ The CMG momentum enters as an input ramped linearly over the step,
 ``h_cmg_B(t_k + s) = h_cmg_B + s h_cmg_dot_B``, and so does the environmental torque,
 ``tau(t_k + s) = tau_env_B + s tau_env_dot_B``. Because the CMG only moves momentum between
 itself and the station, the plant conserves total (inertial) angular momentum whatever the
-CMG does; only tau_env_B changes it. Fixed-step RK4 (``ZpmSlave.rk4``), sub-stepped to at
-most ``max_internal_step``, on the scalar kernel ``zpm_models.dynamics.plant_rhs_kernel``; the
-MRP is switched to its shadow set whenever ``|sigma| > 1``. See readme.md for the variable
-table.
+CMG does; only tau_env_B changes it. Fixed-step RK4 (``ZpmSlave.rk4_traced``), sub-stepped to
+at most ``max_internal_step``, on the scalar kernel ``zpm_models.dynamics.plant_rhs_kernel``;
+the MRP is switched to its shadow set whenever ``|sigma| > 1``. The stages and the outputs
+are the kernels traced once into straight-line Python (``zpm_models.pytrace``), bit for bit
+their float evaluation. See readme.md for the variable table.
 """
 
 from __future__ import annotations
