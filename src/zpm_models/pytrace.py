@@ -3,12 +3,14 @@
 A kernel of :mod:`zpm_models` called on :class:`Traced` arguments records every arithmetic
 operation, comparison, elementary function and ``if_else`` it performs, in order, as one line
 of Python each (``t12 = t7 * t3``); :class:`Recorder` keeps the lines and turns them into a
-function with :meth:`Recorder.compile`, after dropping the lines no output needs. The
-generated code performs on floats exactly the operations the kernel performs, in the same
-order and with the same constants (``repr`` round-trips), so its results are the kernel's
-bit for bit; only the Python overhead goes (function calls, tuple packing, attribute
-look-ups, type dispatch in :mod:`zpm_models.elementary`). The FMUs use it for their RK4
-stages and output evaluations (``ZpmSlave.rk4_compiled``).
+function with :meth:`Recorder.compile`, after dropping the lines no output needs, writing
+a repeated line once and a value used once into its user's expression. The generated code
+performs on floats exactly the operations the kernel performs, in the same order and with
+the same constants (``repr`` round-trips), so its results are the kernel's bit for bit
+(tests/test_kernels.py); only the Python overhead goes (function calls, tuple packing,
+attribute look-ups, type dispatch in :mod:`zpm_models.elementary`). The plant, CMG and
+environment FMUs use it for their RK4 stages and outputs (``fmu_common.rk4_program``,
+:func:`compile_kernel`), traced once per instantiation (a few ms).
 
 Rules a traced kernel follows anyway (they are the kernels' rules for CasADi): no truth value
 of a data-dependent quantity (branch with :func:`~zpm_models.elementary.if_else`), no
