@@ -22,6 +22,7 @@ import pytest
 
 from zpm_models import elementary as el
 from zpm_models.cmg import limit_cmg_kernel, limit_h_dot
+from zpm_models.dgcmg import DGCMGArray, command_kernel, momentum_kernel
 from zpm_models.dynamics import (
     h_dot_kernel,
     omega_dot_kernel,
@@ -41,6 +42,7 @@ from zpm_models.environment import (
 from zpm_models.frames import dcm_OI_rows
 from zpm_models.mission import paper_mission
 from zpm_models.mrp import T_inverse_times, T_times, dcm_rows, short_set_kernel
+from zpm_models.pytrace import Recorder, compile_kernel
 from zpm_models.vec3 import rows
 
 M = paper_mission()
@@ -96,6 +98,23 @@ def _env_rate(s, w, t):
     return environment_rate_kernel(dcm_rows(s), w, t, ENV)
 
 
+def _dgcmg(p, d, u, w):
+    return command_kernel(p, list(d), u, w)
+
+
+def _dgcmg_envelope(p, d, u, w):
+    return command_kernel(p, list(d), u, w, on_envelope=True)
+
+
+DG = DGCMGArray()
+DG_P = DG.kernel_params()  # the axes and limits are arguments too (C generation)
+_E = np.array(E_H)
+_DG_KICK = np.array([1.0, -1.0, 0.5, 0.3, -0.2, 0.4, -0.6, 0.1])
+dg_free = tuple(DG.default_angles().tolist())  # m = 4.26
+dg_sat = tuple((DG.saturation_angles(_E) + 0.05 * _DG_KICK).tolist())  # gimbal-rate limited
+dg_int = tuple((DG.internal_singular_angles(_E) + 0.02 * _DG_KICK).tolist())  # m = 0.07
+
+
 s1, s2 = (0.1, -0.2, 0.3), (0.5, 0.6, -0.7)  # inside and outside the short set
 w1 = (1e-3, -1.1e-3, 2e-4)
 on = tuple(1.001 * HMAX * x for x in E_H)  # on the envelope (a margin for the differences)
@@ -133,6 +152,15 @@ CASES: dict[str, tuple[Kernel, list[tuple[Any, ...]]]] = {
                              (tuple(5 * x for x in out_e), on), (small_e, on)]),
     "limit_h_dot forced": (_limit_forced, [(small_e, inner), (out_e, on), (in_e, on)]),
     "limit_h_dot sliding": (_limit_sliding, [(out_e, on), (in_e, on), (small_e, inner)]),
+    # DGCMG steering: free, Eq. 6 rate limit, gimbal-rate limit, near-internal singularity
+    "dgcmg command_kernel": (_dgcmg, [(DG_P, dg_free, (30.0, 10.0, -5.0), w1),
+                                      (DG_P, dg_free, (900.0, -300.0, 400.0), w1),
+                                      (DG_P, dg_sat, out_e, w1),
+                                      (DG_P, dg_int, (30.0, 10.0, -5.0), w1)]),
+    "dgcmg command_kernel on envelope": (_dgcmg_envelope, [(DG_P, dg_sat, out_e, w1),
+                                                           (DG_P, dg_sat, in_e, w1)]),
+    "dgcmg momentum_kernel": (lambda p, d: momentum_kernel(p, list(d)),
+                              [(DG_P, dg_free), (DG_P, dg_sat)]),
     "limit_cmg_kernel": (_cmg, [(small_e, inner, w1), (out_e, on, w1), (in_e, on, w1),
                                 ((900.0, 0.0, 0.0), inner, w1)]),
 }
@@ -179,6 +207,21 @@ def test_kernel_on_float_complex_and_casadi(name):
 
         np.testing.assert_allclose((at(1.0) - at(-1.0)) / (2 * hstep), jv, rtol=1e-4,
                                    atol=1e-6 * scale, err_msg=name)
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_kernel_on_numpy_arrays_equals_floats_point_by_point(name):
+    """One call on arrays (a component per argument, a column per point, points on both
+    sides of the branches) gives each point's float result: elementary dispatches to numpy
+    and if_else to numpy.where."""
+    f, points = CASES[name]
+    cols = np.array([_flat(a) for a in points], dtype=float).T
+    out = _flat(f(*_unflat(points[0], iter(cols))))
+    ref = np.array([[float(o) for o in _flat(f(*a))] for a in points]).T
+    assert len(out) == len(ref)
+    for o, r in zip(out, ref, strict=True):
+        np.testing.assert_allclose(np.broadcast_to(o, r.shape), r, rtol=2e-16,
+                                   atol=1e-300, err_msg=name)
 
 
 def test_limiter_branches_follow_the_point_in_one_trace():
@@ -245,3 +288,82 @@ def test_elementary_functions_dispatch_on_type():
     x = ca.SX.sym("x")
     sel = ca.Function("s", [x], [el.if_else(el.gt(x, 0.0), x, -x)])
     assert float(sel(-3.0)) == 3.0 and float(sel(2.0)) == 2.0
+
+
+# ---------------------------------------------------------------- traced to straight-line code
+def _jitter(args: tuple[Any, ...], rng: np.random.Generator) -> tuple[Any, ...]:
+    """``args`` with every number scaled by 1 + 1e-3 N(0, 1): nearby points on both sides."""
+    return _unflat(args, iter(x * (1.0 + 1e-3 * rng.normal()) for x in _flat(args)))
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_traced_kernel_is_bit_identical_to_its_float_evaluation(name):
+    """compile_kernel (the FMUs' hot path): one trace, run at every point and near it, gives
+    the float kernel's results bit for bit, through every branch."""
+    f, points = CASES[name]
+    n = len(_flat(points[0]))
+    g = compile_kernel(lambda *x: f(*_unflat(points[0], iter(x))), n, "k")
+    assert "(" in g.source  # single-use values were written into their users
+    rng = np.random.default_rng(3)
+    for args in points:
+        for a in (args, *(_jitter(args, rng) for _ in range(30))):
+            ref = tuple(_flat(f(*a)))
+            assert g(*_flat(a)) == ref, name
+
+
+def test_traced_kernel_keeps_norm3_safe_for_huge_and_tiny_vectors():
+    g = compile_kernel(lambda x, y, z: el.norm3(x, y, z) * 1.0, 3, "n")
+    for x in [(3.0, 4.0, 12.0), (1e155, -2e155, 2e155), (1e-160, 0.0, 0.0)]:
+        assert g(*x) == (el.norm3(*x) * 1.0,)
+
+
+def test_traced_values_refuse_a_python_branch():
+    rec = Recorder()
+    with pytest.raises(TypeError, match="if_else"):
+        bool(rec.var("x") > 0.0)
+
+
+def test_rk4_program_is_the_float_rk4_bit_for_bit():
+    """The generated sub-step loop (plant-like stage, a mode and an after map with a flag)
+    equals _rk4_substep run on floats with the same mode and map."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "fmus" / "_common" / "fmu_common.py"
+    spec = importlib.util.spec_from_file_location("fmu_common_for_test", path)
+    fc = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(fc)
+
+    def stage(y, c, P, m):
+        tau = (P[0] + P[1] * c, P[2], -P[0] * c)
+        sd, Hd, _ = plant_rhs_kernel(y[0:3], y[3:6], (1.0, -2.0, 3.0), tau, J_INV,
+                                     P[3] * 2.0 if m else P[3])
+        return sd + Hd
+
+    def mode(y, P):
+        return y[0] * y[0] > P[4]
+
+    def after(y, P):
+        s, switched = short_set_kernel(y[0:3])
+        return (*s, *y[3:6]), switched
+
+    loop = fc.rk4_program(stage, 6, 5, mode=mode, after=after)
+    rng = np.random.default_rng(11)
+    seen = set()
+    for _ in range(40):
+        y = tuple(rng.uniform(-0.9, 0.9, 3).tolist() + rng.normal(0, 3e4, 3).tolist())
+        P = (rng.normal(0, 2.0), rng.normal(0, 0.1), 0.3, M.orbit_rate, rng.uniform(0, 0.5))
+        h, dt_max = rng.uniform(0.5, 40.0), rng.uniform(0.5, 10.0)
+        got, count = fc.ZpmSlave.rk4_traced(loop, y, P, h, dt_max)
+        nsub, dt, half, w = fc._substeps(h, dt_max)
+        ref, n_switch = y, 0
+        for j in range(nsub):
+            m = mode(ref, P)
+            seen.add(("mode", m))
+            ref = fc._rk4_substep(lambda yy, c, mm, P=P: stage(yy, c, P, mm), ref, j * dt, half,
+                                  dt, w, m)
+            ref, sw = after(ref, P)
+            n_switch += sw
+        assert got == list(ref) and count == n_switch
+        seen.add(("switched", n_switch > 0))
+    assert len(seen) == 4  # both modes, sub-steps with and without the shadow switch
