@@ -13,6 +13,7 @@ import hashlib
 import json
 import shutil
 import sys
+import tomllib
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
@@ -52,6 +53,9 @@ def third_party_cmg(tmp_path_factory) -> Path:
     shutil.copytree(SOURCE, folder, ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copytree(FMUS_DIR / "_common", work / "fmus" / "_common")
     shutil.copy(FMUS_DIR / "zpm_cmg" / "zpm_cmg.py", folder / "third_party_cmg_base.py")
+    ours = tomllib.loads((FMUS_DIR / "zpm_cmg" / "fmu.toml").read_text())["fmu"]["models"]
+    toml = folder / "fmu.toml"
+    toml.write_text(toml.read_text().replace("models = []", f"models = {json.dumps(ours)}"))
     return build_fmu(load_spec(folder), work / "out")
 
 
