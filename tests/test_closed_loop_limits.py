@@ -146,3 +146,18 @@ def test_cosim_matches_truth_up_to_the_one_step_delay_of_the_shadow_jump(truth, 
     att = [np.degrees(principal_angle_between(a, b))
            for a, b in zip(s_c, truth.series["sigma_BO"], strict=True)]
     assert max(att) < 0.01
+
+
+def test_truth_model_moves_no_faster_than_the_rate_limit(truth):
+    """Eq. 6 in the truth model itself, not by comparison with the co-simulation: the rate
+    ``h_dot = u - omega x h`` at every recorded point, and the chord of each recorded step,
+    stay within hdot_max, and reach it where the loop rides the limit."""
+    s = truth.series
+    hdot = np.linalg.norm(s["u_B"] - np.cross(s["omega_BI_B"], s["h_cmg_B"]), axis=1)
+    assert np.all(hdot <= HDOT_MAX * (1 + 1e-12)), hdot.max() / HDOT_MAX
+    riding = s["rate_active"] & ~s["envelope_active"]
+    assert riding.sum() > 5
+    np.testing.assert_allclose(hdot[riding], HDOT_MAX, rtol=1e-9)
+    mean_rate = np.linalg.norm(np.diff(s["h_cmg_B"], axis=0), axis=1) / np.diff(truth.t)
+    assert np.all(mean_rate <= HDOT_MAX * (1 + 1e-9)), mean_rate.max() / HDOT_MAX
+    assert np.max(mean_rate) > 0.99 * HDOT_MAX
