@@ -58,7 +58,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .cmg import limit_cmg_torque, limit_h_dot
-from .mission import CMGLimits
+from .mission import DGCMG_RANGES, CMGLimits, check_scalar
 from .mrp import cross
 from .vec3 import cross as cross3
 
@@ -138,14 +138,9 @@ class DGCMGArray:
     _b: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        for name in ("h_wheel", "gimbal_rate_max", "h_max", "hdot_max"):
-            x = getattr(self, name)
-            if not (math.isfinite(x) and x > 0.0):
-                raise ValueError(f"{name}: must be finite and > 0, got {x!r}")
-        for name in ("sr_lambda0", "sr_mu"):
-            x = getattr(self, name)
-            if not (math.isfinite(x) and x >= 0.0):
-                raise ValueError(f"{name}: must be finite and >= 0, got {x!r}")
+        for name in DGCMG_RANGES:  # the ZpmDgcmg FMU declares the same ranges
+            object.__setattr__(self, name, check_scalar(name, getattr(self, name),
+                                                        DGCMG_RANGES))
         o = np.array(self.outer_axes_B, dtype=float)
         if o.shape != (N_CMG, 3) or not np.all(np.isfinite(o)) or np.any(
                 np.linalg.norm(o, axis=1) == 0.0):

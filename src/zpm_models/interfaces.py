@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from .mission import RANGES, MissionData, MissionDataError, Range
+from .mission import DGCMG_RANGES, RANGES, MissionData, MissionDataError, Range
 
 __all__ = ["INTERFACES", "Interface", "ScalarVariable", "Variable", "mission_with"]
 
@@ -210,18 +210,27 @@ class Interface:
                 for s in v.scalars(self.start(v, sources), dep_names)]
 
     def check(self, base: MissionData, values: Mapping[str, list[Any]]) -> list[str]:
-        """Error messages for the parameter values ``values`` (declared name -> scalars):
-        the mapped fields put into ``base`` and validated by ``MissionData``. A failure of a
-        field this FMU does not map (e.g. ``tf`` for a plant whose ``t0`` moved past it) is
-        not its concern and passes."""
+        """Error messages for the parameter values ``values`` (declared name -> scalars),
+        by ``MissionData``'s own validators: one message per rejected mapped parameter.
+
+        A failure of a field this FMU does not map (``tf`` for a plant whose ``t0`` moved past
+        it, ``boundary.hf_cmg_B`` for a CMG whose ``h_max`` is below the base mission's final
+        momentum) is not its concern and passes. It must not hide a failure of a mapped
+        field that ``MissionData`` would check after it, so each mapped field is validated
+        alone in ``base`` (its range, its checks against the base) and then all together
+        (the checks between mapped fields, e.g. ``|h0_cmg_B| <= h_max``).
+        """
         mapped = {v.field: v for v in self.variables if v.field is not None and v.name in values}
         fields = {f: v.value(values[v.name]) for f, v in mapped.items()}
-        try:
-            mission_with(base, fields)
-        except MissionDataError as exc:
-            v = mapped.get(exc.field)
-            return [] if v is None else [f"{v.name} = {fields[exc.field]!r} rejected: {exc}"]
-        return []
+        errors: dict[str, str] = {}
+        for subset in [*({f: x} for f, x in fields.items()), fields]:
+            try:
+                mission_with(base, subset)
+            except MissionDataError as exc:
+                v = mapped.get(exc.field)
+                if v is not None and exc.field in subset:
+                    errors.setdefault(v.name, f"{v.name} = {fields[exc.field]!r} rejected: {exc}")
+        return list(errors.values())
 
     def parameters(self, mission: MissionData, overrides: Mapping[str, Any] | None = None
                    ) -> dict[str, Any]:
@@ -451,18 +460,19 @@ DGCMG = Interface("ZpmDgcmg", (*_redescribe(CMG_ARRAY, {
                        "the communication point",
     "rate_active": "the Eq. 6 rate limit scaled the command at the communication point",
 }),
-    # extras of the double-gimbal model; start values: the DGCMGArray defaults ("array")
+    # extras of the double-gimbal model; start values: the DGCMGArray defaults ("array"),
+    # ranges: the array's own (mission.DGCMG_RANGES)
     Variable("h_wheel", "parameter", "vr_hw",
              "wheel momentum of each of the four CMGs (4 h_wheel = saturation)", "N.m.s",
-             start="array.h_wheel", range=Range(0.0, lo_open=True)),
+             start="array.h_wheel", range=DGCMG_RANGES["h_wheel"]),
     Variable("gimbal_rate_max", "parameter", "vr_gmax", "bound on every gimbal rate", "rad/s",
-             start="array.gimbal_rate_max", range=Range(0.0, 10.0, lo_open=True)),
+             start="array.gimbal_rate_max", range=DGCMG_RANGES["gimbal_rate_max"]),
     Variable("sr_lambda0", "parameter", "vr_l0",
              "singularity-robust weight lambda0 (lambda = lambda0 exp(-mu m))", "1",
-             start="array.sr_lambda0", range=Range(0.0, 1.0)),
+             start="array.sr_lambda0", range=DGCMG_RANGES["sr_lambda0"]),
     Variable("sr_mu", "parameter", "vr_mu",
              "singularity-robust decay mu (lambda = lambda0 exp(-mu m))", "1",
-             start="array.sr_mu", range=Range(0.0, 1e3)),
+             start="array.sr_mu", range=DGCMG_RANGES["sr_mu"]),
     Variable("outer_gimbal_angle", "output", "vr_al", "outer gimbal angle alpha_{i} of CMG {i}",
              "rad", shape="x4"),
     Variable("inner_gimbal_angle", "output", "vr_be", "inner gimbal angle beta_{i} of CMG {i}",

@@ -22,6 +22,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 __all__ = [
+    "DGCMG_RANGES",
     "RANGES",
     "AeroParams",
     "BoundaryConditions",
@@ -30,6 +31,7 @@ __all__ = [
     "MissionData",
     "MissionDataError",
     "Range",
+    "check_scalar",
     "paper_mission",
 ]
 
@@ -83,6 +85,19 @@ RANGES: dict[str, Range] = {
     "plan_rate_factor": Range(0.0, 1.0, lo_open=True),
 }
 
+# The double-gimbal array's own parameters (zpm_models.dgcmg.DGCMGArray and the ZpmDgcmg
+# FMU, which both read this table): no MissionData field, so not in RANGES.
+DGCMG_RANGES: dict[str, Range] = {
+    "h_wheel": Range(0.0, lo_open=True),  # [Nms] each of the four wheels
+    # [rad/s]; 10 rad/s is far beyond any CMG gimbal (ISS: 0.1 rad/s)
+    "gimbal_rate_max": Range(0.0, 10.0, lo_open=True),
+    # [-] lambda = lambda0 exp(-mu m): a weight above 1 would swamp A A^T (entries ~1)
+    "sr_lambda0": Range(0.0, 1.0),
+    "sr_mu": Range(0.0, 1e3),
+    "h_max": RANGES["cmg.h_max"],  # Eq. 5-6 as in the mission
+    "hdot_max": RANGES["cmg.hdot_max"],
+}
+
 
 def _vector(name: str, value: Any, length: int = 3) -> np.ndarray:
     """A read-only finite vector; its components in ``RANGES[name]`` if listed."""
@@ -101,9 +116,9 @@ def _vector(name: str, value: Any, length: int = 3) -> np.ndarray:
     return arr
 
 
-def _scalar(name: str, value: Any) -> float:
-    """``value`` as a float in ``RANGES[name]`` (default: any finite number)."""
-    lo, hi, lo_open, hi_open = RANGES.get(name, Range())
+def _scalar(name: str, value: Any, ranges: dict[str, Range] = RANGES) -> float:
+    """``value`` as a float in ``ranges[name]`` (default: any finite number)."""
+    lo, hi, lo_open, hi_open = ranges.get(name, Range())
     if isinstance(value, bool | str):  # float("1e-3") and float(True) would pass
         raise MissionDataError(f"{name}: expected a real number (SI units, no unit text), "
                                f"got {value!r}")
@@ -118,6 +133,12 @@ def _scalar(name: str, value: Any) -> float:
         right = ")" if hi_open else "]"
         raise MissionDataError(f"{name}: must be in {left}{lo:g}, {hi:g}{right}, got {x!r}")
     return x
+
+
+def check_scalar(name: str, value: Any, ranges: dict[str, Range]) -> float:
+    """``value`` as a float in ``ranges[name]``, else :class:`MissionDataError` naming
+    ``name`` and the range (for parameters outside ``MissionData``, e.g. DGCMG_RANGES)."""
+    return _scalar(name, value, ranges)
 
 
 def _set(obj: object, name: str, value: Any) -> None:

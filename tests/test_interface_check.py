@@ -1,0 +1,89 @@
+"""What an FMU refuses at exitInitializationMode (``Interface.check``) and the double-gimbal
+array's own parameter ranges: one range each, for the library and the FMU."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from fmpy.fmi1 import FMICallException
+
+from zpm_models.dgcmg import DGCMGArray
+from zpm_models.interfaces import CMG, DGCMG, PLANT, Interface, Variable
+from zpm_models.mission import DGCMG_RANGES, MissionData, MissionDataError
+
+FMI2_DISCARD = 2
+BASE = MissionData()  # tf = 6000 s, h_max = 19524 Nms, |hf_cmg_B| = 4826 Nms
+
+
+def _values(iface: Interface, **changed: object) -> dict[str, list]:
+    """Every mapped parameter of ``iface`` at BASE's value, then ``changed``."""
+    out = {}
+    for name, scalars in ((v.name, v.split(iface.start(v, {"mission": BASE})))
+                          for v in iface if v.field is not None):
+        out[name] = scalars
+    for name, x in changed.items():
+        out[name] = list(x) if isinstance(x, list | tuple) else [x]
+    return out
+
+
+def test_unmapped_conflicts_pass_and_mapped_failures_are_each_reported():
+    # t0 past the base's tf: the plant does not map tf, so this is not its concern
+    assert PLANT.check(BASE, _values(PLANT, t0=7000.0)) == []
+    # h_max below the base's final momentum: the CMG does not map hf_cmg_B
+    assert CMG.check(BASE, _values(CMG, h_max=1000.0, h0_cmg_B=[0.0, 0.0, 500.0])) == []
+    # ... but a bad mapped field beside such a conflict is refused, every one of them
+    msgs = PLANT.check(BASE, _values(PLANT, t0=7000.0, sigma0_BO=[2.0, 0.0, 0.0],
+                                     omega0_BI_B=[5.0, 0.0, 0.0]))
+    assert [m.split(" = ")[0] for m in msgs] == ["sigma0_BO", "omega0_BI_B"], msgs
+    msgs = CMG.check(BASE, _values(CMG, h_max=1000.0, h0_cmg_B=[0.0, 0.0, 1500.0]))
+    assert len(msgs) == 1 and msgs[0].startswith("h0_cmg_B = ") and "cmg.h_max" in msgs[0]
+
+
+def test_an_unmapped_failure_checked_first_does_not_hide_a_later_mapped_one():
+    """MissionData stops at its first failure; tf > t0 is checked before |h0| <= h_max.
+    An FMU mapping t0 and h0_cmg_B, but neither tf nor h_max, must still see its h0."""
+    iface = Interface("Probe", (
+        Variable("t0", "parameter", "vr_t0", "start", "s", field="t0"),
+        Variable("h0_cmg_B", "parameter", "vr_h0", "h0", "N.m.s", shape="vec3",
+                 field="boundary.h0_cmg_B")))
+    h_big = [0.0, 0.0, 2.0 * BASE.cmg.h_max]
+    with pytest.raises(MissionDataError, match=r"^tf"):  # what MissionData alone reports
+        MissionData(t0=7000.0, tf=BASE.tf,
+                    boundary={**BASE.to_dict()["boundary"], "h0_cmg_B": h_big})
+    msgs = iface.check(BASE, {"t0": [7000.0], "h0_cmg_B": h_big})
+    assert len(msgs) == 1 and msgs[0].startswith("h0_cmg_B = "), msgs
+    assert iface.check(BASE, {"t0": [7000.0], "h0_cmg_B": [0.0, 0.0, 1.0]}) == []
+
+
+def test_dgcmg_extras_have_one_range_for_the_library_and_the_fmu():
+    extras = [v for v in DGCMG if v.causality == "parameter" and v.field is None
+              and v.kind == "Real" and v.name in DGCMG_RANGES]
+    assert {v.name for v in extras} == {"h_wheel", "gimbal_rate_max", "sr_lambda0", "sr_mu"}
+    for v in extras:
+        assert v.bounds == DGCMG_RANGES[v.name], v.name
+        lo, hi, lo_open, _ = v.bounds
+        default = getattr(DGCMGArray(), v.name)
+        assert (lo < default if lo_open else lo <= default) and default <= hi
+        # the library refuses just outside what the FMU declares, and takes the bounds
+        outside = [lo if lo_open else lo - 1e-9 * max(1.0, abs(lo))]
+        if math.isfinite(hi):
+            outside.append(hi * (1 + 1e-9))
+            DGCMGArray(**{v.name: hi})
+        if not lo_open:
+            DGCMGArray(**{v.name: lo})
+        for x in outside:
+            with pytest.raises(ValueError, match=rf"^{v.name}: must be in "):
+                DGCMGArray(**{v.name: x})
+
+
+@pytest.mark.parametrize(("name", "value"), [("gimbal_rate_max", 11.0), ("sr_lambda0", 1.5),
+                                             ("sr_mu", 2e3), ("h_wheel", -1.0)])
+def test_dgcmg_fmu_refuses_what_the_array_refuses(make_slave, name, value):
+    with pytest.raises(ValueError, match=name):
+        DGCMGArray(**{name: value})
+    s = make_slave("zpm_dgcmg").init(**{name: value})  # logged, not stored, no step
+    assert any(m.startswith(name) and repr(value) in m for m in s.errors()), s.errors()
+    with pytest.raises(FMICallException) as exc:
+        s.fmu.doStep(0.0, 0.5)
+    assert exc.value.status == FMI2_DISCARD
