@@ -73,3 +73,28 @@ def test_documented_choices_are_the_parsers(doc, command, option):
     m = re.search(rf"`zpm {command} [^`]*{option} ([\w|]+)\]", _text(doc))
     assert m, f"{doc}: no '{option} a|b|c' in a zpm {command} synopsis"
     assert m.group(1).split("|") == list(action.choices)
+
+
+def _option_default(command: str, option: str):
+    from cosim.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    return next(a for a in sub.choices[command]._actions if option in a.option_strings).default
+
+
+def test_readme_command_table_figures_are_the_code(nominal):
+    """The README's command table: the planner's iterations (the shipped nominal's
+    metadata), the planning time bound (the parser's default), the truth model's
+    integrator (SolverSettings)."""
+    from zpm_models.truth import SolverSettings
+
+    text = _text("README.md")
+    plan = re.search(r"CasADi/IPOPT: (\d+) iterations, about [\d.]+ s of CPU; "
+                     r"`--max-wall-time`, default ([\d.]+) s", text)
+    assert plan, "README: the zpm plan row moved; update this test with it"
+    assert int(plan.group(1)) == nominal.metadata["solve"]["iterations"]
+    assert float(plan.group(2)) == _option_default("plan", "--max-wall-time")
+    truth = re.search(r"one ODE, (\w+), rtol ([\de.-]+)\)", text)
+    assert truth, "README: the zpm truth row moved; update this test with it"
+    assert truth.group(1) == SolverSettings.method
+    assert float(truth.group(2)) == SolverSettings.rtol

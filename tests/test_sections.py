@@ -178,3 +178,15 @@ def test_docs_cosim_vs_truth_figures_are_what_runs(runs, truth_41):
     assert row, "docs/planner.md: the w_u = 0.1 row moved; update this test with it"
     for s, printed in zip((T, L, R), row.groups(), strict=True):
         assert within_last_digit(printed, dh[s]), (s, printed, dh[s])
+
+
+def test_readme_section43_sentence_is_what_runs(runs):
+    text = " ".join(README.read_text().split())
+    m = re.search(r"Section 4\.3 \(inertia 1\.1 J, known to the controller\): traditional "
+                  r"([\d.]+) Nms, LTAC ([\d.]+), RTAC ([\d.]+) Nms and ([\d.e-]+) deg", text)
+    assert m, "README: the Section 4.3 sentence moved; update this test with it"
+    trad, ltac, rtac, rtac_att = m.groups()
+    assert within_last_digit(trad, runs["4.3", T].metrics.h_cmg_error)
+    assert within_last_digit(ltac, runs["4.3", L].metrics.h_cmg_error)
+    assert within_last_digit(rtac, runs["4.3", R].metrics.h_cmg_error)
+    assert within_last_digit(rtac_att, runs["4.3", R].metrics.attitude_error_deg)
