@@ -89,7 +89,7 @@ def test_readme_command_table_figures_are_the_code(nominal):
     from zpm_models.truth import SolverSettings
 
     text = _text("README.md")
-    plan = re.search(r"CasADi/IPOPT: (\d+) iterations, about [\d.]+ s of CPU; "
+    plan = re.search(r"CasADi/IPOPT: (\d+) iterations, about [\d.]+ s of CPU[^;]*; "
                      r"`--max-wall-time`, default ([\d.]+) s", text)
     assert plan, "README: the zpm plan row moved; update this test with it"
     assert int(plan.group(1)) == nominal.metadata["solve"]["iterations"]
@@ -98,3 +98,104 @@ def test_readme_command_table_figures_are_the_code(nominal):
     assert truth, "README: the zpm truth row moved; update this test with it"
     assert truth.group(1) == SolverSettings.method
     assert float(truth.group(2)) == SolverSettings.rtol
+
+
+# ------------------------------------------------------------------ measured timings
+BENCH = ROOT / "docs" / "measured" / "bench_calls.json"
+_NUM = r"([\d.]+)"
+
+
+def _range_ok(printed: tuple[str, str], values: list[float]) -> bool:
+    from zpm_doc_numbers import within_last_digit
+
+    return within_last_digit(printed[0], min(values)) and within_last_digit(printed[1],
+                                                                             max(values))
+
+
+def test_call_costs_are_quoted_from_the_measured_file():
+    """docs/fmus.md, docs/interop.md, docs/conventions.md and docs/planner.md quote the CPU
+    times of single calls from docs/measured/bench_calls.json (benchmarks/bench_calls.py),
+    with its date."""
+    import json
+
+    from zpm_doc_numbers import within_last_digit
+
+    bench = json.loads(BENCH.read_text())
+    f, lib = bench["fmus"], bench["library"]
+    fmus_md = _text("docs/fmus.md")
+    assert f"bench_calls.json` on {bench['date']}" in fmus_md
+    for name in ("ZpmPlant", "ZpmEnvironment", "ZpmCmg"):
+        row = re.search(rf"\| {name} \| {_NUM} µs[^|]*\| {_NUM} µs \|", fmus_md)
+        assert row, f"docs/fmus.md: no cost row for {name}"
+        assert within_last_digit(row.group(1), f[name]["doStep_us"]), name
+        assert within_last_digit(row.group(2), f[name]["doStep_io_us"]), name
+    three = [f[n] for n in ("ZpmPlant", "ZpmEnvironment", "ZpmCmg")]
+    for label, unit, key in (("Instantiation", "ms", "instantiate_ms"),
+                             ("initialization", "ms", "reset_init_ms"),
+                             ("`fmi2GetFMUstate`", "µs", "get_state_us"),
+                             ("`fmi2SetFMUstate`", "µs", "set_state_us")):
+        m = re.search(rf"{label} {_NUM}-{_NUM} {unit}", fmus_md)
+        assert m and _range_ok(m.groups(), [x[key] for x in three]), label
+
+    interop = _text("docs/interop.md")
+    m = re.search(rf"Cost per `doStep` \(h = 0\.25 s, one RK4 sub-step\): {_NUM} us, against "
+                  rf"{_NUM} us for ZpmCmg \(with `setReal` of the inputs and `getReal` of all "
+                  rf"Real outputs: {_NUM} us against {_NUM} us\); ZpmEnvironmentC {_NUM} us "
+                  rf"against {_NUM} us for ZpmEnvironment \({_NUM} against {_NUM} us with the "
+                  rf"fmpy calls\)\. CPU times measured by `benchmarks/bench_calls\.py[^`]*` on "
+                  rf"{bench['date']}", interop)
+    assert m, "docs/interop.md: the cost sentence moved; update this test with it"
+    expect = [f["ZpmDgcmg"]["doStep_us"], f["ZpmCmg"]["doStep_us"],
+              f["ZpmDgcmg"]["doStep_io_us"], f["ZpmCmg"]["doStep_io_us"],
+              f["ZpmEnvironmentC"]["doStep_us"], f["ZpmEnvironment"]["doStep_us"],
+              f["ZpmEnvironmentC"]["doStep_io_us"], f["ZpmEnvironment"]["doStep_io_us"]]
+    for printed, value in zip(m.groups(), expect, strict=True):
+        assert within_last_digit(printed, value), (printed, value)
+
+    conv = _text("docs/conventions.md")
+    m = re.search(rf"for the forcing; {_NUM} ms, once per process\).*\(a weighted sum, {_NUM} "
+                  rf"ms\)\. The controller then pays one cubic evaluation per command \({_NUM} "
+                  rf"µs real, {_NUM} µs complex step, against {_NUM} µs for the whole "
+                  rf"`command_and_rate`; CPU times measured by `benchmarks/bench_calls\.py[^`]*`"
+                  rf" on {bench['date']}", conv)
+    assert m, "docs/conventions.md: the target cost sentence moved; update this test with it"
+    for printed, key in zip(m.groups(), ("target_basis_ms", "target_offset_ms",
+                                         "target_eval_real_us", "target_eval_complex_us",
+                                         "command_and_rate_43_us"), strict=True):
+        assert within_last_digit(printed, lib[key]), (key, printed, lib[key])
+
+    planner = _text("docs/planner.md")
+    for m in re.finditer(r"(?:float arithmetic: |`sample\(\)` \| )([\d.]+) µs of CPU", planner):
+        assert within_last_digit(m.group(1), lib["nominal_sample_us"])
+    assert len(re.findall(r"([\d.]+) µs of CPU", planner)) == 2
+
+
+# A timing figure: a duration of a computation (not of a simulated interval).
+_TIMING = re.compile(r"\d[\d.,]*\s?(?:µs|us|ms)\b|\d[\d.]*\s?s (?:of )?(?:user )?(?:CPU|wall)"
+                     r"|\btook \d|\d[\d.]*\s?min\b|\d[\d.]* s (?:per (?:step|maneuver|sample)"
+                     r"|each)|\d\.\d+x\b|[Rr]un times?\b.*\d s\b", re.S)
+_DATE = re.compile(r"20\d\d-\d\d-\d\d")
+_COMMAND = re.compile(r"`[^`]*(?:bench_\w+\.py|zpm \w+|pytest|tests/[\w/]+\.py)[^`]*`")
+DOCS = ["README.md", *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "docs").glob("*.md"))]
+
+
+def _blocks(name: str) -> list[str]:
+    text = re.sub(r"```.*?```", "", (ROOT / name).read_text(), flags=re.S)
+    return [b for b in re.split(r"\n\s*\n", text) if b.strip()]
+
+
+@pytest.mark.parametrize("name", DOCS)
+def test_every_timing_figure_names_its_command_and_date(name):
+    """Timings cannot be asserted, so each paragraph or table that states one says how it
+    was measured and when: a command (`benchmarks/...`, `zpm ...`, a test) and a date, in
+    the block itself, in one of the two blocks before it (a table's caption) or in the block
+    after it."""
+    blocks = _blocks(name)
+    bad = []
+    for k, b in enumerate(blocks):
+        if not _TIMING.search(b):
+            continue
+        near = " ".join(blocks[max(0, k - 2):k + 2])
+        if not (_DATE.search(near) and _COMMAND.search(near)):
+            bad.append(" ".join(b.split())[:120])
+    assert not bad, f"{name}: timing figures without command and date: {bad}"
