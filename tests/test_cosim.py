@@ -3,6 +3,7 @@
 import copy
 import ctypes
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -73,6 +74,26 @@ def test_results_converge_as_the_step_shrinks(truth_41, nominal, fmu_dir):
            for h in (STEP / 2, STEP / 4)]
     order = np.log2(err[0] / err[1])
     assert order > 1.7, err  # about second order, not the first of a ZOH
+    _docs_quote_the_rtac_errors(err[0], err[1])
+
+
+def _docs_quote_the_rtac_errors(err_half: float, err_quarter: float) -> None:
+    """docs/fmus.md (accuracy table, RTAC at h = 0.5 s) and docs/interop.md (our master's
+    row: 0.5 s, and 0.25 s) quote these two errors."""
+    import re
+
+    from zpm_doc_numbers import within_last_digit
+
+    docs = Path(__file__).resolve().parents[1] / "docs"
+    fmus = re.search(r"^\| 0\.5 s \| [\d.]+ Nms \| [\d.]+ Nms \| ([\d.]+) Nms \|$",
+                     (docs / "fmus.md").read_text(), flags=re.M)
+    assert fmus, "docs/fmus.md: the accuracy table moved; update this test with it"
+    assert within_last_digit(fmus.group(1), err_half), (fmus.group(1), err_half)
+    ours = re.search(r"^\| our master \| RTAC \| 6000 s \| [^|]+ \| ([\d.]+) / [^(]+\(0\.25 s: "
+                     r"≈ ([\d.]+)\) \|$", (docs / "interop.md").read_text(), flags=re.M)
+    assert ours, "docs/interop.md: our master's row moved; update this test with it"
+    assert within_last_digit(ours.group(1), err_half), (ours.group(1), err_half)
+    assert within_last_digit(ours.group(2), err_quarter), (ours.group(2), err_quarter)
 
 
 def test_communication_points_on_an_integer_grid(cosim_41):

@@ -178,6 +178,12 @@ def test_docs_cosim_vs_truth_figures_are_what_runs(runs, truth_41):
     assert row, "docs/planner.md: the w_u = 0.1 row moved; update this test with it"
     for s, printed in zip((T, L, R), row.groups(), strict=True):
         assert within_last_digit(printed, dh[s]), (s, printed, dh[s])
+    fmus = (Path(__file__).resolve().parents[1] / "docs" / "fmus.md").read_text()
+    row = re.search(r"^\| 1 s \| ([\d.]+) Nms \| ([\d.]+) Nms \| ([\d.]+) Nms \|$", fmus,
+                    flags=re.M)
+    assert row, "docs/fmus.md: the accuracy table moved; update this test with it"
+    for s, printed in zip((T, L, R), row.groups(), strict=True):
+        assert within_last_digit(printed, dh[s]), (s, printed, dh[s])
 
 
 def test_readme_section43_sentence_is_what_runs(runs):
