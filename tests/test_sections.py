@@ -196,3 +196,32 @@ def test_readme_section43_sentence_is_what_runs(runs):
     assert within_last_digit(ltac, runs["4.3", L].metrics.h_cmg_error)
     assert within_last_digit(rtac, runs["4.3", R].metrics.h_cmg_error)
     assert within_last_digit(rtac_att, runs["4.3", R].metrics.attitude_error_deg)
+
+
+def test_readme_paper_values_are_the_scenario_files():
+    """The paper's numbers the README prints beside ours (Table 2 in brackets, the Section
+    4.2 and 4.3 sentences) are those of scenarios/4.1-4.3.toml."""
+    text = " ".join(README.read_text().split())
+    names = {"Traditional tracking": T, "Robust tracking, LTAC": L, "Robust tracking, RTAC": R}
+    rows = 0
+    for line in README.read_text().splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if cells and cells[0] in names and len(cells) == 5:
+            rows += 1
+            for metric, cell in zip(TERMINAL_METRIC_NAMES, cells[1:], strict=True):
+                paper = cell.split("(")[1].rstrip(")")
+                value = load_scenario("4.1").paper_value(names[cells[0]], metric)
+                assert within_last_digit(paper, value), (cells[0], metric, paper, value)
+    assert rows == 3
+    sc42, sc43 = load_scenario("4.2"), load_scenario("4.3")
+    m = re.search(r"RTAC ends [\d.]+ deg and [\d.]+ Nms off \(paper ([\d.]+) deg, ([\d.]+) Nms\)",
+                  text)
+    assert m, "README: the Section 4.2 sentence moved; update this test with it"
+    assert within_last_digit(m.group(1), sc42.paper_value(R, "attitude_error_deg"))
+    assert within_last_digit(m.group(2), sc42.paper_value(R, "h_cmg_error"))
+    m = re.search(r"\(paper ([\d.]+), ([\d.]+), ([\d.]+) Nms and ([\d.e-]+) deg\)", text)
+    assert m, "README: the Section 4.3 sentence moved; update this test with it"
+    for printed, (s, metric) in zip(m.groups(), ((T, "h_cmg_error"), (L, "h_cmg_error"),
+                                                 (R, "h_cmg_error"),
+                                                 (R, "attitude_error_deg")), strict=True):
+        assert within_last_digit(printed, sc43.paper_value(s, metric)), (s, metric, printed)
