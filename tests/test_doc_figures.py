@@ -199,3 +199,27 @@ def test_every_timing_figure_names_its_command_and_date(name):
         if not (_DATE.search(near) and _COMMAND.search(near)):
             bad.append(" ".join(b.split())[:120])
     assert not bad, f"{name}: timing figures without command and date: {bad}"
+
+
+def test_planner_settings_in_the_doc_are_the_defaults(nominal):
+    """docs/planner.md's objective weights, mesh and IPOPT tolerances are PlannerSettings'
+    defaults (and the shipped file's), and its h_c(tf) sentence quotes the metadata."""
+    from zpm_models.planner import PlannerSettings
+
+    st = PlannerSettings()
+    doc = _text("docs/planner.md")
+    checks = [(r"`w_p = ([\d.]+)` makes the solution unique", st.peak_integral_weight),
+              (r"`\+ w_u ∫ [^`]*`, `w_u = ([\d.]+)`", st.control_weight),
+              (r"Radau IIA collocation of degree (\d+)", st.degree),
+              (r"uniform ([\d.]+) s intervals over the first and last", st.end_interval),
+              (r"over the first and last ([\d.]+) s, where the rate limit", st.end_window),
+              (r"\* (\d+) intervals in between", st.n_intervals),
+              (r"\(`a = ([\d.]+)`\)", st.end_clustering),
+              (r"IPOPT options are fixed \(`tol = ([\de.-]+)`", st.tol)]
+    for pattern, value in checks:
+        m = re.search(pattern, doc)
+        assert m, f"docs/planner.md: {pattern!r} moved; update this test with it"
+        assert float(m.group(1)) == value, (pattern, m.group(1), value)
+    hf = re.search(r"`h̃_c\(tf\)` lands within ([\d.]+)·10⁻⁴ Nms of Table 1", doc)
+    assert hf and abs(float(hf.group(1)) * 1e-4 - nominal.metadata["summary"]["hf_error"]) \
+        <= 0.1e-4
