@@ -223,3 +223,28 @@ def test_planner_settings_in_the_doc_are_the_defaults(nominal):
     hf = re.search(r"`h̃_c\(tf\)` lands within ([\d.]+)·10⁻⁴ Nms of Table 1", doc)
     assert hf and abs(float(hf.group(1)) * 1e-4 - nominal.metadata["summary"]["hf_error"]) \
         <= 0.1e-4
+
+
+def test_step_bounds_in_the_doc_are_the_derived_ones():
+    """docs/reliability.md's two communication-step bounds of the tracking loop are what
+    cosim.step_check derives from the Section 4 gains."""
+    from zpm_doc_numbers import within_last_digit
+
+    from cosim.step_check import POLE_TOLERANCE, _pole_error, tracking_step_limits
+    from zpm_models.mission import paper_mission
+
+    g = paper_mission().gains
+    lim = tracking_step_limits(g.omega_n, g.zeta)
+    doc = _text("docs/reliability.md")
+    m = re.search(r"\*\*stable\*\* = ([\d.]+) s for `omega_n = ([\d.]+)`, `zeta = ([\d.]+)` "
+                  r"\(`omega_n h = ([\d.]+)`\)", doc)
+    assert m, "docs/reliability.md: the stable bound moved; update this test with it"
+    assert (float(m.group(2)), float(m.group(3))) == (g.omega_n, g.zeta)
+    assert within_last_digit(m.group(1), lim.stable)
+    assert within_last_digit(m.group(4), g.omega_n * lim.stable)
+    m = re.search(r"\*\*accurate\*\* = ([\d.]+) s: .* within (\d+) % \(`POLE_TOLERANCE`\).* "
+                  r"about linearly, ([\d.]+) % at 1 s", doc)
+    assert m, "docs/reliability.md: the accurate bound moved; update this test with it"
+    assert within_last_digit(m.group(1), lim.accurate)
+    assert float(m.group(2)) == 100 * POLE_TOLERANCE
+    assert within_last_digit(m.group(3), 100 * _pole_error(1.0, g.omega_n, g.zeta))

@@ -225,3 +225,17 @@ def test_readme_paper_values_are_the_scenario_files():
                                                  (R, "h_cmg_error"),
                                                  (R, "attitude_error_deg")), strict=True):
         assert within_last_digit(printed, sc43.paper_value(s, metric)), (s, metric, printed)
+
+
+def test_reliability_step_table_row_at_1s_is_what_runs(runs):
+    """docs/reliability.md's step table, its h = 1 s row (the rows of coarser steps are
+    dated measurements), against the fresh Section 4.1 runs."""
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "reliability.md").read_text()
+    m = re.search(r"^\| 1 \| ([\d.e-]+) / ([\d.]+) \| ([\d.]+) \| ([\d.e-]+) / ([\d.]+) \|$", doc,
+                  flags=re.M)
+    assert m, "docs/reliability.md: the step table moved; update this test with it"
+    expect = (runs["4.1", T].metrics.attitude_error_deg, runs["4.1", T].metrics.h_cmg_error,
+              runs["4.1", L].metrics.h_cmg_error, runs["4.1", R].metrics.attitude_error_deg,
+              runs["4.1", R].metrics.h_cmg_error)
+    for printed, value in zip(m.groups(), expect, strict=True):
+        assert within_last_digit(printed, value), (printed, value)
