@@ -239,3 +239,41 @@ def test_reliability_step_table_row_at_1s_is_what_runs(runs):
               runs["4.1", R].metrics.h_cmg_error)
     for printed, value in zip(m.groups(), expect, strict=True):
         assert within_last_digit(printed, value), (printed, value)
+
+
+_SUPERSCRIPT = "⁰¹²³⁴⁵⁶⁷⁸⁹"
+
+
+def test_conventions_section43_table_is_what_runs(runs, truth_43):
+    """docs/conventions.md, "Section 4.3: the momentum target": the truth-model and the
+    co-simulation rows against fresh runs, the paper's row against scenarios/4.3.toml."""
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "conventions.md").read_text()
+
+    def row(label: str) -> tuple[str, ...]:
+        m = re.search(rf"^\| {re.escape(label)} \| ([\d.]+) \| ([\d.]+) \| ([\d.]+) "
+                      r"\(([\d.]+)·10⁻([⁰¹²³⁴⁵⁶⁷⁸⁹]) deg\) \|$", doc, flags=re.M)
+        assert m, f"docs/conventions.md: the {label!r} row moved; update this test with it"
+        return m.groups()
+
+    def check(printed: tuple[str, ...], metrics: dict) -> None:
+        att = f"{printed[3]}e-{_SUPERSCRIPT.index(printed[4])}"
+        for p, v in zip((*printed[:3], att), (metrics[T].h_cmg_error, metrics[L].h_cmg_error,
+                                               metrics[R].h_cmg_error,
+                                               metrics[R].attitude_error_deg), strict=True):
+            assert within_last_digit(p, v), (p, v)
+
+    cosim = {s: runs["4.3", s].metrics for s in Strategy}
+    check(row("`\\|h_c error\\|` co-simulation, h = 1 s [Nms]"), cosim)
+    # traditional tracking: the closed form of the test above, which the truth model meets
+    truth = {T: runs["4.3", T].metrics, L: truth_43[L].metrics, R: truth_43[R].metrics}
+    check(row("`\\|h_c error\\|` truth model [Nms]"), truth)
+    sc = load_scenario("4.3")
+    paper = re.search(r"^\| paper \[Nms\] \| ([\d.]+) \| ([\d.]+) \| ([\d.]+) \(([\d.]+)·10⁻"
+                      r"([⁰¹²³⁴⁵⁶⁷⁸⁹]) deg\) \|$", doc, flags=re.M)
+    assert paper
+    values = (sc.paper_value(T, "h_cmg_error"), sc.paper_value(L, "h_cmg_error"),
+              sc.paper_value(R, "h_cmg_error"), sc.paper_value(R, "attitude_error_deg"))
+    printed = (*paper.groups()[:3],
+               f"{paper.group(4)}e-{_SUPERSCRIPT.index(paper.group(5))}")
+    for p, v in zip(printed, values, strict=True):
+        assert within_last_digit(p, v), (p, v)

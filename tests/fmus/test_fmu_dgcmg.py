@@ -161,3 +161,23 @@ def test_section_4_1_nominal_command_through_both_cmg_models(make_slave):
     assert d_models < 0.05
     assert np.abs(err_dg).max() < 1e-4
     assert m.min() > 0.5  # measured 1.24: never near a singularity
+    _docs_quote_the_open_loop_figures(d_nom, d_models, np.abs(err_dg).max(), m.min(), m.max())
+
+
+def _docs_quote_the_open_loop_figures(d_nom, d_models, err, m_min, m_max) -> None:
+    """docs/interop.md's open-loop bullet: bounds ("below X", "within X") hold and are tight
+    (the value above X / 2), the interval of m is printed to its last digit."""
+    import re
+    from pathlib import Path
+
+    from zpm_doc_numbers import within_last_digit
+
+    doc = Path(__file__).resolve().parents[2] / "docs" / "interop.md"
+    text = " ".join(doc.read_text().split())
+    f = re.search(r"The singularity measure stays in \[([\d.]+), ([\d.]+)\], the torque error "
+                  r"below ([\d.e-]+) Nm, and `h_cmg_B` within ([\d.e-]+) Nms of ZpmCmg's \(which "
+                  r"is itself within ([\d.]+) Nms of the plan's", text)
+    assert f, "docs/interop.md: the open-loop bullet moved; update this test with it"
+    assert within_last_digit(f.group(1), m_min) and within_last_digit(f.group(2), m_max)
+    for bound, value in ((f.group(3), err), (f.group(4), d_models), (f.group(5), d_nom)):
+        assert float(bound) / 2 < value <= float(bound), (bound, value)
