@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -248,3 +249,62 @@ def test_step_bounds_in_the_doc_are_the_derived_ones():
     assert within_last_digit(m.group(1), lim.accurate)
     assert float(m.group(2)) == 100 * POLE_TOLERANCE
     assert within_last_digit(m.group(3), 100 * _pole_error(1.0, g.omega_n, g.zeta))
+
+
+def test_campaign_doc_facts_are_the_scenarios_and_the_code():
+    """docs/campaigns.md's dispersion table is scenarios/table3-5.toml; its store and engine
+    constants are the code's."""
+    import tomllib
+
+    from cosim.campaign.engine import MAX_LOST_PER_CALL
+    from cosim.campaign.store import LEASE_TTL, SCHEMA_VERSION
+    from cosim.scenario import MAX_SAMPLES
+
+    doc = _text("docs/campaigns.md")
+    sc = {t: tomllib.loads((ROOT / "scenarios" / f"{t}.toml").read_text())
+          for t in ("table3", "table4", "table5")}
+    d3, d5 = sc["table3"]["dispersion"], sc["table5"]["dispersion"]
+    row3 = re.search(r"\| 3 \| ([\d.]+)° about a random axis \| ([\d.]+) n, random direction \| "
+                     r"([\d.]+) Nms, random direction \|", doc)
+    assert row3 and [float(x) for x in row3.groups()] == [
+        d3["attitude_error_deg"], d3["omega_error_n"], d3["h_cmg_error"]]
+    assert sc["table4"]["dispersion"] | {"seed": 3} == d3 | {"seed": 3}  # "same"
+    row4 = re.search(r"\| 4 \| same \| same \| same \| Eq\. 33 disturbance, `v_d = \[([\d., ]+)\]` "
+                     r"Nm \|", doc)
+    assert row4 and [float(x) for x in row4.group(1).split(",")] == \
+        sc["table4"]["plant"]["disturbance_v_d_B"] == sc["table5"]["plant"]["disturbance_v_d_B"]
+    row5 = re.search(r"\| 5 \| ([\d.]+)° \| ([\d.]+) n \| ([\d.]+) Nms \| Eq\. 33 as in 4; "
+                     r"principal moments uniform in (\d+)-(\d+) %", doc)
+    assert row5 and [float(x) for x in row5.groups()] == [
+        d5["attitude_error_deg"], d5["omega_error_n"], d5["h_cmg_error"],
+        100 * d5["principal_moment_scale"][0], 100 * d5["principal_moment_scale"][1]]
+    samples = re.search(r"`--samples` and `--seed` override the file's `dispersion\.samples` "
+                        r"\((\d+)\)", doc)
+    assert samples and all(int(samples.group(1)) == s["dispersion"]["samples"]
+                           for s in sc.values())
+    assert f"`MAX_LOST_PER_CALL` ({MAX_LOST_PER_CALL})" in doc
+    assert f"`LEASE_TTL` ({LEASE_TTL:g} s)" in doc
+    assert f"Schema version {SCHEMA_VERSION};" in doc
+    m = re.search(r"at most `MAX_SAMPLES` = 10\^(\d+) per strategy", doc)
+    assert m and 10 ** int(m.group(1)) == MAX_SAMPLES
+
+
+def test_mission_doc_facts_are_the_mission_files():
+    """docs/missions.md's three-CMG station and docs/conventions.md's orbit radius are what
+    the mission files and MissionData give."""
+    from zpm_doc_numbers import within_last_digit
+
+    from zpm_models.mission import MissionData, paper_mission
+
+    three = MissionData.load(ROOT / "scenarios" / "missions" / "three_cmg.toml")
+    paper = paper_mission()
+    doc = _text("docs/missions.md")
+    m = re.search(r"h_max = ([\d.]+) Nms, hdot_max = ([\d.]+) x ([\d.]+) = ([\d.]+) Nm", doc)
+    assert m, "docs/missions.md: the three-CMG line moved; update this test with it"
+    assert float(m.group(1)) == three.cmg.h_max and float(m.group(4)) == three.cmg.hdot_max
+    assert float(m.group(3)) == paper.cmg.hdot_max
+    assert within_last_digit(m.group(4), float(m.group(2)) * paper.cmg.hdot_max)
+    assert within_last_digit(m.group(1), 0.75 * paper.cmg.h_max)
+    np.testing.assert_allclose(three.inertia_B, 0.75 * paper.inertia_B, rtol=1e-12)
+    r = re.search(r"`r = \(μ/n²\)\^\(1/3\)` = ([\d.]+) km", _text("docs/conventions.md"))
+    assert r and within_last_digit(r.group(1), paper.orbit_radius / 1e3)
