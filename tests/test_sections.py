@@ -178,3 +178,102 @@ def test_docs_cosim_vs_truth_figures_are_what_runs(runs, truth_41):
     assert row, "docs/planner.md: the w_u = 0.1 row moved; update this test with it"
     for s, printed in zip((T, L, R), row.groups(), strict=True):
         assert within_last_digit(printed, dh[s]), (s, printed, dh[s])
+    fmus = (Path(__file__).resolve().parents[1] / "docs" / "fmus.md").read_text()
+    row = re.search(r"^\| 1 s \| ([\d.]+) Nms \| ([\d.]+) Nms \| ([\d.]+) Nms \|$", fmus,
+                    flags=re.M)
+    assert row, "docs/fmus.md: the accuracy table moved; update this test with it"
+    for s, printed in zip((T, L, R), row.groups(), strict=True):
+        assert within_last_digit(printed, dh[s]), (s, printed, dh[s])
+
+
+def test_readme_section43_sentence_is_what_runs(runs):
+    text = " ".join(README.read_text().split())
+    m = re.search(r"Section 4\.3 \(inertia 1\.1 J, known to the controller\): traditional "
+                  r"([\d.]+) Nms, LTAC ([\d.]+), RTAC ([\d.]+) Nms and ([\d.e-]+) deg", text)
+    assert m, "README: the Section 4.3 sentence moved; update this test with it"
+    trad, ltac, rtac, rtac_att = m.groups()
+    assert within_last_digit(trad, runs["4.3", T].metrics.h_cmg_error)
+    assert within_last_digit(ltac, runs["4.3", L].metrics.h_cmg_error)
+    assert within_last_digit(rtac, runs["4.3", R].metrics.h_cmg_error)
+    assert within_last_digit(rtac_att, runs["4.3", R].metrics.attitude_error_deg)
+
+
+def test_readme_paper_values_are_the_scenario_files():
+    """The paper's numbers the README prints beside ours (Table 2 in brackets, the Section
+    4.2 and 4.3 sentences) are those of scenarios/4.1-4.3.toml."""
+    text = " ".join(README.read_text().split())
+    names = {"Traditional tracking": T, "Robust tracking, LTAC": L, "Robust tracking, RTAC": R}
+    rows = 0
+    for line in README.read_text().splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if cells and cells[0] in names and len(cells) == 5:
+            rows += 1
+            for metric, cell in zip(TERMINAL_METRIC_NAMES, cells[1:], strict=True):
+                paper = cell.split("(")[1].rstrip(")")
+                value = load_scenario("4.1").paper_value(names[cells[0]], metric)
+                assert within_last_digit(paper, value), (cells[0], metric, paper, value)
+    assert rows == 3
+    sc42, sc43 = load_scenario("4.2"), load_scenario("4.3")
+    m = re.search(r"RTAC ends [\d.]+ deg and [\d.]+ Nms off \(paper ([\d.]+) deg, ([\d.]+) Nms\)",
+                  text)
+    assert m, "README: the Section 4.2 sentence moved; update this test with it"
+    assert within_last_digit(m.group(1), sc42.paper_value(R, "attitude_error_deg"))
+    assert within_last_digit(m.group(2), sc42.paper_value(R, "h_cmg_error"))
+    m = re.search(r"\(paper ([\d.]+), ([\d.]+), ([\d.]+) Nms and ([\d.e-]+) deg\)", text)
+    assert m, "README: the Section 4.3 sentence moved; update this test with it"
+    for printed, (s, metric) in zip(m.groups(), ((T, "h_cmg_error"), (L, "h_cmg_error"),
+                                                 (R, "h_cmg_error"),
+                                                 (R, "attitude_error_deg")), strict=True):
+        assert within_last_digit(printed, sc43.paper_value(s, metric)), (s, metric, printed)
+
+
+def test_reliability_step_table_row_at_1s_is_what_runs(runs):
+    """docs/reliability.md's step table, its h = 1 s row (the rows of coarser steps are
+    dated measurements), against the fresh Section 4.1 runs."""
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "reliability.md").read_text()
+    m = re.search(r"^\| 1 \| ([\d.e-]+) / ([\d.]+) \| ([\d.]+) \| ([\d.e-]+) / ([\d.]+) \|$", doc,
+                  flags=re.M)
+    assert m, "docs/reliability.md: the step table moved; update this test with it"
+    expect = (runs["4.1", T].metrics.attitude_error_deg, runs["4.1", T].metrics.h_cmg_error,
+              runs["4.1", L].metrics.h_cmg_error, runs["4.1", R].metrics.attitude_error_deg,
+              runs["4.1", R].metrics.h_cmg_error)
+    for printed, value in zip(m.groups(), expect, strict=True):
+        assert within_last_digit(printed, value), (printed, value)
+
+
+_SUPERSCRIPT = "⁰¹²³⁴⁵⁶⁷⁸⁹"
+
+
+def test_conventions_section43_table_is_what_runs(runs, truth_43):
+    """docs/conventions.md, "Section 4.3: the momentum target": the truth-model and the
+    co-simulation rows against fresh runs, the paper's row against scenarios/4.3.toml."""
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "conventions.md").read_text()
+
+    def row(label: str) -> tuple[str, ...]:
+        m = re.search(rf"^\| {re.escape(label)} \| ([\d.]+) \| ([\d.]+) \| ([\d.]+) "
+                      r"\(([\d.]+)·10⁻([⁰¹²³⁴⁵⁶⁷⁸⁹]) deg\) \|$", doc, flags=re.M)
+        assert m, f"docs/conventions.md: the {label!r} row moved; update this test with it"
+        return m.groups()
+
+    def check(printed: tuple[str, ...], metrics: dict) -> None:
+        att = f"{printed[3]}e-{_SUPERSCRIPT.index(printed[4])}"
+        for p, v in zip((*printed[:3], att), (metrics[T].h_cmg_error, metrics[L].h_cmg_error,
+                                               metrics[R].h_cmg_error,
+                                               metrics[R].attitude_error_deg), strict=True):
+            assert within_last_digit(p, v), (p, v)
+
+    cosim = {s: runs["4.3", s].metrics for s in Strategy}
+    check(row("`\\|h_c error\\|` co-simulation, h = 1 s [Nms]"), cosim)
+    # traditional tracking: the closed form of the test above, which the truth model meets
+    truth = {T: runs["4.3", T].metrics, L: truth_43[L].metrics, R: truth_43[R].metrics}
+    check(row("`\\|h_c error\\|` truth model [Nms]"), truth)
+    sc = load_scenario("4.3")
+    paper = re.search(r"^\| paper \[Nms\] \| ([\d.]+) \| ([\d.]+) \| ([\d.]+) \(([\d.]+)·10⁻"
+                      r"([⁰¹²³⁴⁵⁶⁷⁸⁹]) deg\) \|$", doc, flags=re.M)
+    assert paper
+    values = (sc.paper_value(T, "h_cmg_error"), sc.paper_value(L, "h_cmg_error"),
+              sc.paper_value(R, "h_cmg_error"), sc.paper_value(R, "attitude_error_deg"))
+    printed = (*paper.groups()[:3],
+               f"{paper.group(4)}e-{_SUPERSCRIPT.index(paper.group(5))}")
+    for p, v in zip(printed, values, strict=True):
+        assert within_last_digit(p, v), (p, v)
