@@ -38,8 +38,8 @@ import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from cosim.c_fmu import build_c_fmu
-from cosim.fmu_build import FMUS_DIR, build_all
+from cosim.cgen.build import build_c
+from cosim.fmu_build import build_all
 
 H = 0.25  # [s] communication step of the call figures
 FMUS = ("ZpmPlant", "ZpmEnvironment", "ZpmCmg", "ZpmDgcmg", "ZpmEnvironmentC")
@@ -148,7 +148,8 @@ def main() -> None:
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         built = {p.stem: p for p in build_all(dest=Path(tmp)).values()}
-        built["ZpmEnvironmentC"] = build_c_fmu(FMUS_DIR / "zpm_environment_c", Path(tmp))
+        built["ZpmEnvironmentC"] = build_c(Path(tmp), ["zpm_environment"], validate=False)[
+            "zpm_environment"]
         fmus = {name: fmu_calls(built[name], args.repeat) for name in FMUS}
     lib = library_calls(args.repeat)
     for name, figs in fmus.items():
