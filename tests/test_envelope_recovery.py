@@ -1,0 +1,70 @@
+"""Table 5 under RTAC and the CMG momentum envelope (Sec. 3.3, Sec. 4; docs/conventions.md,
+"Table 5: two RTAC samples").
+
+The paper: saturation "occurs sometimes", and "as long as the error in the total angular
+momentum vanishes, Proposition 1 guarantees that ... the CMGs momentum saturation will be
+gotten rid of ultimately". On the truth model most large Table 5 draws ride the envelope
+after the initial adjustment step and leave it; the draws that are lost are lost to the
+envelope alone, not to the target or the adjusting law. Slow: each run integrates 6000 s.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from cosim.scenario import load_scenario
+from zpm_models.truth import simulate_truth
+
+
+def _run(index: int, h_max: float | None = None):
+    sc = load_scenario("table5")
+    if h_max is not None:
+        m = sc.mission
+        sc = dataclasses.replace(sc, mission=dataclasses.replace(
+            m, cmg=dataclasses.replace(m.cmg, h_max=h_max)))
+    case, _ = sc.sample_case("rtac", index)
+    return sc, simulate_truth(case, sc.nominal())
+
+
+@pytest.mark.slow
+def test_rtac_rides_the_envelope_then_leaves_it_and_reaches_the_terminal_state():
+    """Sample 41 (|delta_H^o(t0)| 5225 Nms, delta_sigma(t0) 23.6 deg) reaches h_max within
+    100 s, slides on it for about a quarter of the maneuver, leaves it for good (the
+    command turns inward, Eq. 5 then no longer acts) and ends as the unsaturated samples
+    do (measured 30.6 Nms, 0.023 deg; paper average 38.4 Nms)."""
+    sc, r = _run(41)
+    h_max = sc.mission.cmg.h_max
+    env = r.series["envelope_active"]
+    h = np.linalg.norm(r.series["h_cmg_B"], axis=1)
+    assert h.max() <= h_max * (1 + 1e-9)
+    assert r.t[np.argmax(env)] <= 100.0
+    assert env.mean() > 0.15
+    last_on = r.t[np.flatnonzero(env)[-1]]
+    assert last_on < 0.5 * sc.mission.tf, last_on
+    # off the envelope the momentum error decays again: far below the initial 5225 Nms
+    dH = np.linalg.norm(r.series["delta_H_O"], axis=1)
+    assert dH[-1] < 0.02 * dH[0], (dH[0], dH[-1])
+    assert r.metrics.h_cmg_error < 2 * 38.4
+    assert r.metrics.attitude_error_deg < 0.1
+
+
+@pytest.mark.slow
+def test_a_lost_sample_is_lost_to_the_envelope_alone():
+    """Sample 50 (delta_sigma(t0) 23.6 deg) with the envelope rides h_max from t = 70 s to
+    tf and is lost (measured 157 deg). Without it the same guidance ends at the terminal
+    state (measured 31 Nms, 0.02 deg), after a transient that asks for more than twice
+    h_max (measured 44 873 Nms): the target and the adjusting law are right for this
+    inertia, and no nominal margin (ours rides 11 331 of 19 524 Nms) could hold the
+    transient inside the envelope."""
+    sc, lost = _run(50)
+    h_max = sc.mission.cmg.h_max
+    assert lost.series["envelope_active"][10:].all()  # from t = 100 s to tf
+    assert lost.metrics.attitude_error_deg > 30.0
+    _, free = _run(50, h_max=1e9)
+    assert not free.series["envelope_active"].any()
+    assert np.linalg.norm(free.series["h_cmg_B"], axis=1).max() > 2 * h_max
+    assert free.metrics.h_cmg_error < 50.0
+    assert free.metrics.attitude_error_deg < 0.1
