@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from cosim.scenario import load_scenario
+from zpm_models.guidance import GuidanceController
 from zpm_models.truth import simulate_truth
 
 
@@ -68,3 +69,29 @@ def test_a_lost_sample_is_lost_to_the_envelope_alone():
     assert np.linalg.norm(free.series["h_cmg_B"], axis=1).max() > 2 * h_max
     assert free.metrics.h_cmg_error < 50.0
     assert free.metrics.attitude_error_deg < 0.1
+
+
+def _initial_step_deg(table: str) -> np.ndarray:
+    """Principal angle of the first adjustment delta_sigma(t0) = -k_a C^T R delta_H^o(t0)
+    (Eq. 18) of every draw of a campaign, under RTAC."""
+    sc = load_scenario(table)
+    nom, m = sc.nominal(), sc.mission
+    out = []
+    for i in range(sc.dispersion.samples):
+        case, _ = sc.sample_case("rtac", i)
+        x = case.initial_state(nom)
+        g = GuidanceController.from_mission(m, nom, "rtac", J_ctrl=case.J_ctrl)
+        ds = g.command(m.t0, x[0:3], x[3:6], x[6:9]).adjusted.delta_sigma
+        out.append(np.degrees(4.0 * np.arctan(np.linalg.norm(ds))))
+    return np.array(out)
+
+
+def test_the_inertia_draw_puts_table5_initial_steps_where_losses_start():
+    """RTAC losses concentrate at initial steps beyond about 29 deg (truth runs of 1000
+    draws, docs/conventions.md "Table 5: two RTAC samples"). Tables 3-4 (no inertia
+    dispersion) stay below (measured maxima 28.4 and 29.8 deg) and lose no sample; Table 5's
+    inertia part of delta_H^o(t0) carries its tail beyond (sample 43: 35.2 deg, lost)."""
+    steps = {t: _initial_step_deg(t) for t in ("table3", "table4", "table5")}
+    assert steps["table3"].max() < 30.0 and steps["table4"].max() < 30.0
+    assert int(np.argmax(steps["table5"])) == 43
+    assert steps["table5"].max() > 33.0
