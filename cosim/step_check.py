@@ -25,14 +25,18 @@ from __future__ import annotations
 import cmath
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from zpm_models.mission import MissionData
 
 # [s] meets 1 Nms / 1e-3 deg against the truth model (tests/test_cosim.py)
 DEFAULT_STEP = 1.0
 
-__all__ = ["MAX_COMM_STEPS", "POLE_TOLERANCE", "StepLimits", "check_step",
-           "tracking_step_limits"]
+__all__ = ["MAX_COMM_STEPS", "POLE_TOLERANCE", "StepLimits", "check_mission_step",
+           "check_step", "tracking_step_limits"]
 
 #: Relative error of the sampled loop's dominant pole that the accuracy bound allows.
 POLE_TOLERANCE = 0.02
@@ -122,3 +126,10 @@ def check_step(step: float, horizon: float, omega_n: float, zeta: float,
                 f"{lim.stable:.3g} s): expect degraded tracking, the robust strategies "
                 f"first")
     return None
+
+
+def check_mission_step(step: float, mission: MissionData, option: str = "--step") -> str | None:
+    """:func:`check_step` against a mission's horizon and tracking gains ``omega_n``,
+    ``zeta`` (Eq. 32): a scenario's, with its ``[gains]``, not the paper's."""
+    return check_step(step, mission.tf - mission.t0, mission.gains.omega_n, mission.gains.zeta,
+                      option=option)

@@ -149,6 +149,12 @@ class CampaignSpec:
             raise CampaignError(f"strategy: {bad} not in the scenario's strategies {allowed}")
         chosen = list(dict.fromkeys(chosen))
         opts = check_engine_options(engine, engine_options)
+        check = getattr(resolve_runner(engine), "check_scenario", None)
+        if callable(check):  # e.g. the cosim engine's step against the scenario's gains
+            try:
+                check(sc, **opts)
+            except ValueError as exc:
+                raise CampaignError(f"engine_option: {exc} (scenario {sc.source})") from None
         return cls(scenario=sc.name, scenario_source=sc.source,
                    scenario_text=Path(sc.source).read_text(), title=sc.title, samples=n,
                    seed=s, strategies=tuple(chosen), engine=engine, engine_options=opts)

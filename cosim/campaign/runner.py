@@ -65,7 +65,10 @@ class Runner(Protocol):
 
     Optionally the class has ``prepare(**options)`` (a classmethod or staticmethod), called
     once in the campaign's main process before any worker starts: the place for work that
-    workers must not race for, such as building the FMUs into a shared folder.
+    workers must not race for, such as building the FMUs into a shared folder. And
+    optionally ``check_scenario(scenario, **options)``, called by
+    :meth:`~cosim.campaign.engine.CampaignSpec.from_scenario`: raise ``ValueError`` if the
+    options do not suit the scenario (the cosim engine's step against its gains).
 
     Attributes
     ----------
