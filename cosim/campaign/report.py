@@ -6,6 +6,9 @@
 * Figures 2-12 of Section 4 (sigma components, ``||h_c||``, ``||h_c - h~_c||``,
   ``||delta H^o||`` for the three strategies) from single-run time series, plus a
   distribution plot per campaign.
+* The single runs are the paper's scenarios 4.1-4.3 by default; any other single-run
+  scenario (another mission, its own nominal, docs/missions.md) gets the same table and the
+  figures of :data:`OTHER_FIGURES`, drawn against its own nominal.
 
 The figure code sees only :class:`SingleRun` (a time series) and :class:`NominalSeries`; any
 engine can provide them through a :data:`SeriesProvider`: :func:`truth_series` (the
@@ -31,6 +34,7 @@ from zpm_models.metrics import TERMINAL_METRIC_NAMES
 
 __all__ = [
     "FIGURES",
+    "OTHER_FIGURES",
     "SINGLE_RUN_SCENARIOS",
     "CampaignStats",
     "NominalSeries",
@@ -40,11 +44,13 @@ __all__ = [
     "cosim_series",
     "format_mc_table",
     "format_single_run_table",
+    "nominal_series",
     "truth_series",
     "write_report",
 ]
 
-#: The single-run scenarios of Section 4 whose figures the report draws.
+#: The single-run scenarios of Section 4 whose figures the report draws (Table 2, Figures
+#: 2-12): the default of :func:`single_runs` and of ``zpm report --scenario``.
 SINGLE_RUN_SCENARIOS = ("4.1", "4.2", "4.3")
 
 
@@ -95,11 +101,10 @@ SeriesProvider = Callable[[str, Strategy], SingleRun]
 def truth_series(scenario: str, strategy: Strategy) -> SingleRun:
     """A single run with the monolithic truth model (:func:`zpm_models.truth.simulate_truth`)."""
     from cosim.scenario import load_scenario
-    from zpm_models.nominal import load_default_nominal
     from zpm_models.truth import simulate_truth
 
     sc = load_scenario(scenario)
-    res = simulate_truth(sc.case(strategy), load_default_nominal())
+    res = simulate_truth(sc.case(strategy), sc.nominal())
     s = res.series
     return SingleRun(t=np.asarray(res.t), sigma_BO=np.asarray(s["sigma_BO"]),
                      h_cmg_B=np.asarray(s["h_cmg_B"]), delta_H_O=np.asarray(s["delta_H_O"]),
@@ -108,7 +113,8 @@ def truth_series(scenario: str, strategy: Strategy) -> SingleRun:
 
 def cosim_series(scenario: str, strategy: Strategy, fmu_dir: str | None = None,
                  step_size: float | None = None) -> SingleRun:
-    """A single run through the co-simulation of the four FMUs (:func:`cosim.run.run_case`).
+    """A single run through the co-simulation of the four FMUs (:class:`cosim.run.CosimRunner`),
+    the guidance FMU given the scenario's ``nominal_file`` if it names one.
 
     Parameters
     ----------
@@ -120,12 +126,14 @@ def cosim_series(scenario: str, strategy: Strategy, fmu_dir: str | None = None,
     step_size:
         Communication step [s] (default: :data:`cosim.run.DEFAULT_STEP`).
     """
-    from cosim.run import DEFAULT_STEP, run_case
+    from cosim.run import DEFAULT_STEP, CosimRunner
     from cosim.scenario import load_scenario
 
     sc = load_scenario(scenario)
-    r = run_case(sc.case(strategy), fmu_dir=fmu_dir,
-                 step_size=DEFAULT_STEP if step_size is None else step_size)
+    nominal = sc.nominal() if sc.nominal_file is not None else None  # None: the FMU's own
+    with CosimRunner(fmu_dir, DEFAULT_STEP if step_size is None else step_size,
+                     nominal=nominal) as runner:
+        r = runner.run(sc.case(strategy))
     res = r.result
     return SingleRun(t=np.asarray(res.time), sigma_BO=res.vector("plant", "sigma_BO"),
                      h_cmg_B=res.vector("cmg", "h_cmg_B"),
@@ -136,7 +144,12 @@ def default_nominal_series(t: np.ndarray | None = None) -> NominalSeries:
     """The shipped nominal on ``t`` (default: every 10 s over the maneuver)."""
     from zpm_models.nominal import load_default_nominal
 
-    nom = load_default_nominal()
+    return nominal_series(load_default_nominal(), t)
+
+
+def nominal_series(nom: Any, t: np.ndarray | None = None) -> NominalSeries:
+    """A nominal (:class:`zpm_models.nominal.NominalTrajectory`) on ``t`` (default: 601
+    points over its maneuver)."""
     if t is None:
         t = np.linspace(nom.t0, nom.tf, 601)
     d = nom.sample_many(np.asarray(t, float))
@@ -234,6 +247,13 @@ FIGURES: tuple[FigureSpec, ...] = (
     FigureSpec(12, "4.3", "h_norm", "CMGs momentum magnitude under the inertial uncertainty"),
 )
 
+#: The figures of a single-run scenario that is not one of the paper's (``number`` 0, the
+#: scenario filled in per run): its attitude, CMG momentum and errors against its nominal.
+OTHER_FIGURES: tuple[tuple[str, str], ...] = (
+    ("sigma1", "σ1"), ("sigma2", "σ2"), ("sigma3", "σ3"), ("h_norm", "CMGs momentum magnitude"),
+    ("h_error_norm", "CMGs momentum error magnitude"),
+    ("dH_norm", "total momentum error magnitude"))
+
 _COLOURS = {"traditional": "tab:blue", "ltac": "tab:orange", "rtac": "tab:green"}
 _YLABEL = {"h_norm": "||h_c|| [Nms]", "h_error_norm": "||h_c - h~_c|| [Nms]",
            "dH_norm": "||δH^o|| [Nms]"}
@@ -276,7 +296,8 @@ def plot_figure(spec: FigureSpec, runs: Mapping[Strategy, SingleRun], nominal: N
                     lw=1.2, label=STRATEGY_LABELS[s])
         ax.set_xlabel("t [s]")
         ax.set_ylabel(_YLABEL.get(spec.quantity, f"σ{spec.quantity[-1]} [-]"))
-        ax.set_title(f"Fig. {spec.number}: {spec.caption}", fontsize=9)
+        ax.set_title(f"Fig. {spec.number}: {spec.caption}" if spec.number else spec.caption,
+                     fontsize=9)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
         _atomic_savefig(fig, path)
@@ -426,13 +447,28 @@ def _campaign_section(store: ResultStore, c: CampaignInfo, figs: Path) -> list[s
     return md
 
 
+def _paper_scenario(key: str) -> str | None:
+    """The paper's scenario name (``4.1``) if ``key`` is one of the shipped 4.1-4.3."""
+    from cosim.scenario import SCENARIO_DIR, load_scenario
+
+    sc = load_scenario(key)
+    shipped = SCENARIO_DIR / f"{sc.name}.toml"
+    same = shipped.exists() and Path(sc.source).resolve() == shipped.resolve()
+    return sc.name if same and sc.name in SINGLE_RUN_SCENARIOS else None
+
+
 def _single_run_section(single_runs: Mapping[str, Mapping[Strategy, SingleRun]],
                         nominal: NominalSeries, figs: Path, engine_note: str,
                         errors: Mapping[tuple[str, str], str]) -> list[str]:
-    """Table 2, the Section 4.2-4.3 tables and Figures 2-12 (figures into ``figs``)."""
+    """Table 2, the Section 4.2-4.3 tables and Figures 2-12 of the paper's scenarios, and
+    the tables and :data:`OTHER_FIGURES` of any other single-run scenario (figures into
+    ``figs``). ``nominal`` is the paper's; another scenario's figures use its own."""
     from cosim.scenario import load_scenario
 
-    md = ["## Single runs (Table 2, Sections 4.2-4.3, Figures 2-12)", ""]
+    paper_keys = {_paper_scenario(k): k for k in single_runs}
+    paper_keys.pop(None, None)
+    md = ["## Single runs" + (" (Table 2, Sections 4.2-4.3, Figures 2-12)" if paper_keys
+                              else ""), ""]
     if engine_note:
         md += [engine_note, ""]
     if errors:
@@ -445,22 +481,33 @@ def _single_run_section(single_runs: Mapping[str, Mapping[Strategy, SingleRun]],
         if any(r.metrics for r in runs.values()):
             md += [format_single_run_table(sc.title, runs, paper), ""]
     for spec in FIGURES:
-        runs = single_runs.get(spec.scenario)
+        runs = single_runs.get(paper_keys.get(spec.scenario, ""))
         if not runs:
             continue
         fname = f"fig{spec.number:02d}_{spec.scenario.replace('.', '_')}_{spec.quantity}.png"
         plot_figure(spec, runs, nominal, figs / fname)
         md += [f"**Fig. {spec.number}** ({spec.scenario}): {spec.caption}", "",
                f"![Fig. {spec.number}](figures/{fname})", ""]
-    # ||delta H^o|| of the other single runs (the paper shows it for 4.1 only)
-    for name in single_runs:
-        if name == "4.1":
+    # ||delta H^o|| of the paper's other single runs (the paper shows it for 4.1 only)
+    for name, key in paper_keys.items():
+        if name == "4.1" or not single_runs[key]:
             continue
         spec = FigureSpec(0, name, "dH_norm", f"total momentum error magnitude ({name})")
         fname = f"dH_{name.replace('.', '_')}.png"
-        plot_figure(spec, single_runs[name], nominal, figs / fname)
+        plot_figure(spec, single_runs[key], nominal, figs / fname)
         md += [f"**||δH^o||** ({name}, not a figure of the paper)", "",
                f"![dH {name}](figures/{fname})", ""]
+    for key, runs in single_runs.items():
+        if key in paper_keys.values() or not runs:
+            continue
+        sc = load_scenario(key)
+        own = nominal_series(sc.nominal()) if sc.nominal_file is not None else nominal
+        md += [f"**{sc.title}** (`{sc.name}`, {sc.source}): against its own nominal", ""]
+        for quantity, caption in OTHER_FIGURES:
+            spec = FigureSpec(0, sc.name, quantity, f"{caption} ({sc.name})")
+            fname = f"{sc.name}_{quantity}.png"
+            plot_figure(spec, runs, own, figs / fname)
+            md += [f"![{sc.name} {quantity}](figures/{fname})", ""]
     return md
 
 

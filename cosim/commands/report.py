@@ -18,8 +18,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=Path("report"),
                    help="output folder: report.md and figures/")
     p.add_argument("--single-runs", choices=["truth", "cosim", "none"], default="truth",
-                   help="engine of the single runs of Sections 4.1-4.3 for Table 2 and the "
-                   "figures: truth (monolithic reference), cosim (the FMUs) or none")
+                   help="engine of the single runs (Table 2 and the figures): truth "
+                   "(monolithic reference), cosim (the FMUs) or none")
+    p.add_argument("--scenario", action="append", default=None, metavar="SCENARIO",
+                   help="single-run scenario (name or .toml file, e.g. flyback or "
+                   "scenarios/three_cmg.toml), repeatable; default: the paper's "
+                   "Section 4 single runs (Table 2, Figures 2-12)")
     p.add_argument("--step", type=seconds, default=None,
                    help="communication step [s] of --single-runs cosim (default "
                    f"{DEFAULT_STEP}; checked only when given)")
@@ -33,7 +37,13 @@ def run(args: argparse.Namespace) -> int:
 
     from rich.console import Console
 
-    from cosim.campaign.report import cosim_series, single_runs, truth_series, write_report
+    from cosim.campaign.report import (
+        SINGLE_RUN_SCENARIOS,
+        cosim_series,
+        single_runs,
+        truth_series,
+        write_report,
+    )
     from cosim.campaign.store import ResultStore, StoreError
 
     console = Console(stderr=True)
@@ -41,21 +51,22 @@ def run(args: argparse.Namespace) -> int:
         raise StoreError(f"db: no results file {args.db} (run 'zpm mc' first, or pass --db)")
     if args.out.exists() and not args.out.is_dir():
         raise ValueError(f"out: {args.out} exists and is not a folder")
+    scenarios = _single_run_scenarios(args.scenario or SINGLE_RUN_SCENARIOS)
     if args.step is not None:
-        from cosim.scenario import load_scenario
-        from cosim.step_check import check_step
+        from cosim.step_check import check_mission_step
 
-        m = load_scenario("4.1").mission  # the single runs 4.1-4.3 share the mission
-        warning = check_step(args.step, m.tf - m.t0, m.gains.omega_n, m.gains.zeta)
-        if warning:
-            console.print(f"[bold red]WARNING {warning}")
+        for sc in scenarios.values():  # each against its own gains and horizon
+            warning = check_mission_step(args.step, sc.mission)
+            if warning:
+                console.print(f"[bold red]WARNING {sc.name}: {warning}")
     if args.processes < 0:
         raise ValueError(f"processes: --processes must be >= 0, got {args.processes}")
     runs, errors, note = None, {}, ""
+    names = ", ".join(sc.name for sc in scenarios.values())
     n = args.processes or len(os.sched_getaffinity(0))
     if args.single_runs == "truth":
-        with console.status("single runs 4.1-4.3 with the truth model ..."):
-            runs, errors = single_runs(truth_series, processes=n)
+        with console.status(f"single runs {names} with the truth model ..."):
+            runs, errors = single_runs(truth_series, list(scenarios), processes=n)
         note = ("Single runs: monolithic truth model (`zpm_models.truth.simulate_truth`), "
                 "the reference, not the co-simulation.")
     elif args.single_runs == "cosim":
@@ -64,9 +75,10 @@ def run(args: argparse.Namespace) -> int:
         with console.status("building the FMUs (if needed) ..."):
             fmu_dir = str(ensure_fmus())  # once here, not raced for by the processes
         step = DEFAULT_STEP if args.step is None else args.step
-        with console.status("single runs 4.1-4.3 through the FMUs ..."):
+        with console.status(f"single runs {names} through the FMUs ..."):
             runs, errors = single_runs(functools.partial(cosim_series, fmu_dir=fmu_dir,
-                                                         step_size=step), processes=n)
+                                                         step_size=step), list(scenarios),
+                                       processes=n)
         note = f"Single runs: co-simulation of the four FMUs, communication step {step:g} s."
     with ResultStore(args.db) as store:
         path = write_report(args.out, store, single_runs=runs, engine_note=note,
@@ -75,3 +87,23 @@ def run(args: argparse.Namespace) -> int:
     for (n_, s), e in errors.items():
         console.print(f"[red]single run {n_} {s} failed: {e}")
     return len(errors)
+
+
+def _single_run_scenarios(keys: list[str] | tuple[str, ...]) -> dict:
+    """``--scenario`` values, loaded: single-run scenarios of distinct names (they name the
+    figures); a Monte-Carlo scenario belongs to ``zpm mc``."""
+    from cosim.scenario import ScenarioError, load_scenario
+
+    out, seen = {}, {}
+    for key in keys:
+        sc = load_scenario(key)
+        if sc.dispersion is not None:
+            raise ScenarioError(f"scenario: {key!r} is a Monte-Carlo scenario (it has a "
+                                f"[dispersion] table): its campaign goes into the report "
+                                f"through 'zpm mc', not --scenario")
+        if sc.name in seen:
+            raise ScenarioError(f"scenario: {key!r} and {seen[sc.name]!r} have the same "
+                                f"name {sc.name!r}; the report's figures need distinct names")
+        seen[sc.name] = key
+        out[key] = sc
+    return out

@@ -144,3 +144,61 @@ def test_truth_and_cosim_series_are_the_same_kind_of_input_to_the_figures(tmp_pa
     plot_figure(FigureSpec(5, "4.1", "h_norm", "t"), {Strategy.RTAC: truth}, NominalSeries(
         truth.t, truth.sigma_BO, truth.h_cmg_B), out)
     assert out.read_bytes()[:8] == PNG
+
+
+def test_report_single_runs_of_another_mission_use_its_own_nominal(tmp_path, monkeypatch):
+    """A single-run scenario that is not the paper's (the shipped flyback) gets its table
+    and its figures against its own nominal; the paper's figures stay 4.1-4.3's."""
+    import cosim.campaign.report as report
+
+    runs, nominal = _synthetic_runs()
+    runs["flyback"] = runs.pop("4.3")
+    drawn = {}
+    real = report.plot_figure
+
+    def spy(spec, r, nom, path):
+        drawn[path.name] = nom
+        real(spec, r, nom, path)
+
+    monkeypatch.setattr(report, "plot_figure", spy)
+    text = write_report(tmp_path / "out", None, single_runs=runs, nominal=nominal).read_text()
+    flyback = load_scenario("flyback")
+    assert flyback.title in text and "(Table 2, Sections 4.2-4.3, Figures 2-12)" in text
+    own = [n for n in drawn if n.startswith("flyback_")]
+    assert sorted(own) == sorted(f"flyback_{q}.png" for q, _ in report.OTHER_FIGURES)
+    h0 = flyback.nominal().sample(0.0).h_cmg_B
+    for n in own:  # the flyback's nominal, not the paper's (nor the one passed in)
+        np.testing.assert_allclose(drawn[n].h_cmg_B[0], h0, rtol=1e-12)
+        assert f"figures/{n}" in text
+    assert not any("4_3" in n for n in drawn)  # Fig. 12 (4.3) has no run: not drawn
+    paper_figs = [n for n in drawn if n.startswith("fig")]
+    assert paper_figs and all(drawn[n] is nominal for n in paper_figs)
+
+
+def test_truth_single_run_flies_the_scenarios_nominal():
+    """truth_series of the flyback starts on the flyback nominal plus the 4500 Nms CMG error
+    and, traditional tracking, keeps that error to t_f (Eq. 12) against the same nominal."""
+    from cosim.campaign.report import truth_series
+
+    sc = load_scenario("flyback")
+    nom = sc.nominal()
+    run = truth_series("flyback", Strategy.TRADITIONAL)
+    np.testing.assert_allclose(run.h_cmg_B[0], nom.sample(0.0).h_cmg_B + sc.h_cmg_error_B,
+                               atol=1e-6)
+    assert run.metrics["h_cmg_error"] == pytest.approx(4500.0, abs=1.0)
+
+
+def test_report_command_refuses_bad_single_run_scenarios(tmp_path, capsys):
+    from cosim.cli import main
+
+    db = tmp_path / "c.db"
+    with ResultStore(db):
+        pass
+    base = ["report", "--db", str(db), "--out", str(tmp_path / "o"), "--single-runs", "none"]
+    shipped = str(load_scenario("flyback").source)
+    for extra, fragment in ((["flyback_mc"], "'flyback_mc' is a Monte-Carlo scenario"),
+                            (["flyback", shipped], "same name 'flyback'"),
+                            (["nowhere"], "no file 'nowhere'")):
+        rc = main([*base, *(a for x in extra for a in ("--scenario", x))])
+        assert rc != 0 and fragment in capsys.readouterr().err, extra
+    assert not (tmp_path / "o").exists()  # refused before anything is written
