@@ -4,6 +4,8 @@ and the shipped example missions flown from the command line without rebuilding 
 from __future__ import annotations
 
 import json
+import re
+import shlex
 import shutil
 from pathlib import Path
 
@@ -19,6 +21,23 @@ from zpm_models.nominal import NominalTrajectory, default_nominal_path
 
 FLYBACK_MISSION = SCENARIO_DIR / "missions" / "flyback.toml"
 FLYBACK_NOMINAL = default_nominal_path().parent / "flyback_v1.npz"
+REPO = SCENARIO_DIR.parent
+README = REPO / "README.md"
+
+
+def readme_examples() -> dict[str, dict[str, list[str]]]:
+    """The README's example lines, one per shipped example with its three commands:
+    ``run`` scenario name -> ``{"plan": argv, "run": argv, "mc": argv}``."""
+    out = {}
+    for line in README.read_text().splitlines():
+        cmds = [shlex.split(c) for c in re.findall(r"`zpm ((?:plan|run|mc) [^`]+)`", line)]
+        if [c[0] for c in cmds] == ["plan", "run", "mc"]:
+            argv = {c[0]: c for c in cmds}
+            out[argv["run"][1]] = argv
+    return out
+
+
+EXAMPLES = readme_examples()
 
 
 def _mission_file(tmp_path: Path, edit) -> Path:
@@ -82,7 +101,7 @@ def test_scenario_flies_its_nominal_mission_and_gains(tmp_path):
     sc = load_scenario(p)
     assert sc.nominal_file == FLYBACK_NOMINAL.resolve()
     assert sc.mission.gains.k_a == 4e-8 and sc.mission.gains.omega_n == 0.02
-    assert sc.mission.gains.k_r1 == paper_mission().gains.k_r1  # not given: the mission's
+    assert sc.mission.gains.k_r1 == MissionData.load(FLYBACK_MISSION).gains.k_r1  # the mission's
     params = case_parameters(sc.case("rtac"), sc.nominal())
     g = params["guidance"]
     assert g["nominal_file"] == str(FLYBACK_NOMINAL.resolve())
@@ -127,27 +146,57 @@ def _fmu_mtimes(fmu_dir: Path) -> dict[str, int]:
     return {p.name: p.stat().st_mtime_ns for p in fmu_dir.glob("*.fmu")}
 
 
-def test_flyback_run_and_campaign_from_the_command_line(tmp_path, built_fmus, monkeypatch,
-                                                         capsys):
-    """The shipped flyback scenario (run) and a small Monte-Carlo of the same mission: the
-    same built FMUs fly it, with the nominal passed at instantiation."""
+def test_readme_example_lines_name_the_shipped_files():
+    """Each README example line plans the mission its scenarios fly into the nominal they
+    name; the campaign is the Monte-Carlo twin of the single run."""
+    assert set(EXAMPLES) == {"flyback", "three_cmg"}
+    for argv in EXAMPLES.values():
+        plan = argv["plan"]
+        mission = REPO / plan[plan.index("--mission") + 1]
+        target = (REPO / plan[plan.index("-o") + 1]).resolve()
+        single, mc = load_scenario(argv["run"][1]), load_scenario(argv["mc"][1])
+        assert single.dispersion is None and mc.dispersion is not None
+        assert MissionData.load(mission).fingerprint() == single.mission.fingerprint() \
+            == mc.mission.fingerprint() == single.nominal().mission.fingerprint()
+        assert single.nominal_file == mc.nominal_file == target
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["flyback", "three_cmg"])
+def test_readme_plan_line_reproduces_the_shipped_nominal(tmp_path, name):
+    """The README's plan command (output redirected) writes the shipped nominal: same
+    content hash, same mission (gains included)."""
+    plan = EXAMPLES[name]["plan"]
+    out = tmp_path / "n.npz"
+    argv = [*plan[:plan.index("-o")], "-o", str(out), "-q"]
+    argv[argv.index("--mission") + 1] = str(REPO / argv[argv.index("--mission") + 1])
+    assert main(argv) == 0
+    new, shipped = NominalTrajectory.load(out), load_scenario(name).nominal()
+    assert new.metadata["content_hash"] == shipped.metadata["content_hash"]
+    assert new.mission.fingerprint() == shipped.mission.fingerprint()
+
+
+@pytest.mark.parametrize("name", ["flyback", "three_cmg"])
+def test_readme_run_and_campaign_lines_fly_the_example(tmp_path, built_fmus, monkeypatch,
+                                                        capsys, name):
+    """The README's run (RTAC) and campaign (2 samples, RTAC) commands of each shipped
+    example: the same built FMUs fly it, with the nominal passed at instantiation; RTAC
+    ends within the issue's 2 Nms of the nominal after the single run's initial CMG error,
+    and removes 95 % of the campaign's 1000 Nms CMG error (plus attitude and rate errors)."""
     fmu_dir = built_fmus["zpm_plant"].parent
     monkeypatch.setattr("cosim.run.ensure_fmus", lambda *a, **k: fmu_dir)
     before = _fmu_mtimes(fmu_dir)
+    run, mc = EXAMPLES[name]["run"], EXAMPLES[name]["mc"]
     out = tmp_path / "run"
-    assert main(["run", "flyback", "--strategy", "rtac", "--out", str(out)]) == 0
+    assert main([*run, "--strategy", "rtac", "--out", str(out)]) == 0
     metrics = json.loads((out / "metrics.json").read_text())
-    nom = NominalTrajectory.load(FLYBACK_NOMINAL)
+    nom = load_scenario(run[1]).nominal()
     assert metrics["nominal"] == nom.metadata["content_hash"]
     assert metrics["mission"] == nom.mission.fingerprint()
-    # RTAC removes the 4500 Nms initial CMG error on the way back too
-    assert metrics["metrics"]["rtac"]["h_cmg_error"] < 10.0
-    mc = _scenario(tmp_path, mission_file=str(FLYBACK_MISSION),
-                   nominal_file=str(FLYBACK_NOMINAL),
-                   dispersion={"samples": 2, "seed": 1, "h_cmg_error": 1000.0})
+    assert metrics["metrics"]["rtac"]["h_cmg_error"] < 2.0
     db = tmp_path / "c.db"
-    assert main(["mc", str(mc), "--workers", "1", "--db", str(db), "--no-progress",
-                 "--engine-option", f"fmu_dir={fmu_dir}"]) == 0
+    assert main([*mc, "--samples", "2", "--strategy", "rtac", "--workers", "1", "--db",
+                 str(db), "--no-progress", "--engine-option", f"fmu_dir={fmu_dir}"]) == 0
     from cosim.campaign.store import ResultStore
     with ResultStore(db) as store:
         (camp,) = store.campaigns()
@@ -156,7 +205,9 @@ def test_flyback_run_and_campaign_from_the_command_line(tmp_path, built_fmus, mo
     assert all(r.nominal_version.startswith(
         f"{nom.metadata['content_hash']}/mission={nom.mission.fingerprint()[:16]}")
         for r in rows)
-    assert all(r.metrics["h_cmg_error"] < 10.0 for r in rows)
+    dispersion = load_scenario(mc[1]).dispersion
+    assert all(r.metrics["h_cmg_error"] < 0.05 * dispersion.h_cmg_error for r in rows), \
+        [r.metrics for r in rows]
     assert _fmu_mtimes(fmu_dir) == before  # no FMU was rebuilt
     capsys.readouterr()
 
@@ -216,58 +267,42 @@ def test_nominals_lists_the_library_and_names_a_bad_file(tmp_path, capsys):
     assert "| junk.npz | not loaded:" in out
 
 
-THREE_CMG = load_scenario("three_cmg")
-
-
 @pytest.fixture(scope="module")
-def three_cmg_runs(built_fmus):
-    """Co-simulation and truth model of the three_cmg scenario, per strategy."""
+def example_runs(built_fmus):
+    """Co-simulation and truth model of each shipped example scenario, per strategy."""
     from cosim.run import CosimRunner
     from zpm_models.truth import simulate_truth
 
-    nom = THREE_CMG.nominal()
     fmu_dir = built_fmus["zpm_plant"].parent
     rec = ["plant.sigma_BO", "plant.omega_BI_B", "cmg.h_cmg_B"]
-    with CosimRunner(fmu_dir, nominal=nom) as r:
-        cosim = {s: r.run(THREE_CMG.case(s), record=rec, record_every_s=1000.0)
-                 for s in THREE_CMG.strategies}
-    truth = {s: simulate_truth(THREE_CMG.case(s), nom) for s in THREE_CMG.strategies}
-    return cosim, truth
+    runs = {}
+    for name in EXAMPLES:
+        sc = load_scenario(name)
+        nom = sc.nominal()
+        with CosimRunner(fmu_dir, nominal=nom) as r:
+            cosim = {s: r.run(sc.case(s), record=rec, record_every_s=1000.0)
+                     for s in sc.strategies}
+        runs[name] = cosim, {s: simulate_truth(sc.case(s), nom) for s in sc.strategies}
+    return runs
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("name", ["flyback", "three_cmg"])
 @pytest.mark.parametrize("strategy", ["traditional", "ltac", "rtac"])
-def test_three_cmg_station_cosim_matches_truth(three_cmg_runs, strategy):
-    """Another station: the co-simulation ends within 1 Nms of the truth model, RTAC within
-    2 Nms of the nominal (h = 1 s)."""
+def test_example_cosim_matches_truth(example_runs, name, strategy):
+    """Each shipped example: the co-simulation ends within 1 Nms of the truth model, RTAC
+    within 2 Nms of the nominal (h = 1 s), traditional tracking with its initial error."""
     from zpm_models.guidance import Strategy
 
-    cosim, truth = three_cmg_runs
+    sc = load_scenario(name)
+    cosim, truth = example_runs[name]
     s = Strategy.parse(strategy)
     h = cosim[s].result.vector("cmg", "h_cmg_B")[-1]
     x = truth[s].series["x"][-1]
     assert np.linalg.norm(h - x[6:9]) < 1.0
     if s is Strategy.RTAC:
         assert cosim[s].metrics.h_cmg_error < 2.0
-    if s is Strategy.TRADITIONAL:  # keeps the 3000 Nms initial error (Eq. 12)
-        assert cosim[s].metrics.h_cmg_error == pytest.approx(3000.0, abs=1.0)
-
-
-def test_three_cmg_small_campaign(tmp_path, built_fmus, capsys):
-    """A Monte-Carlo of a few samples of the other station, RTAC, through `zpm mc`."""
-    fmu_dir = built_fmus["zpm_plant"].parent
-    src = (SCENARIO_DIR / "three_cmg.toml").read_text().replace(
-        '"missions/three_cmg.toml"', f'"{SCENARIO_DIR / "missions" / "three_cmg.toml"}"')
-    mc = tmp_path / "three_cmg_mc.toml"
-    mc.write_text(src.replace('name = "three_cmg"', 'name = "three_cmg_mc"')
-                  + '\n[dispersion]\nsamples = 2\nseed = 5\nh_cmg_error = 1000.0\n')
-    db = tmp_path / "c.db"
-    assert main(["mc", str(mc), "--strategy", "rtac", "--workers", "1", "--db", str(db),
-                 "--no-progress", "--engine-option", f"fmu_dir={fmu_dir}"]) == 0
-    from cosim.campaign.store import ResultStore
-    with ResultStore(db) as store:
-        (camp,) = store.campaigns()
-        rows = store.samples(camp.id)
-    assert [r.status for r in rows] == ["ok", "ok"], [r.error for r in rows]
-    assert all(r.metrics["h_cmg_error"] < 2.0 for r in rows)
-    capsys.readouterr()
+        assert truth[s].metrics.h_cmg_error < 2.0
+    if s is Strategy.TRADITIONAL:  # keeps the initial error (Eq. 12)
+        assert cosim[s].metrics.h_cmg_error == pytest.approx(
+            np.linalg.norm(sc.h_cmg_error_B), abs=1.0)
