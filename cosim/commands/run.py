@@ -7,6 +7,7 @@ import json
 import math
 import os
 from pathlib import Path
+from typing import Any
 
 from cosim.cli import scenario_arguments, seconds
 from cosim.signals import exits_on_signals
@@ -114,14 +115,14 @@ def run(args: argparse.Namespace) -> int:
     print(format_single_table(f"{sc.title} (co-simulation, h = {step:g} s)", ours, paper,
                               [s for s in strategies if s in ours]))
     if args.plot and runs:
-        for path in _plot(sc.name, runs, out):
+        for path in _plot(sc.name, runs, out, sc.nominal()):
             console.print(f"wrote {path}")
     console.print(f"results in {out}/ (time series CSV per strategy, metrics.json)")
     return problems
 
 
-def _plot(scenario: str, runs: dict, out: Path) -> list[Path]:
-    from cosim.campaign.report import FIGURES, FigureSpec, SingleRun, default_nominal_series
+def _plot(scenario: str, runs: dict, out: Path, nom: Any) -> list[Path]:
+    from cosim.campaign.report import FIGURES, FigureSpec, SingleRun, nominal_series
     from cosim.campaign.report import plot_figure as draw
 
     singles = {s: SingleRun(t=r.result.time, sigma_BO=r.result.vector("plant", "sigma_BO"),
@@ -129,7 +130,7 @@ def _plot(scenario: str, runs: dict, out: Path) -> list[Path]:
                             delta_H_O=r.result.vector("guidance", "delta_H_O"),
                             metrics=r.metrics.as_dict())
                for s, r in runs.items()}
-    nominal = default_nominal_series()
+    nominal = nominal_series(nom)  # the scenario's own nominal (flyback: not the paper's)
     specs = [f for f in FIGURES if f.scenario == scenario]
     if not any(f.quantity == "dH_norm" for f in specs):
         specs.append(FigureSpec(0, scenario, "dH_norm", f"total momentum error ({scenario})"))
