@@ -20,6 +20,7 @@ The law itself is zpm_models.guidance (bundled), so this FMU and the truth model
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -39,6 +40,28 @@ from zpm_models.nominal import (
 )
 
 _M = load_default_nominal().mission  # start values of the declared parameters
+
+
+# The previews of Initialization Mode and every reset (PythonFMU's fmi2Reset makes a new
+# slave object) rebuild the controller; these caches, per process, keep a rebuild with the
+# same file and parameters from reading and hashing the file again and, for an inertia
+# other than the planned one, from solving the momentum target basis of
+# zpm_models.target again (tens of ms each, against ~1 s for a whole maneuver).
+@functools.lru_cache(maxsize=2)
+def _load_nominal(path: str, stat: tuple[int, ...]) -> NominalTrajectory:
+    """The checked nominal of file ``path`` as it is now (``stat``: inode, size, mtime and
+    ctime, so a file rewritten or replaced since is read again)."""
+    return NominalTrajectory.load(path)
+
+
+@functools.lru_cache(maxsize=2)
+def _controller(nom: NominalTrajectory, strategy: Strategy, gains: GuidanceGains,
+                J: tuple[float, ...]) -> GuidanceController:
+    """The controller of ``nom`` (immutable) for the symmetric ``J_ctrl`` entries ``J``."""
+    a, b, c, d, e, f = J
+    return GuidanceController.from_mission(
+        nom.mission, nom, strategy, J_ctrl=np.array([[a, b, c], [b, d, e], [c, e, f]]),
+        gains=gains)
 
 
 class ZpmGuidance(ZpmSlave):
@@ -62,7 +85,12 @@ class ZpmGuidance(ZpmSlave):
         name = str(self._v[self.vr_nomfile])
         p = Path(name) if Path(name).is_absolute() else self.data_path(name)
         try:
-            nom = NominalTrajectory.load(p)
+            if p.is_file():
+                st = p.stat()
+                nom = _load_nominal(str(p.resolve()), (st.st_ino, st.st_size, st.st_mtime_ns,
+                                                       st.st_ctime_ns))
+            else:
+                nom = NominalTrajectory.load(p)  # raises its "not found"
             check_orbit_rate(nom, float(self._v[self.vr_n]), "orbit_rate")
         except (NominalDataError, OSError, ValueError, KeyError) as exc:
             self.error("nominal_file", f"nominal_file = {name!r} ({p}) refused: {exc}")
@@ -79,9 +107,7 @@ class ZpmGuidance(ZpmSlave):
                               omega_n=v[self.vr_wn], zeta=v[self.vr_zeta])
         strategy = list(Strategy)[int(v[self.vr_strategy])]
         self._n = nom.mission.orbit_rate
-        self._ctrl = GuidanceController.from_mission(
-            nom.mission, nom, strategy, J_ctrl=np.array([[a, b, c], [b, d, e], [c, e, f]]),
-            gains=gains)
+        self._ctrl = _controller(nom, strategy, gains, (a, b, c, d, e, f))
         self._dirty = True
 
     def step(self, t: float, h: float) -> None:

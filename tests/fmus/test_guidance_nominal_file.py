@@ -74,3 +74,33 @@ def test_bad_nominal_file_is_refused_naming_file_and_reason(make_slave, tmp_path
     from fmpy.fmi1 import FMICallException
     with pytest.raises(FMICallException):
         g.fmu.doStep(0.0, 1.0)
+
+
+def test_nominal_file_rewritten_between_runs_is_read_again(make_slave, tmp_path):
+    # The guidance keeps the nominal and controller it built for the previews and resets
+    # (speed, issue 16); a file rewritten at the same path must still be read again.
+    src = default_nominal_path()
+    path, edited = tmp_path / "nominal.npz", tmp_path / "edited.npz"
+    shutil.copyfile(src, path)
+
+    def shift(a):
+        a["H_O"] = a["H_O"] + 1000.0
+
+    _rewrite(src, edited, edit_arrays=shift)
+
+    def command(g):
+        assert g.errors() == []
+        g.set("h_cmg_B", g.get("h_cmg_nominal_B"))
+        return g.get("u_cmd_B")
+
+    g = _init(make_slave, nominal_file=str(path))
+    u_before = command(g)
+    _rewrite(src, path, edit_arrays=shift)
+    g.fmu.reset()
+    g.fmu.setupExperiment(startTime=0.0)
+    g.fmu.enterInitializationMode()
+    g.set("nominal_file", str(path))
+    g.fmu.exitInitializationMode()
+    u_after = command(g)
+    assert not np.array_equal(u_after, u_before)
+    np.testing.assert_array_equal(u_after, command(_init(make_slave, nominal_file=str(edited))))
