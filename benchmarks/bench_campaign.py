@@ -8,6 +8,11 @@ start-up excluded, and shown apart). From the 2-worker time per maneuver it proj
 whole reproduction (Tables 3-5 of 100 samples x 3 strategies, plus the 9 single runs of
 Sections 4.1-4.3); ``--full`` runs that reproduction instead of projecting it.
 
+For the cosim engine it also times the single-run benchmark (``bench_cosim.py``: one
+Section 4.1 maneuver, ``Master.run`` CPU) in this process before each campaign run, and
+prints the CPU a maneuver costs inside a worker (the thread that runs it: FMU reset and
+initialisation, the run, the metrics) against it (target <= 1.15x, issue 16).
+
 Usage::
 
     .venv/bin/python benchmarks/bench_campaign.py                  # cosim, table4, 4 samples
@@ -24,8 +29,11 @@ import tempfile
 import time
 from pathlib import Path
 
+from bench_cosim import single_run_cpu
+
 from cosim.campaign.engine import CampaignSpec, CampaignSummary, run_campaign
 from cosim.campaign.store import ResultStore
+from cosim.run import DEFAULT_STEP
 
 MC_SCENARIOS = ("table3", "table4", "table5")
 N_SINGLE_RUNS = 9  # Sections 4.1, 4.2, 4.3 x 3 strategies
@@ -59,8 +67,12 @@ def scaling(args: argparse.Namespace) -> int:
     # drifts, and the minimum is the least disturbed measurement.
     order = [1, 2, 2, 1] * (args.repeat // 2) + [1, 2] * (args.repeat % 2)
     runs: dict[int, list[tuple[CampaignSummary, list]]] = {1: [], 2: []}
+    singles: list[float] = []
+    step = float(spec.engine_options.get("step_size", DEFAULT_STEP))
     with tempfile.TemporaryDirectory() as tmp:
         for k, w in enumerate(order):
+            if spec.engine == "cosim":  # alternating with the campaigns: the same load
+                singles.append(single_run_cpu(step, 1))
             s, bits = _campaign(spec, Path(tmp) / f"run{k}.db", w)
             runs[w].append((s, bits))
             print(_line(f"{w} worker{'s' if w > 1 else ' '}", s), flush=True)
@@ -80,6 +92,13 @@ def scaling(args: argparse.Namespace) -> int:
     print(f"runner time per ok maneuver (inside the worker): 1-worker run "
           f"{s1.sample_time / max(s1.ok, 1):.2f} s, 2-worker run "
           f"{s2.sample_time / max(s2.ok, 1):.2f} s")
+    if singles:
+        single = min(singles)
+        for label, s in (("1-worker", s1), ("2-worker", s2)):
+            cpu = s.sample_cpu_time / max(s.ok, 1)
+            print(f"maneuver CPU in a worker ({label} run) / single-run benchmark "
+                  f"({single:.2f} s, best of {len(singles)}): {cpu:.2f} s = "
+                  f"{cpu / single:.2f}x (target <= 1.15x)")
     print(f"parallel efficiency 2 vs 1 workers: {100 * eff:.1f} % (target >= 80 %); "
           f"with cluster start-up: {100 * eff_total:.1f} %")
     print(f"results of every run bit-identical: {identical}")

@@ -23,6 +23,7 @@ Usage: .venv/bin/python benchmarks/bench_cosim.py [--step 1.0] [--repeat 2]
 from __future__ import annotations
 
 import argparse
+import inspect
 import subprocess
 import sys
 import time
@@ -43,27 +44,35 @@ T_MANEUVER = 6000.0  # [s] Section 4.1
 TARGET_STEP_US, TARGET_MANEUVER_S = 100.0, 0.6  # issue 16
 FINAL = ["cmg.h_cmg_B", "plant.sigma_BO"]
 
-# One timed FMI run, as a script any checkout runs with its own code (the --baseline).
-_ONE_RUN = """
-import sys, time
-from cosim.master import Master
-from cosim.run import ensure_fmus
-from cosim.scenario import load_scenario
-from cosim.zpm_system import zpm_system
-from zpm_models.nominal import load_default_nominal
-step, repeat = float(sys.argv[1]), int(sys.argv[2])
-case = load_scenario("4.1").case("rtac")
-system = zpm_system(case, load_default_nominal(), fmu_dir=ensure_fmus().resolve(),
-                    step_size=step)
-best = float("inf")
-with Master(system, backend="fmi") as m:
-    for _ in range(repeat):
-        m.initialize()
-        c = time.process_time()
-        m.run(record=["cmg.h_cmg_B"], record_every=10**6)
-        best = min(best, time.process_time() - c)
-print(best)
-"""
+
+def single_run_cpu(step: float, repeat: int) -> float:
+    """Best CPU seconds of one FMI maneuver (Section 4.1 RTAC, ``Master.run`` after
+    ``initialize``): the single-run figure. Self-contained (imports inside), so that
+    ``--baseline`` runs this same source in another checkout (:data:`_ONE_RUN`)."""
+    import time
+
+    from cosim.master import Master
+    from cosim.run import ensure_fmus
+    from cosim.scenario import load_scenario
+    from cosim.zpm_system import zpm_system
+    from zpm_models.nominal import load_default_nominal
+
+    case = load_scenario("4.1").case("rtac")
+    system = zpm_system(case, load_default_nominal(), fmu_dir=ensure_fmus().resolve(),
+                        step_size=step)
+    best = float("inf")
+    with Master(system, backend="fmi") as m:
+        for _ in range(repeat):
+            m.initialize()
+            c = time.process_time()
+            m.run(record=["cmg.h_cmg_B"], record_every=10**6)
+            best = min(best, time.process_time() - c)
+    return best
+
+
+# The one timed run as a script any checkout runs with its own code (the --baseline).
+_ONE_RUN = (inspect.getsource(single_run_cpu)
+            + "\nimport sys\nprint(single_run_cpu(float(sys.argv[1]), int(sys.argv[2])))\n")
 
 
 def _timed(f):

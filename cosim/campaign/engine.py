@@ -222,6 +222,7 @@ class CampaignSummary:
     startup_time: float = 0.0  # [s] of wall_time until the cluster was ready
     n_workers: int = 0
     sample_time: float = 0.0  # [s] sum of the runners' wall times of ok samples
+    sample_cpu_time: float = 0.0  # [s] sum of their CPU times (the running thread's)
 
 
 def _default_workers() -> int:
@@ -490,6 +491,7 @@ class _Dispatch:
             if result["status"] == "ok":
                 summary.ok += 1
                 summary.sample_time += float(result.get("wall_time") or 0.0)
+                summary.sample_cpu_time += float(result.get("cpu_time") or 0.0)
             bar.advance(ok=True)
         elif attempts < MAX_ATTEMPTS:
             summary.retried += 1

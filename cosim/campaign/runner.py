@@ -283,11 +283,11 @@ def run_sample(task: Mapping[str, Any]) -> dict[str, Any]:
     dict
         ``strategy``, ``index``, ``params`` (the draw), ``metrics`` (dict of the four floats,
         or ``None``), ``status`` (``ok``/``failed``), ``error`` (traceback text or ``None``),
-        ``wall_time`` [s], ``worker``, ``engine``, ``nominal_version``. A runner exception
-        is returned as a failed result, not raised: only the death of the worker itself
-        reaches the engine as an exception.
+        ``wall_time`` [s], ``cpu_time`` [s] (of the thread that ran it), ``worker``,
+        ``engine``, ``nominal_version``. A runner exception is returned as a failed result,
+        not raised: only the death of the worker itself reaches the engine as an exception.
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.thread_time()
     out: dict[str, Any] = {"strategy": task["strategy"], "index": int(task["index"]),
                            "params": None, "metrics": None, "status": "failed", "error": None,
                            "worker": _worker_name(), "engine": task["engine"],
@@ -310,4 +310,5 @@ def run_sample(task: Mapping[str, Any]) -> dict[str, Any]:
         out["error"] = traceback.format_exc(limit=8)
         discard_runner(task["engine"], options)  # the next sample gets a fresh instance
     out["wall_time"] = time.perf_counter() - t0
+    out["cpu_time"] = time.thread_time() - c0  # without the worker's other threads
     return out
