@@ -47,6 +47,7 @@ __all__ = [
     "check_orbit_rate",
     "content_hash",
     "default_nominal_path",
+    "hermite_coeffs",
     "load_default_nominal",
     "nominal_version",
 ]
@@ -115,7 +116,10 @@ class NominalSample:
     C_ddot: np.ndarray
 
 
-def _hermite_coeffs(t: np.ndarray, y: np.ndarray, m0: np.ndarray, m1: np.ndarray
+_new_sample = object.__new__
+
+
+def hermite_coeffs(t: np.ndarray, y: np.ndarray, m0: np.ndarray, m1: np.ndarray
                     ) -> np.ndarray:
     """Cubic Hermite coefficients (M-1, 4, m) in ``s = t - t_k`` (power basis, low first).
 
@@ -207,7 +211,7 @@ class NominalTrajectory:
         m1 = np.hstack((d[1:], flat("C_dddot_end")))
         if m0.shape[0] != M - 1:
             raise NominalDataError("nominal data: C_dddot_* must have len(t) - 1 rows")
-        coef = _hermite_coeffs(t, y, m0, m1)  # (M-1, 4, 33)
+        coef = hermite_coeffs(t, y, m0, m1)  # (M-1, 4, 33)
         # Append the power-basis coefficients of sigma_dot and sigma_ddot (channels 33-38),
         # so that one (4,) @ (4, 39) product evaluates everything of an interval.
         c = coef[:, :, 0:3]
@@ -248,7 +252,7 @@ class NominalTrajectory:
         return cls(arrays, metadata, p)
 
     # ------------------------------------------------------------------ evaluation
-    def _locate(self, t: float | complex) -> tuple[int, float | complex]:
+    def locate(self, t: float | complex) -> tuple[int, float | complex]:
         """Interval ``k`` and offset ``t - t_k``; a complex ``t`` (complex step) keeps its
         imaginary part inside ``[t0, tf]`` and loses it where the nominal is held."""
         tr = t.real if isinstance(t, complex) else float(t)
@@ -267,7 +271,7 @@ class NominalTrajectory:
         in floats (Schaub and Junkins): ``omega = T^-1 sigma_dot - n R[:, 1]``,
         ``h_c = R H^o - J omega``.
         """
-        k, s = self._locate(t)
+        k, s = self.locate(t)
         v = np.array((1.0, s, s * s, s * s * s)) @ self._coef[k]  # complex t: complex v
         s1, s2, s3, H1, H2, H3 = v[0:6].tolist()
         d1, d2, d3 = v[33:36].tolist()
@@ -293,11 +297,15 @@ class NominalTrajectory:
         h1 = r00 * H1 + r01 * H2 + r02 * H3 - (j00 * w1 + j01 * w2 + j02 * w3)
         h2 = r10 * H1 + r11 * H2 + r12 * H3 - (j10 * w1 + j11 * w2 + j12 * w3)
         h3 = r20 * H1 + r21 * H2 + r22 * H3 - (j20 * w1 + j21 * w2 + j22 * w3)
-        return NominalSample(
+        C = v[6:33].reshape(3, 3, 3)  # C, C_dot, C_ddot
+        # The frozen dataclass's __init__ sets each field through object.__setattr__ (~a
+        # quarter of this call); filling the instance dict gives the same object.
+        out = _new_sample(NominalSample)
+        out.__dict__.update(
             sigma_BO=v[0:3], sigma_dot=v[33:36], sigma_ddot=v[36:39],
             omega_BI_B=np.array((w1, w2, w3)), h_cmg_B=np.array((h1, h2, h3)), H_O=v[3:6],
-            C=v[6:15].reshape(3, 3), C_dot=v[15:24].reshape(3, 3),
-            C_ddot=v[24:33].reshape(3, 3))
+            C=C[0], C_dot=C[1], C_ddot=C[2])
+        return out
 
     def sample_many(self, t: np.ndarray) -> dict[str, np.ndarray]:
         """Vectorised :meth:`sample` plus ``h_cmg_dot_B`` (Eq. 3-4) and ``tau_env_O``.

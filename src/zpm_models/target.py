@@ -31,7 +31,7 @@ import numpy as np
 
 from .environment import EnvironmentModel
 from .mrp import dcm
-from .nominal import _hermite_coeffs
+from .nominal import hermite_coeffs
 
 __all__ = [
     "INERTIA_COMPONENTS",
@@ -59,7 +59,7 @@ class _Nominal(Protocol):
 
     def sample_many(self, t: np.ndarray) -> dict[str, np.ndarray]: ...
 
-    def _locate(self, t: float | complex) -> tuple[int, float | complex]: ...
+    def locate(self, t: float | complex) -> tuple[int, float | complex]: ...
 
 
 def terminal_momentum_O(nom_tf: Any, J: np.ndarray, J_nominal: np.ndarray | None
@@ -128,7 +128,7 @@ class MomentumTargetBasis:
         t = np.asarray(nominal.grid["t"], float)
         n = nominal.mission.orbit_rate
         self.t = t
-        self._locate = nominal._locate
+        self._locate = nominal.locate
         self.J_nominal = np.array(nominal.mission.inertia_B, float)
         E = np.stack([_basis_matrix(k) for k in range(len(INERTIA_COMPONENTS))])  # (6,3,3)
 
@@ -162,7 +162,7 @@ class MomentumTargetBasis:
         self.D_dot = n * D @ _K_EY.T + forcing(t)
         # Cubic Hermite coefficients, the nominal's own interpolation: (6, M-1, 4, 3).
         M = t.size
-        coef = _hermite_coeffs(
+        coef = hermite_coeffs(
             t, D.transpose(1, 0, 2).reshape(M, 18),
             self.D_dot[:, :-1].transpose(1, 0, 2).reshape(M - 1, 18),
             self.D_dot[:, 1:].transpose(1, 0, 2).reshape(M - 1, 18)).reshape(M - 1, 4, 6, 3)
