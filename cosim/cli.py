@@ -24,6 +24,7 @@ COMMANDS = [
     "build_c",
     "mc",
     "report",
+    "reproduce",
 ]
 
 

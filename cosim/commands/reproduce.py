@@ -1,0 +1,119 @@
+"""``zpm reproduce``: the whole reproduction (Tables 3-5 and the report), timed part by part.
+
+It runs the very commands a user would type, through the ``zpm`` parser (nothing of them is
+re-implemented here): ``zpm mc table3``, ``table4``, ``table5`` into one results store, then
+``zpm report --single-runs cosim`` (the nine single runs of Sections 4.1-4.3 through the
+FMUs, and Tables 2-5 with the figures). Then it prints the measured breakdown: wall time,
+maneuvers and seconds per maneuver of each part, the total, and the load average of the
+machine (the figures mean little on a machine others are using).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+NAME = "reproduce"
+HELP = ("run the whole reproduction (zpm mc table3, table4, table5, then zpm report "
+        "--single-runs cosim) and print the time each part took")
+
+EPILOG = """\
+examples:
+  zpm reproduce                                 # all cores, into reproduction/
+  zpm reproduce --workers 2 --out /tmp/repro
+  zpm reproduce --samples 4 --out /tmp/quick    # a quick look, not the paper's 100
+  zpm reproduce --out /tmp/repro --resume       # continue an interrupted reproduction
+"""
+
+#: The Monte-Carlo scenarios of the reproduction, in order.
+MC_SCENARIOS = ("table3", "table4", "table5")
+#: What ``zpm report --single-runs cosim`` co-simulates: Sections 4.1-4.3 x 3 strategies.
+N_SINGLE_RUNS = 9
+TARGET_MIN = 5.0  # [min] issue 16
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.epilog = EPILOG
+    p.add_argument("--workers", type=int,
+                   help="worker processes of the campaigns and processes of the single runs "
+                   "(default: one per core)")
+    p.add_argument("--out", type=Path, default=Path("reproduction"),
+                   help="folder of the results store (campaigns.db) and the report "
+                   "(report/)")
+    p.add_argument("--samples", type=int,
+                   help="samples per strategy of each table (default: the scenarios', 100)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the campaigns already in --out/campaigns.db")
+    p.add_argument("--progress", action="store_true", help="show the campaigns' progress bars")
+
+
+def _zpm(parser: argparse.ArgumentParser, argv: list[str]) -> tuple[int, float]:
+    """Exit code and wall time [s] of ``zpm argv`` run in this process."""
+    print(f"$ zpm {' '.join(argv)}", flush=True)
+    args = parser.parse_args(argv)
+    t0 = time.perf_counter()
+    code = int(args._run(args))
+    return code, time.perf_counter() - t0
+
+
+def _ok_samples(db: Path, scenario: str) -> int:
+    """``ok`` samples of the newest campaign of ``scenario`` in ``db``."""
+    from cosim.campaign.store import ResultStore
+
+    with ResultStore(db) as store:
+        mine = [c for c in store.campaigns() if c.scenario == scenario]
+        if not mine:
+            return 0
+        newest = max(mine, key=lambda c: c.updated)
+        return len(store.samples(newest.id, "ok"))
+
+
+def run(args: argparse.Namespace) -> int:
+    from cosim.cli import build_parser
+
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"workers: --workers must be >= 1, got {args.workers}")
+    if args.out.exists() and not args.out.is_dir():
+        raise ValueError(f"out: {args.out} exists and is not a folder")
+    args.out.mkdir(parents=True, exist_ok=True)
+    db = args.out / "campaigns.db"
+    parser = build_parser()
+    mc_opts = ["--db", str(db)]
+    if args.workers is not None:
+        mc_opts += ["--workers", str(args.workers)]
+    if args.samples is not None:
+        mc_opts += ["--samples", str(args.samples)]
+    if args.resume:
+        mc_opts.append("--resume")
+    if not args.progress:
+        mc_opts.append("--no-progress")
+    load0 = os.getloadavg()
+    t_start = time.perf_counter()
+    rows: list[tuple[str, float, int]] = []
+    problems = 0
+    for name in MC_SCENARIOS:
+        code, wall = _zpm(parser, ["mc", name, *mc_opts])
+        problems += code
+        rows.append((f"zpm mc {name}", wall, _ok_samples(db, name)))
+    report = ["report", "--db", str(db), "--out", str(args.out / "report"),
+              "--single-runs", "cosim", "--processes", str(args.workers or 0)]
+    code, wall = _zpm(parser, report)
+    problems += code
+    rows.append(("zpm report --single-runs cosim", wall, N_SINGLE_RUNS if code == 0 else 0))
+    total = time.perf_counter() - t_start
+    load1 = os.getloadavg()
+    workers = args.workers or len(os.sched_getaffinity(0))
+    print(f"\nreproduction on {workers} worker(s), {os.cpu_count()} core(s); load average "
+          f"(1, 5, 15 min) at the start {load0[0]:.1f}, {load0[1]:.1f}, {load0[2]:.1f}, at the "
+          f"end {load1[0]:.1f}, {load1[1]:.1f}, {load1[2]:.1f}")
+    print(f"{'part':34s} {'wall [s]':>9s} {'maneuvers':>10s} {'s/maneuver':>11s}")
+    for label, wall, n in rows:
+        per = f"{wall / n:.2f}" if n else "-"
+        print(f"{label:34s} {wall:9.1f} {n:10d} {per:>11s}")
+    n_all = sum(n for _, _, n in rows)
+    print(f"{'total':34s} {total:9.1f} {n_all:10d} {total / max(n_all, 1):11.2f}")
+    print(f"whole reproduction: {total / 60:.1f} min (target <= {TARGET_MIN:g} min); "
+          f"{problems} problem(s)")
+    return min(problems, 100)

@@ -1,0 +1,62 @@
+"""``zpm reproduce``: the commands of the reproduction, in order, and their breakdown.
+
+The campaigns and the report are replaced by recorders here (they are tested on their
+own in tests/campaign and tests/test_cli_commands.py); what is checked is what
+``reproduce`` adds: which commands it runs with which options, that their exit codes add
+up, and the printed breakdown.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from cosim.cli import main
+
+
+@pytest.fixture
+def recorded(monkeypatch):
+    calls = []
+
+    def fake(name, code):
+        def run(args):
+            calls.append((name, vars(args).copy()))
+            return code
+        return run
+
+    codes = {"mc": 0, "report": 0}
+    monkeypatch.setattr("cosim.commands.mc.run", lambda a: fake("mc", codes["mc"])(a))
+    monkeypatch.setattr("cosim.commands.report.run",
+                        lambda a: fake("report", codes["report"])(a))
+    return calls, codes
+
+
+def test_runs_the_three_tables_then_the_cosim_report_into_one_store(recorded, tmp_path,
+                                                                     capsys):
+    calls, _ = recorded
+    out = tmp_path / "repro"
+    assert main(["reproduce", "--workers", "2", "--samples", "3", "--out", str(out)]) == 0
+    assert [c[0] for c in calls] == ["mc", "mc", "mc", "report"]
+    mc = [c[1] for c in calls[:3]]
+    assert [a["scenario"] for a in mc] == ["table3", "table4", "table5"]
+    assert {a["db"] for a in mc} == {out / "campaigns.db"}
+    assert all(a["workers"] == 2 and a["samples"] == 3 and not a["resume"] for a in mc)
+    rep = calls[3][1]
+    assert rep["db"] == out / "campaigns.db" and rep["out"] == out / "report"
+    assert rep["single_runs"] == "cosim" and rep["processes"] == 2
+    text = capsys.readouterr().out
+    for part in ("zpm mc table3", "zpm mc table4", "zpm mc table5",
+                 "zpm report --single-runs cosim", "total", "whole reproduction",
+                 "load average"):
+        assert part in text, part
+
+
+def test_exit_code_counts_the_problems_of_every_part(recorded, tmp_path):
+    _, codes = recorded
+    codes["mc"], codes["report"] = 2, 1
+    assert main(["reproduce", "--out", str(tmp_path / "r")]) == 3 * 2 + 1
+
+
+def test_bad_workers_is_refused_naming_the_option(recorded, tmp_path, capsys):
+    calls, _ = recorded
+    assert main(["reproduce", "--workers", "0", "--out", str(tmp_path / "r")]) == 2
+    assert "workers" in capsys.readouterr().err and calls == []
