@@ -4,8 +4,9 @@ It runs the very commands a user would type, through the ``zpm`` parser (nothing
 re-implemented here): ``zpm mc table3``, ``table4``, ``table5`` into one results store, then
 ``zpm report --single-runs cosim`` (the nine single runs of Sections 4.1-4.3 through the
 FMUs, and Tables 2-5 with the figures). Then it prints the measured breakdown: wall time,
-maneuvers and seconds per maneuver of each part, the total, and the load average of the
-machine (the figures mean little on a machine others are using).
+CPU time (this process and its finished children: the campaign workers, the single-run
+processes), maneuvers and seconds per maneuver of each part, the total, and the load average
+of the machine (wall times mean little on a machine others are using; CPU times less so).
 """
 
 from __future__ import annotations
@@ -49,13 +50,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--progress", action="store_true", help="show the campaigns' progress bars")
 
 
-def _zpm(parser: argparse.ArgumentParser, argv: list[str]) -> tuple[int, float]:
-    """Exit code and wall time [s] of ``zpm argv`` run in this process."""
+def _cpu() -> float:
+    """CPU seconds of this process and of its children that have ended (and were waited for)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
+def _zpm(parser: argparse.ArgumentParser, argv: list[str]) -> tuple[int, float, float]:
+    """Exit code, wall and CPU time [s] of ``zpm argv`` run in this process."""
     print(f"$ zpm {' '.join(argv)}", flush=True)
     args = parser.parse_args(argv)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), _cpu()
     code = int(args._run(args))
-    return code, time.perf_counter() - t0
+    return code, time.perf_counter() - t0, _cpu() - c0
 
 
 def _ok_samples(db: Path, scenario: str) -> int:
@@ -90,30 +97,31 @@ def run(args: argparse.Namespace) -> int:
     if not args.progress:
         mc_opts.append("--no-progress")
     load0 = os.getloadavg()
-    t_start = time.perf_counter()
-    rows: list[tuple[str, float, int]] = []
+    t_start, c_start = time.perf_counter(), _cpu()
+    rows: list[tuple[str, float, float, int]] = []
     problems = 0
     for name in MC_SCENARIOS:
-        code, wall = _zpm(parser, ["mc", name, *mc_opts])
+        code, wall, cpu = _zpm(parser, ["mc", name, *mc_opts])
         problems += code
-        rows.append((f"zpm mc {name}", wall, _ok_samples(db, name)))
+        rows.append((f"zpm mc {name}", wall, cpu, _ok_samples(db, name)))
     report = ["report", "--db", str(db), "--out", str(args.out / "report"),
               "--single-runs", "cosim", "--processes", str(args.workers or 0)]
-    code, wall = _zpm(parser, report)
+    code, wall, cpu = _zpm(parser, report)
     problems += code
-    rows.append(("zpm report --single-runs cosim", wall, N_SINGLE_RUNS if code == 0 else 0))
-    total = time.perf_counter() - t_start
+    rows.append(("zpm report --single-runs cosim", wall, cpu,
+                 N_SINGLE_RUNS if code == 0 else 0))
+    total, total_cpu = time.perf_counter() - t_start, _cpu() - c_start
     load1 = os.getloadavg()
     workers = args.workers or len(os.sched_getaffinity(0))
     print(f"\nreproduction on {workers} worker(s), {os.cpu_count()} core(s); load average "
           f"(1, 5, 15 min) at the start {load0[0]:.1f}, {load0[1]:.1f}, {load0[2]:.1f}, at the "
           f"end {load1[0]:.1f}, {load1[1]:.1f}, {load1[2]:.1f}")
-    print(f"{'part':34s} {'wall [s]':>9s} {'maneuvers':>10s} {'s/maneuver':>11s}")
-    for label, wall, n in rows:
-        per = f"{wall / n:.2f}" if n else "-"
-        print(f"{label:34s} {wall:9.1f} {n:10d} {per:>11s}")
-    n_all = sum(n for _, _, n in rows)
-    print(f"{'total':34s} {total:9.1f} {n_all:10d} {total / max(n_all, 1):11.2f}")
+    print(f"{'part':34s} {'wall [s]':>9s} {'CPU [s]':>9s} {'maneuvers':>10s} "
+          f"{'wall/maneuver':>14s} {'CPU/maneuver':>13s}")
+    for label, wall, cpu, n in [*rows, ("total", total, total_cpu,
+                                        sum(r[3] for r in rows))]:
+        per = f"{wall / n:14.2f} {cpu / n:13.2f}" if n else f"{'-':>14s} {'-':>13s}"
+        print(f"{label:34s} {wall:9.1f} {cpu:9.1f} {n:10d} {per}")
     print(f"whole reproduction: {total / 60:.1f} min (target <= {TARGET_MIN:g} min); "
           f"{problems} problem(s)")
     return min(problems, 100)
