@@ -9,7 +9,8 @@ FMUs and the same communication step, by
 * fmpy.ssp (:func:`cosim.third_party.run_fmpy_ssp`),
 
 in rotating order, ``--repeat`` times (the best CPU time of each counts: the machine is
-shared), all in this process. Each master's time is that of a whole run from the archive:
+shared), all in this process; CPU (all threads of the process: libcosim may step on a
+thread pool) and wall time. Each master's time is that of a whole run from the archive:
 unpacking, instantiating and initialising the FMUs included. Printed side by side: CPU
 time per maneuver, its ratio to ours, and the terminal error against the monolithic truth
 model (DOP853, rtol 1e-9): ``|h_c(tf) - truth|`` [Nms] and the attitude error [deg]. Both
@@ -87,6 +88,7 @@ def main() -> int:
     t_truth = time.process_time() - c
     x = truth.series["x"][-1]
     cpu: dict[str, list[float]] = {name: [] for name in masters}
+    wall: dict[str, list[float]] = {name: [] for name in masters}
     final: dict[str, dict[str, np.ndarray]] = {}
     with tempfile.TemporaryDirectory(prefix="zpm-peers-") as tmp:
         ssp = export_zpm_ssp(case, nominal, ensure_fmus().resolve(),
@@ -94,24 +96,26 @@ def main() -> int:
         names = list(masters)
         for k in range(args.repeat):  # rotate the order: each sees the drifting load alike
             for name in names[k % len(names):] + names[:k % len(names)]:
-                c = time.process_time()
+                w, c = time.perf_counter(), time.process_time()
                 final[name] = masters[name](ssp, stop, args.step, OUT)
                 cpu[name].append(time.process_time() - c)
-                print(f"  run {k + 1}: {name:9s} {cpu[name][-1]:7.2f} s CPU", flush=True)
+                wall[name].append(time.perf_counter() - w)
+                print(f"  run {k + 1}: {name:9s} {cpu[name][-1]:7.2f} s CPU "
+                      f"{wall[name][-1]:7.2f} s wall", flush=True)
     steps = round((stop - case.mission.t0) / args.step)
     print(f"\nSection 4.1 {case.strategy.value}, {stop - case.mission.t0:g} s, step "
           f"{args.step:g} s ({steps} steps), the same .ssp; best CPU of {args.repeat}; "
           f"truth model {t_truth:.2f} s CPU")
-    print(f"  {'master':10s} {'CPU [s]':>8s} {'/ ours':>7s} {'us/step':>8s} "
-          f"{'|h_c - truth| [Nms]':>20s} {'attitude [deg]':>15s}")
-    ours = min(cpu["ours"])
+    print(f"  {'master':10s} {'CPU [s]':>8s} {'/ ours':>7s} {'us/step':>8s} {'wall [s]':>9s} "
+          f"{'/ ours':>7s} {'|h_c - truth| [Nms]':>20s} {'attitude [deg]':>15s}")
+    ours, ours_wall = min(cpu["ours"]), min(wall["ours"])
     for name in masters:
-        best = min(cpu[name])
+        best, best_wall = min(cpu[name]), min(wall[name])
         dh = float(np.linalg.norm(final[name]["cmg.h_cmg_B"][-1] - x[6:9]))
         da = float(np.degrees(principal_angle_between(final[name]["plant.sigma_BO"][-1],
                                                       x[0:3])))
         print(f"  {name:10s} {best:8.2f} {best / ours:7.2f} {1e6 * best / steps:8.0f} "
-              f"{dh:20.3f} {da:15.2e}")
+              f"{best_wall:9.2f} {best_wall / ours_wall:7.2f} {dh:20.3f} {da:15.2e}")
     return 0
 
 
