@@ -106,8 +106,8 @@ class SegmentNominal:
                           (c["J13"], c["J23"], c["J33"]))
         self._Jl = [list(r) for r in self.J_nominal]
 
-    def _locate(self, t: Any) -> tuple[int, Any]:
-        """As ``NominalTrajectory._locate``: held (no time dependence) outside [t0, tf]."""
+    def locate(self, t: Any) -> tuple[int, Any]:
+        """As ``NominalTrajectory.locate``: held (no time dependence) outside [t0, tf]."""
         inside = logic_and(ge(t, self.t0), ge(self.tf, t))
         return 0, if_else(inside, t, ca.fmin(ca.fmax(t, self.t0), self.tf)) - self._tk
 
@@ -116,9 +116,9 @@ class SegmentNominal:
         dJ = [J_ctrl[i][j] - self.J_nominal[i][j] for i, j in INERTIA_COMPONENTS]
         coef = [[sum(dJ[k] * self._D[k, a, b] for k in range(len(dJ))) for b in range(3)]
                 for a in range(4)]  # np.tensordot(dJ, basis, axes=1) on the segment
-        off = MomentumOffset.__new__(MomentumOffset)
+        off = MomentumOffset.__new__(MomentumOffset)  # its __init__ wants a float array
         off._coef = [coef]
-        off._locate = self._locate
+        off._locate = self.locate
         return off
 
 
