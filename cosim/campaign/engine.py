@@ -57,6 +57,8 @@ from cosim.scenario import MAX_SAMPLES
 #: ``--resume``) instead of being submitted again: a run that kills every worker it gets
 #: must not loop forever.
 MAX_LOST_PER_CALL = 3
+NO_WORKER_TIMEOUT = 120.0  # [s] without any worker before a waiting campaign stops
+_WATCH_PERIOD = 5.0  # [s] between looks for workers while no sample finishes
 
 #: Tasks in flight per worker thread (the rest of the to-do list stays in the store). One:
 #: a task queued behind a run that kills its worker would die with it, and a sample must
@@ -255,6 +257,13 @@ def _worker_plugin() -> Any:
     return RunnerCachePlugin()
 
 
+def _check_seconds(name: str, value: object) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float) or \
+            not (math.isfinite(value) and value > 0):
+        raise CampaignError(f"{name}: must be a positive finite number of seconds, "
+                            f"got {value!r}")
+
+
 @contextlib.contextmanager
 def _client(workers: int | None, scheduler: str | None, connect_timeout: float,
             prepare: Callable[[], None] = lambda: None) -> Iterator[Any]:
@@ -265,10 +274,7 @@ def _client(workers: int | None, scheduler: str | None, connect_timeout: float,
     import dask
     from distributed import Client, LocalCluster
 
-    if isinstance(connect_timeout, bool) or not isinstance(connect_timeout, int | float) or \
-            not (math.isfinite(connect_timeout) and connect_timeout > 0):
-        raise CampaignError(f"connect_timeout: must be a positive finite number of seconds, "
-                            f"got {connect_timeout!r}")
+    _check_seconds("connect_timeout", connect_timeout)
     if scheduler is not None:
         if workers is not None:
             raise CampaignError("workers: --workers sizes the local cluster; it cannot be "
@@ -344,8 +350,8 @@ def _check_nominal(result: dict[str, Any], nominals: set[str], spec: CampaignSpe
 def run_campaign(spec: CampaignSpec, store: ResultStore, *, resume: bool = False,
                  workers: int | None = None, scheduler: str | None = None,
                  progress: bool = True, connect_timeout: float = 20.0,
-                 on_result: Callable[[dict[str, Any], str], None] | None = None
-                 ) -> CampaignSummary:
+                 on_result: Callable[[dict[str, Any], str], None] | None = None,
+                 no_worker_timeout: float = NO_WORKER_TIMEOUT) -> CampaignSummary:
     """Run (or resume) a campaign and commit every sample to ``store`` as it finishes.
 
     Parameters
@@ -367,6 +373,9 @@ def run_campaign(spec: CampaignSpec, store: ResultStore, *, resume: bool = False
         [s] to reach the scheduler and see a worker.
     on_result:
         Called in the main process after each commit with the result and its final status.
+    no_worker_timeout:
+        [s] a campaign whose cluster has had no worker this long while samples wait stops
+        with ``CampaignError`` (what is committed stays; ``--resume`` runs the rest).
 
     Returns
     -------
@@ -380,6 +389,7 @@ def run_campaign(spec: CampaignSpec, store: ResultStore, *, resume: bool = False
         the shipped nominal changed, or workers running other code) stops the campaign
         before it is stored: one campaign never mixes nominals.
     """
+    _check_seconds("no_worker_timeout", no_worker_timeout)
     token = store.new_token()
     info = store.open_campaign(
         scenario=spec.scenario, scenario_source=spec.scenario_source,
@@ -394,7 +404,7 @@ def run_campaign(spec: CampaignSpec, store: ResultStore, *, resume: bool = False
             try:
                 _run(spec, store, info, token, lease_lost, summary, workers=workers,
                      scheduler=scheduler, progress=progress, connect_timeout=connect_timeout,
-                     on_result=on_result)
+                     on_result=on_result, no_worker_timeout=no_worker_timeout)
             except CampaignError:
                 store.drop_if_empty(info.id)  # e.g. no cluster: nothing blocks the rerun
                 raise
@@ -406,11 +416,10 @@ def run_campaign(spec: CampaignSpec, store: ResultStore, *, resume: bool = False
 def _run(spec: CampaignSpec, store: ResultStore, info: CampaignInfo, token: str,
          lease_lost: Any, summary: CampaignSummary, *, workers: int | None,
          scheduler: str | None, progress: bool, connect_timeout: float,
-         on_result: Callable[[dict[str, Any], str], None] | None) -> None:
+         on_result: Callable[[dict[str, Any], str], None] | None,
+         no_worker_timeout: float) -> None:
     """The body of :func:`run_campaign` once the campaign and its lease are held: start the
     cluster, keep a window of samples in flight, commit each result as it comes."""
-    from distributed import as_completed
-
     t_start = time.perf_counter()
     prepare = functools.partial(prepare_runner, spec.engine, spec.engine_options)
     with _client(workers, scheduler, connect_timeout, prepare) as client, \
@@ -424,11 +433,11 @@ def _run(spec: CampaignSpec, store: ResultStore, info: CampaignInfo, token: str,
         shipped = shipping.plugin(spec.engine_options)  # the FMUs/nominal, by content
         if shipped is not None:
             client.register_plugin(shipped, name=shipped.name)
-        d = _Dispatch(spec, store, info, token, client, as_completed([]), summary, bar,
+        d = _Dispatch(spec, store, info, token, client, summary, bar,
                       window=_IN_FLIGHT_PER_THREAD * max(1, threads))
         d.refill()
         try:
-            for fut in d.ac:
+            for fut in _finished(d, client, no_worker_timeout):
                 result, status = d.commit(fut, lease_lost)
                 if on_result is not None:
                     on_result(result, status)
@@ -445,16 +454,46 @@ def _run(spec: CampaignSpec, store: ResultStore, info: CampaignInfo, token: str,
             summary.wall_time = time.perf_counter() - t_start
 
 
+def _finished(d: _Dispatch, client: Any, no_worker_timeout: float) -> Iterator[Any]:
+    """The samples in flight of ``d`` as they finish (it may submit more meanwhile).
+
+    Raises ``CampaignError`` once the cluster has had no worker for ``no_worker_timeout``
+    seconds while samples wait: a local nanny that failed to restart its worker, or a remote
+    cluster scaled to zero, would otherwise leave the campaign waiting for ever."""
+    from distributed import wait
+
+    alone_since: float | None = None
+    while d.meta:
+        try:
+            done, _ = wait(list(d.meta), timeout=min(_WATCH_PERIOD, no_worker_timeout),
+                           return_when="FIRST_COMPLETED")
+        except TimeoutError:
+            if client.scheduler_info(n_workers=-1)["workers"]:
+                alone_since = None
+                continue
+            now = time.monotonic()
+            alone_since = now if alone_since is None else alone_since
+            if now - alone_since >= no_worker_timeout:
+                raise CampaignError(
+                    f"scheduler: no worker in the cluster for {no_worker_timeout:g} s while "
+                    f"{len(d.meta)} samples wait; the results so far are committed: start "
+                    f"workers and rerun with --resume") from None
+            continue
+        alone_since = None
+        for fut in done:
+            if fut in d.meta:
+                yield fut
+
+
 class _Dispatch:
     """The samples in flight of one :func:`_run`: what to submit next, and what a finished
     sample's result means (committed, rerun after a lost worker, retried after a failure, or
     given up)."""
 
     def __init__(self, spec: CampaignSpec, store: ResultStore, info: CampaignInfo, token: str,
-                 client: Any, ac: Any, summary: CampaignSummary, bar: _Bar, window: int
-                 ) -> None:
+                 client: Any, summary: CampaignSummary, bar: _Bar, window: int) -> None:
         self.spec, self.store, self.info, self.token = spec, store, info, token
-        self.client, self.ac, self.summary, self.bar = client, ac, summary, bar
+        self.client, self.summary, self.bar = client, summary, bar
         self.window = window
         self.version = code_version()
         self.nominals = store.nominal_versions(info.id)
@@ -471,7 +510,6 @@ class _Dispatch:
             priority=-self.seq if first else 1,
             key=f"zpm-sample-{strategy}-{index}-{uuid.uuid4().hex[:12]}")
         self.meta[fut] = (strategy, index)
-        self.ac.add(fut)
 
     def refill(self) -> None:
         while len(self.meta) < self.window:

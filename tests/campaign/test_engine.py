@@ -389,3 +389,44 @@ def test_cli_interrupted_by_a_signal_then_resumed(tmp_path, sig):
 
 def test_closed_form_runner_module_is_where_the_workers_find_it():
     assert Path(sys.modules["_campaign_runners"].__file__).parent == Path(__file__).parent
+
+
+def test_a_campaign_whose_cluster_loses_every_worker_stops_instead_of_waiting(tmp_path):
+    """A cluster left with no worker (here scaled to zero after the first result; under load
+    a local nanny that fails to restart its worker) stops the campaign with an error after
+    ``no_worker_timeout``, keeps what it committed, and ``--resume`` runs the rest."""
+    import threading
+
+    from distributed import LocalCluster
+
+    spec = _spec(samples=4, sleep=0.5)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, \
+            ResultStore(tmp_path / "r.db") as store:
+
+        def scale_to_zero(result, status):
+            if status == "ok":
+                cluster.scale(0)
+
+        outcome: list[BaseException | None] = []
+
+        def drive() -> None:
+            try:
+                run_campaign(spec, store, scheduler=cluster.scheduler_address,
+                             progress=False, on_result=scale_to_zero, no_worker_timeout=2.0)
+                outcome.append(None)
+            except BaseException as exc:  # handed to the test thread
+                outcome.append(exc)
+
+        t = threading.Thread(target=drive, daemon=True)
+        t.start()
+        t.join(timeout=120)
+        assert not t.is_alive(), "the campaign waited for ever on a cluster without workers"
+        (exc,) = outcome
+        assert isinstance(exc, CampaignError) and "no worker in the cluster for 2 s" in str(exc)
+        done = {(r.strategy, r.index) for r in store.samples(1) if r.status == "ok"}
+        assert 1 <= len(done) < 12 and store.lease(1) is None
+    with ResultStore(tmp_path / "r.db") as store:
+        s = run_campaign(spec, store, resume=True, workers=1, progress=False)
+        assert s.submitted == 12 - len(done) and s.ok == s.submitted
+        assert {r.status for r in store.samples(1)} == {"ok"}
