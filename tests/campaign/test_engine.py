@@ -400,20 +400,21 @@ def test_a_campaign_whose_cluster_loses_every_worker_stops_instead_of_waiting(tm
     from distributed import LocalCluster
 
     spec = _spec(samples=4, sleep=0.5)
+    db = tmp_path / "r.db"
+    outcome: list[BaseException | None] = []
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster, \
-            ResultStore(tmp_path / "r.db") as store:
+                      dashboard_address=None) as cluster:
 
         def scale_to_zero(result, status):
             if status == "ok":
                 cluster.scale(0)
 
-        outcome: list[BaseException | None] = []
-
-        def drive() -> None:
+        def drive() -> None:  # SQLite wants the store in the thread that uses it
             try:
-                run_campaign(spec, store, scheduler=cluster.scheduler_address,
-                             progress=False, on_result=scale_to_zero, no_worker_timeout=2.0)
+                with ResultStore(db) as store:
+                    run_campaign(spec, store, scheduler=cluster.scheduler_address,
+                                 progress=False, on_result=scale_to_zero,
+                                 no_worker_timeout=2.0)
                 outcome.append(None)
             except BaseException as exc:  # handed to the test thread
                 outcome.append(exc)
@@ -422,8 +423,9 @@ def test_a_campaign_whose_cluster_loses_every_worker_stops_instead_of_waiting(tm
         t.start()
         t.join(timeout=120)
         assert not t.is_alive(), "the campaign waited for ever on a cluster without workers"
-        (exc,) = outcome
-        assert isinstance(exc, CampaignError) and "no worker in the cluster for 2 s" in str(exc)
+    (exc,) = outcome
+    assert isinstance(exc, CampaignError) and "no worker in the cluster for 2 s" in str(exc)
+    with ResultStore(db) as store:
         done = {(r.strategy, r.index) for r in store.samples(1) if r.status == "ok"}
         assert 1 <= len(done) < 12 and store.lease(1) is None
     with ResultStore(tmp_path / "r.db") as store:
