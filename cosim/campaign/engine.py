@@ -133,13 +133,15 @@ class CampaignSpec:
         CampaignError, ScenarioError, RunnerError
             The message names the bad field.
         """
-        from cosim.scenario import load_scenario
+        from cosim.scenario import list_scenarios, load_scenario
         from zpm_models.guidance import Strategy
 
         sc = load_scenario(scenario)
         if sc.dispersion is None:
+            shipped = [n for n in list_scenarios() if load_scenario(n).dispersion is not None]
             raise CampaignError(f"scenario: {sc.name!r} ({sc.source}) has no [dispersion] "
-                                f"table; Monte-Carlo scenarios are table3, table4, table5")
+                                f"table; the shipped Monte-Carlo scenarios are "
+                                f"{', '.join(shipped)}")
         n = sc.dispersion.samples if samples is None else samples
         _check_samples(n)
         s = sc.dispersion.seed if seed is None else seed

@@ -58,8 +58,9 @@ def _sigterm_interrupts() -> Any:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.epilog = EPILOG
-    p.add_argument("scenario", help="Monte-Carlo scenario (table3, table4, table5) or a .toml "
-                   "file with a [dispersion] table")
+    p.add_argument("scenario", help="Monte-Carlo scenario: a shipped one with a [dispersion] "
+                   "table (table3, table4, table5, scenarios/*_mc.toml) or a .toml file "
+                   "with one")
     p.add_argument("--samples", type=int,
                    help="number of samples per strategy (default: the scenario's, 100)")
     p.add_argument("--seed", type=int, help="seed of the draw (default: the scenario's)")

@@ -432,3 +432,9 @@ def test_a_campaign_whose_cluster_loses_every_worker_stops_instead_of_waiting(tm
         s = run_campaign(spec, store, resume=True, workers=1, progress=False)
         assert s.submitted == 12 - len(done) and s.ok == s.submitted
         assert {r.status for r in store.samples(1)} == {"ok"}
+
+
+def test_a_scenario_without_dispersion_is_refused_naming_the_shipped_campaigns():
+    with pytest.raises(CampaignError, match=r"4\.1.*no \[dispersion\].*shipped Monte-Carlo "
+                                            r"scenarios are .*flyback_mc.*table5.*three_cmg"):
+        CampaignSpec.from_scenario("4.1")
