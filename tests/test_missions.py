@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import tomli_w
+from zpm_plan_tolerance import assert_same_plan
 
 from cosim.cli import main
 from cosim.scenario import SCENARIO_DIR, ScenarioError, load_scenario
@@ -164,16 +165,17 @@ def test_readme_example_lines_name_the_shipped_files():
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["flyback", "three_cmg"])
 def test_readme_plan_line_reproduces_the_shipped_nominal(tmp_path, name):
-    """The README's plan command (output redirected) writes the shipped nominal: same
-    content hash, same mission (gains included)."""
+    """The README's plan command (output redirected) writes the shipped nominal: the same
+    mission (gains included), the same plan within IPOPT's round-off sensitivity."""
     plan = EXAMPLES[name]["plan"]
     out = tmp_path / "n.npz"
     argv = [*plan[:plan.index("-o")], "-o", str(out), "-q"]
     argv[argv.index("--mission") + 1] = str(REPO / argv[argv.index("--mission") + 1])
     assert main(argv) == 0
     new, shipped = NominalTrajectory.load(out), load_scenario(name).nominal()
-    assert new.metadata["content_hash"] == shipped.metadata["content_hash"]
     assert new.mission.fingerprint() == shipped.mission.fingerprint()
+    assert_same_plan(new.grid, shipped.grid, new.metadata["summary"]["peak_h"],
+                     shipped.metadata["summary"]["peak_h"])
 
 
 @pytest.mark.parametrize("name", ["flyback", "three_cmg"])

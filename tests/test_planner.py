@@ -15,6 +15,8 @@ import pytest
 
 casadi = pytest.importorskip("casadi")
 
+from zpm_plan_tolerance import assert_same_plan  # noqa: E402
+
 from zpm_models import casadi_model as cm  # noqa: E402
 from zpm_models import mrp  # noqa: E402
 from zpm_models.environment import EnvironmentModel  # noqa: E402
@@ -173,19 +175,9 @@ def test_stored_file_matches_a_fresh_default_plan(fresh, stored):
     for k in keys:
         assert stored.metadata[k] == meta[k], f"metadata[{k!r}] differs: re-run 'zpm plan'"
     assert stored.metadata["solve"]["status"] == meta["solve"]["status"]
-    # Iteration counts and the content hash are results, not settings: IPOPT's path follows
-    # round-off. Measured (issue 13): scaling the torque model by 1 +- 1e-15 moves a fresh plan
-    # by up to 5e-7 in sigma and 2.2 Nms in h (mostly near t = 5945 s, where the min-peak
-    # objective is flat); tracing the kernels instead of the hand-typed CasADi model (same
-    # functions within 7e-15 relative) moved it by 9.3e-7 and 4.1 Nms, peak_h by 0.02 Nms.
-    # Tolerances about twice that; a modelling change moves h by far more.
-    np.testing.assert_allclose(stored.grid["t"], fresh.arrays["t"], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(stored.grid["sigma_BO"], fresh.arrays["sigma_BO"],
-                               rtol=0, atol=2e-6)
-    np.testing.assert_allclose(stored.grid["h_cmg_B"], fresh.arrays["h_cmg_B"],
-                               rtol=0, atol=10.0)
-    assert fresh.summary()["peak_h"] == pytest.approx(stored.metadata["summary"]["peak_h"],
-                                                      abs=0.05)
+    # Iteration counts and the content hash follow round-off: tests/zpm_plan_tolerance.py.
+    assert_same_plan(stored.grid, fresh.arrays, stored.metadata["summary"]["peak_h"],
+                     fresh.summary()["peak_h"])
 
 
 def test_metadata_records_settings_mission_versions(fresh):
