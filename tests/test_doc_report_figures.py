@@ -169,20 +169,23 @@ def test_campaigns_doc_table5_notes_are_the_samples():
         assert within_last_digit(att, lost_att[int(idx)]), (idx, att, lost_att)
 
 
+def _strategy_rows(text: str, n_cells: int | None = None) -> dict[str, list[str]]:
+    """The Markdown table rows of ``text`` that start with a strategy's name: name -> our
+    figure of each further cell (``n_cells``: only rows of that many cells)."""
+    rows = {}
+    for line in text.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if cells[0] in STRATEGIES.values() and n_cells in (None, len(cells)):
+            rows[cells[0]] = [_ours(c) for c in cells[1:]]
+    return rows
+
+
 def test_report_single_runs_agree_with_the_readme_table2():
     """The example report's co-simulated Table 2 is the README's (which tests/test_sections.py
     checks against fresh runs): the report is current with the code."""
     table2 = REPORT.read_text().split("(Table 2)**", 1)[1].split("**", 1)[0]
-    rows = {}
-    for line in table2.splitlines():
-        cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if cells[0] in STRATEGIES.values():
-            rows[cells[0]] = [_ours(c) for c in cells[1:]]
-    readme = {}
-    for line in (ROOT / "README.md").read_text().splitlines():
-        cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if cells[0] in STRATEGIES.values() and len(cells) == 5:
-            readme[cells[0]] = [_ours(c) for c in cells[1:]]
+    rows = _strategy_rows(table2)
+    readme = _strategy_rows((ROOT / "README.md").read_text(), n_cells=5)
     assert set(rows) == set(readme) == set(STRATEGIES.values())
     for st, cells in readme.items():
         for printed, full in zip(cells, rows[st], strict=True):
