@@ -116,10 +116,7 @@ class SegmentNominal:
         dJ = [J_ctrl[i][j] - self.J_nominal[i][j] for i, j in INERTIA_COMPONENTS]
         coef = [[sum(dJ[k] * self._D[k, a, b] for k in range(len(dJ))) for b in range(3)]
                 for a in range(4)]  # np.tensordot(dJ, basis, axes=1) on the segment
-        off = MomentumOffset.__new__(MomentumOffset)  # its __init__ wants a float array
-        off._coef = [coef]
-        off._locate = self.locate
-        return off
+        return MomentumOffset(np.array([coef], dtype=object), self.locate)
 
 
 def main(argv: list[str] | None = None) -> int:
