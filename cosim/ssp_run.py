@@ -22,10 +22,10 @@ import numpy as np
 
 from .master import Master
 from .ssp import SSPError, SystemDescription, read_ssd
-from .step_check import DEFAULT_STEP
+from .step_check import DEFAULT_STEP, check_step
 from .zpm_system import RECORD, missing_rate_connections
 
-__all__ = ["plain_order", "run_system_file"]
+__all__ = ["plain_order", "run_system_file", "tracking_gains"]
 
 
 def plain_order(system: SystemDescription, base_dir: Path) -> list[str]:
@@ -62,6 +62,24 @@ def plain_order(system: SystemDescription, base_dir: Path) -> list[str]:
     if held:
         notes.append(f"bound to 0 (not connected): {', '.join(held)}")
     return notes
+
+
+def tracking_gains(system: SystemDescription, base_dir: Path) -> tuple[float, float] | None:
+    """The guidance component's ``omega_n`` and ``zeta`` (Eq. 32): the SSD's binding, else
+    the FMU's start value; ``None`` when the system has no guidance with both."""
+    from fmpy import read_model_description
+
+    try:
+        comp = system.component("guidance")
+    except SSPError:
+        return None
+    f = base_dir / comp.source
+    start = {v.name: v.start for v in read_model_description(str(f)).modelVariables} \
+        if f.is_file() else {}
+    try:
+        return tuple(float(comp.parameters.get(k, start.get(k))) for k in ("omega_n", "zeta"))
+    except (TypeError, ValueError):
+        return None
 
 
 def _record(master: Master) -> list[str]:
@@ -116,14 +134,16 @@ def run_system_file(args: argparse.Namespace, console: Any) -> int:
     system = read_ssd(path)
     step = args.step or system.step_size or DEFAULT_STEP
     horizon = system.stop_time - system.start_time
-    out = output_folder(args.out or Path("results") / path.stem)
     with tempfile.TemporaryDirectory(prefix="zpm-ssp-") as tmp:
         base = path.parent
         if path.suffix == ".ssp":
             with zipfile.ZipFile(path) as z:
                 z.extractall(tmp)
             base = Path(tmp)
-        notes = plain_order(system, base)
+        gains = tracking_gains(system, base)
+        warning = None if gains is None else check_step(step, horizon, *gains)
+        notes = ([] if warning is None else [warning]) + plain_order(system, base)
+        out = output_folder(args.out or Path("results") / path.stem)
         for note in notes:
             console.print(f"[yellow]NOTE {note}")
         with Master(system, base_dir=base) as master, Progress(
