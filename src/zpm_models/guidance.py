@@ -26,10 +26,10 @@ import numpy as np
 from .environment import EnvironmentModel
 from .frames import omega_OI_O
 from .mission import GuidanceGains, MissionData, MissionDataError
-from .mrp import T_inverse_times, T_times, dcm, dcm_rows, skew
+from .mrp import T_dot_times, T_inverse_times, T_times, dcm, dcm_rows, skew
 from .nominal import NominalSample
 from .target import MomentumOffset, momentum_target_basis
-from .vec3 import Mat, Vec, add, cross, dot, lin, mtv, mv, rows, scale, sub, xyz
+from .vec3 import Mat, Vec, add, cross, lin, mtv, mv, rows, scale, sub, xyz
 
 __all__ = [
     "AdjustedTrajectory",
@@ -175,8 +175,7 @@ def tracking_command_kernel(s: Vec, w: Vec, Jm: Mat, tau_env_B: Vec, n: Any, sh:
     s_dot = T_times(s, w_rel)
     v = add(shdd, lin(k_p, sub(s, sh), k_d, sub(s_dot, shd)))
     Rdot_wo = cross(w_o, w_rel)  # -(w_rel x w_o)
-    Tdot_w = scale(0.5, add(add(lin(-dot(s, s_dot), w_rel, dot(s, w_rel), s_dot),
-                                cross(s_dot, w_rel)), scale(dot(s_dot, w_rel), s)))
+    Tdot_w = T_dot_times(s, s_dot, w_rel)
     Tinv_inner = T_inverse_times(s, add(sub(T_times(s, Rdot_wo), Tdot_w), v))
     return sub(sub(tau_env_B, cross(w, mv(Jm, w))), mv(Jm, Tinv_inner))
 

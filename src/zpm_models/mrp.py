@@ -26,6 +26,7 @@ from .vec3 import cross as cross3
 
 __all__ = [
     "T_dot",
+    "T_dot_times",
     "T_inverse",
     "T_inverse_times",
     "T_matrix",
@@ -185,12 +186,18 @@ def T_inverse(sigma: np.ndarray) -> np.ndarray:
     return 16.0 / (1.0 + s @ s) ** 2 * T_matrix(s).T
 
 
+def T_dot_times(s: Vec, sd: Vec, x: Vec) -> Vec:
+    """``dT/dt x`` along ``sd = sigma_dot`` on 3-tuples (floats, complex, CasADi symbols or
+    arrays): ``1/2 [-(s . sd) x + (s . x) sd + sd x x + (sd . x) s]`` (Eq. 25, 30)."""
+    return scale(0.5, add(add(lin(-dot(s, sd), x, dot(s, x), sd), cross3(sd, x)),
+                          scale(dot(sd, x), s)))
+
+
 def T_dot(sigma: np.ndarray, sigma_dot: np.ndarray) -> np.ndarray:
-    """Time derivative of ``T(sigma)`` along ``sigma_dot`` (needed by Eq. 25 and 30)."""
-    s = np.asarray(sigma, dtype=float)
-    sd = np.asarray(sigma_dot, dtype=float)
-    return 0.25 * (-2.0 * (s @ sd) * np.eye(3) + 2.0 * skew(sd)
-                   + 2.0 * (np.outer(sd, s) + np.outer(s, sd)))
+    """Time derivative of ``T(sigma)`` along ``sigma_dot`` (needed by Eq. 25 and 30): the
+    matrix of :func:`T_dot_times`."""
+    s, sd = xyz(np.asarray(sigma, dtype=float)), xyz(np.asarray(sigma_dot, dtype=float))
+    return np.array([T_dot_times(s, sd, e) for e in np.eye(3).tolist()]).T
 
 
 def mrp_relative(sigma_BO: np.ndarray, sigma_RO: np.ndarray) -> np.ndarray:

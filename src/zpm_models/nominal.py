@@ -38,6 +38,7 @@ import numpy as np
 
 from .environment import EnvironmentModel, modelled_torque_kernel
 from .mission import MissionData
+from .mrp import T_dot_times, T_inverse_times, dcm_rows
 from .vec3 import mtv
 
 __all__ = [
@@ -133,34 +134,6 @@ def hermite_coeffs(t: np.ndarray, y: np.ndarray, m0: np.ndarray, m1: np.ndarray
     a2 = (3.0 * dy - 2.0 * m0 - m1) / h
     a3 = (m0 + m1 - 2.0 * dy) / h**2
     return np.stack((y0, m0, a2, a3), axis=1)
-
-
-def _dcm_many(sig: np.ndarray) -> np.ndarray:
-    """``R_o^b`` of each row of ``sig`` (N, 3) -> (N, 3, 3) (``mrp.dcm`` vectorised)."""
-    ss = np.einsum("ki,ki->k", sig, sig)
-    den = (1.0 + ss) ** 2
-    S = np.zeros((sig.shape[0], 3, 3))
-    S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -sig[:, 2], sig[:, 1], -sig[:, 0]
-    S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = sig[:, 2], -sig[:, 1], sig[:, 0]
-    S2 = S @ S
-    return np.eye(3) + (8.0 * S2 - 4.0 * (1.0 - ss)[:, None, None] * S) / den[:, None, None]
-
-
-def _tinv_times(sig: np.ndarray, x: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """``T(sigma)^-1 x`` row-wise, ``q = 4 / (1 + s^2)^2``: ``q [(1 - s^2) x - 2 s x x
-    + 2 s (s . x)]``."""
-    ss = np.einsum("ki,ki->k", sig, sig)[:, None]
-    sx = np.einsum("ki,ki->k", sig, x)[:, None]
-    return q[:, None] * ((1.0 - ss) * x - 2.0 * np.cross(sig, x) + 2.0 * sig * sx)
-
-
-def _tdot_times(sig: np.ndarray, sd: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """``T_dot(sigma, sigma_dot) x`` row-wise (``mrp.T_dot`` vectorised)."""
-    def d(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        return np.einsum("ki,ki->k", a, b)[:, None]
-
-    return 0.25 * (-2.0 * d(sig, sd) * x + 2.0 * np.cross(sd, x) + 2.0 * sd * d(sig, x)
-                   + 2.0 * sig * d(sd, x))
 
 
 class NominalTrajectory:
@@ -327,17 +300,22 @@ class NominalTrajectory:
         H_O = v[:, 3:6]
         n = self._n
         J = self._J
-        R = _dcm_many(sig)
+        # the mrp kernels on tuples of arrays (one per component), row-wise
+        def cols(a: np.ndarray) -> tuple[np.ndarray, ...]:
+            return tuple(a.T)
+
+        s3, sd3 = cols(sig), cols(sd)
+        R = np.moveaxis(np.array(dcm_rows(s3)), -1, 0)  # (N, 3, 3)
         om_o = -n * R[:, :, 1]  # R_o^b [0, -n, 0]
-        q = 4.0 / (1.0 + np.einsum("ki,ki->k", sig, sig)) ** 2
-        omega = _tinv_times(sig, sd, q) + om_o
+        omega = np.column_stack(T_inverse_times(s3, sd3)) + om_o
         w_rel = omega - om_o
         H_B = np.einsum("kij,kj->ki", R, H_O)
         h = H_B - omega @ J.T
         tau_O = self._tau_env_O_many(sig, R, t)
         tau_B = np.einsum("kij,kj->ki", R, tau_O)
         # omega_dot = T^-1 (sigma_ddot - T_dot w_rel) + R_dot wo, R_dot wo = -w_rel x om_o
-        w_dot = _tinv_times(sig, sdd - _tdot_times(sig, sd, w_rel), q) - np.cross(w_rel, om_o)
+        inner = sdd - np.column_stack(T_dot_times(s3, sd3, cols(w_rel)))
+        w_dot = np.column_stack(T_inverse_times(s3, cols(inner))) - np.cross(w_rel, om_o)
         hdot = tau_B - np.cross(omega, H_B) - w_dot @ J.T  # Eq. 3 + 4
         N = t.size
         return {
