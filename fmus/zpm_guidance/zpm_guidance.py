@@ -11,10 +11,11 @@ with the nominal trajectory of the ``nominal_file`` parameter (default: the one 
 the FMU), read and checked at initialisation; its mission gives the controller's orbit rate
 and environment model, and the ``orbit_rate`` parameter must agree with it
 (docs/missions.md). The rate of the command along the motion,
-``u_cmd_dot_B``, is exact: the same law evaluated once in complex arithmetic with the state
-moving along ``(1, sigma_dot, omega_dot, h_cmg_dot)`` (complex-step derivative,
-``GuidanceController.rate_kernel``); a master uses it to ramp the command over a
-step. All outputs are direct feedthrough, computed on demand.
+``u_cmd_dot_B``, is exact: the derivative of the law with the state moving along
+``(1, sigma_dot, omega_dot, h_cmg_dot)`` by forward-mode differentiation, law and rate
+traced once into straight-line Python (``GuidanceController.rate_program``, the same law
+as the complex step of ``rate_kernel`` to round-off); a master uses it to ramp the command
+over a step. All outputs are direct feedthrough, computed on demand.
 The law itself is zpm_models.guidance (bundled), so this FMU and the truth model share it.
 """
 
@@ -27,8 +28,7 @@ from typing import Any, ClassVar
 import numpy as np
 from fmu_common import ZpmSlave
 
-from zpm_models.dynamics import sigma_dot_kernel
-from zpm_models.guidance import GuidanceController, Strategy
+from zpm_models.guidance import RATE_OUTPUTS, GuidanceController, RateProgram, Strategy
 from zpm_models.interfaces import GUIDANCE
 from zpm_models.mission import GuidanceGains
 from zpm_models.nominal import (
@@ -56,12 +56,14 @@ def _load_nominal(path: str, stat: tuple[int, ...]) -> NominalTrajectory:
 
 @functools.lru_cache(maxsize=2)
 def _controller(nom: NominalTrajectory, strategy: Strategy, gains: GuidanceGains,
-                J: tuple[float, ...]) -> GuidanceController:
-    """The controller of ``nom`` (immutable) for the symmetric ``J_ctrl`` entries ``J``."""
+                J: tuple[float, ...]) -> tuple[GuidanceController, RateProgram]:
+    """The controller of ``nom`` (immutable) for the symmetric ``J_ctrl`` entries ``J``, and
+    its traced law and rate (tens of ms to trace: once per process and parameter set)."""
     a, b, c, d, e, f = J
-    return GuidanceController.from_mission(
+    ctrl = GuidanceController.from_mission(
         nom.mission, nom, strategy, J_ctrl=np.array([[a, b, c], [b, d, e], [c, e, f]]),
         gains=gains)
+    return ctrl, ctrl.rate_program()
 
 
 class ZpmGuidance(ZpmSlave):
@@ -76,8 +78,14 @@ class ZpmGuidance(ZpmSlave):
         super().__init__(**kwargs)
         self.declare(GUIDANCE, _M, strategy=Strategy,  # zpm_models.interfaces
                      default_nominal=default_nominal_path())
-        self._ctrl: GuidanceController | None = None
-        self._n = _M.orbit_rate
+        self._prog: RateProgram | None = None
+        # RateProgram's outputs land in one slice of the values
+        first = self._vr[f"{RATE_OUTPUTS[0]}[1]"]
+        if [self._vr[f"{n}[{i}]"] for n in RATE_OUTPUTS for i in (1, 2, 3)] != \
+                list(range(first, first + 3 * len(RATE_OUTPUTS))):
+            raise ValueError(f"ZpmGuidance: the outputs {RATE_OUTPUTS} must be declared "
+                             "consecutively in zpm_models.interfaces.GUIDANCE")
+        self._outs = slice(first, first + 3 * len(RATE_OUTPUTS))
 
     def _nominal(self) -> NominalTrajectory | None:
         """The nominal of ``nominal_file`` (relative: to the bundled data folder), checked
@@ -106,41 +114,30 @@ class ZpmGuidance(ZpmSlave):
         gains = GuidanceGains(k_a=v[self.vr_ka], k_r1=v[self.vr_kr1], k_r2=v[self.vr_kr2],
                               omega_n=v[self.vr_wn], zeta=v[self.vr_zeta])
         strategy = list(Strategy)[int(v[self.vr_strategy])]
-        self._n = nom.mission.orbit_rate
-        self._ctrl = _controller(nom, strategy, gains, (a, b, c, d, e, f))
+        self._prog = _controller(nom, strategy, gains, (a, b, c, d, e, f))[1]
         self._dirty = True
 
     def step(self, t: float, h: float) -> None:
         pass  # stateless: time advances in ZpmSlave.do_step, outputs are lazy
 
     def evaluate(self) -> None:
-        ctrl = self._ctrl
-        if ctrl is None:
+        prog = self._prog
+        if prog is None:
             return
         v = self._v
         t = self._time
-        s = (v[self.vr_sigma], v[self.vr_sigma + 1], v[self.vr_sigma + 2])
-        w = (v[self.vr_omega], v[self.vr_omega + 1], v[self.vr_omega + 2])
-        h = (v[self.vr_h], v[self.vr_h + 1], v[self.vr_h + 2])
+        i = self.vr_sigma
+        s, w, h = v[i:i + 3], v[self.vr_omega:self.vr_omega + 3], v[self.vr_h:self.vr_h + 3]
         try:
-            u, u_dot, dH, adj, nom = ctrl.rate_kernel(
-                t, s, w, h, sigma_dot_kernel(s, w, self._n),
-                v[self.vr_wd:self.vr_wd + 3], v[self.vr_hd:self.vr_hd + 3])
-        except (FloatingPointError, ValueError, ZeroDivisionError) as exc:
+            out = prog(t, s, w, h, v[self.vr_wd:self.vr_wd + 3], v[self.vr_hd:self.vr_hd + 3])
+        except (FloatingPointError, ValueError, ZeroDivisionError, OverflowError) as exc:
             self.error("outputs", f"guidance not finite at t = {t!r} s for sigma_BO = "
                                   f"{list(s)}, omega_BI_B = {list(w)}, h_cmg_B = "
                                   f"{list(h)}: {exc}")
             return
-        chk = u_dot[0] + u_dot[1] + u_dot[2]
+        chk = out[3] + out[4] + out[5]  # u_cmd_dot_B
         if chk - chk != 0.0:  # NaN or inf
             self.error("outputs", f"u_cmd_dot_B not finite at t = {t!r} s")
             return
         self._errors.pop("outputs", None)
-        sn, hn = nom.sigma_BO.tolist(), nom.h_cmg_B.tolist()  # complex: the real parts
-        for vr, vec in ((self.vr_u, u), (self.vr_ud, u_dot), (self.vr_dH, dH),
-                        (self.vr_ds, adj[0]), (self.vr_sh, adj[3])):
-            v[vr:vr + 3] = vec
-        i = self.vr_sn
-        v[i:i + 3] = sn[0].real, sn[1].real, sn[2].real
-        i = self.vr_hn
-        v[i:i + 3] = hn[0].real, hn[1].real, hn[2].real
+        v[self._outs] = out

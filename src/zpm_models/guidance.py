@@ -23,11 +23,13 @@ from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
+from .dynamics import sigma_dot_kernel
 from .environment import EnvironmentModel
 from .frames import omega_OI_O
 from .mission import GuidanceGains, MissionData, MissionDataError
 from .mrp import T_inverse_times, T_times, dcm, dcm_rows, skew
-from .nominal import NominalSample
+from .nominal import NominalSample, NominalTrajectory
+from .pytrace import Dual, Recorder
 from .target import MomentumOffset, momentum_target_basis
 from .vec3 import Mat, Vec, add, cross, dot, lin, mtv, mv, rows, scale, sub, xyz
 
@@ -36,6 +38,7 @@ __all__ = [
     "GuidanceController",
     "GuidanceOutput",
     "NominalLike",
+    "RateProgram",
     "Strategy",
     "adjustment_matrices",
     "coupling_matrix",
@@ -279,8 +282,19 @@ class GuidanceController:
         (:func:`trajectory_adjustment_kernel`) and the tracking law of Eq. 25-30
         (:func:`tracking_command_kernel`) with the controller's environment model.
         """
-        n, Jm, Rm, k_a, k_p, k_d, active, D = self._constants
-        nom = self.nominal.sample(t)
+        u, dH, adj, nom = self._law(self.nominal, self._constants[7], t, s, w, h)
+        u1, u2, u3 = u
+        if not (cmath.isfinite(u1) and cmath.isfinite(u2) and cmath.isfinite(u3)):
+            raise FloatingPointError(
+                f"guidance: non-finite command at t = {t} s (sigma_BO = {list(s)})")
+        return u, dH, adj, nom
+
+    def _law(self, nominal: Any, D: Any, t: Any, s: Vec, w: Vec, h: Vec
+             ) -> tuple[Vec, Vec, tuple[Vec, ...], Any]:
+        """:meth:`command_kernel` along ``nominal`` with the target offset ``D`` (None: none),
+        without the finiteness check (a trace has no truth values)."""
+        n, Jm, Rm, k_a, k_p, k_d, active, _ = self._constants
+        nom = nominal.sample(t)
         C = dcm_rows(s)
         H_O = mtv(C, add(mv(Jm, w), h))
         dH = sub(H_O, xyz(nom.H_O if D is None else nom.H_O + D(t)))
@@ -294,10 +308,6 @@ class GuidanceController:
             sh, shd, shdd = sn, sdn, sddn
         u = tracking_command_kernel(s, w, Jm, self.env_model._modelled(C, t), n, sh, shd,
                                     shdd, k_p, k_d, C)
-        u1, u2, u3 = u
-        if not (cmath.isfinite(u1) and cmath.isfinite(u2) and cmath.isfinite(u3)):
-            raise FloatingPointError(
-                f"guidance: non-finite command at t = {t} s (sigma_BO = {list(s)})")
         return u, dH, (ds, dsd, dsdd, sh, shd, shdd), nom
 
     def command(self, t: float, sigma_BO: np.ndarray, omega_BI_B: np.ndarray,
@@ -349,3 +359,114 @@ class GuidanceController:
                               type(nom)(**{k: getattr(nom, k).real
                                            for k in nom.__dataclass_fields__}))
         return real, np.array(u_dot)
+
+    def rate_program(self) -> RateProgram:
+        """:meth:`rate_kernel` as straight-line Python (:class:`RateProgram`); the nominal
+        must be a :class:`~zpm_models.nominal.NominalTrajectory`."""
+        return RateProgram(self)
+
+
+# The outputs of a RateProgram, in order (three components each).
+RATE_OUTPUTS = ("u_cmd_B", "u_cmd_dot_B", "delta_H_O", "delta_sigma_BO", "sigma_hat_BO",
+                "sigma_nominal_BO", "h_cmg_nominal_B")
+
+
+class _SegmentTrace:
+    """The nominal on one knot interval, its coefficients the inputs of a trace:
+    ``NominalTrajectory.sample`` itself runs on them (``locate`` gives the interval's offset
+    ``so``, a dual of derivative 1 inside ``[t0, tf]`` and 0 where the nominal is held)."""
+
+    sample = NominalTrajectory.sample
+
+    def __init__(self, nominal: NominalTrajectory, coef: Any, so: Any) -> None:
+        self._coef = [coef]
+        self._n, self._Jl = nominal._n, nominal._Jl
+        self._so = so
+
+    def locate(self, t: Any) -> tuple[int, Any]:
+        return 0, self._so
+
+
+class RateProgram:
+    """:meth:`GuidanceController.rate_kernel` with forward-mode derivatives, traced once into
+    straight-line Python (:class:`zpm_models.pytrace.Dual`): the same law, Eq. 13-30, on
+    floats, and its exact rate along ``(1, s_dot, w_dot, h_dot)``.
+
+    The data-dependent part stays outside the trace: :meth:`NominalTrajectory.locate` picks
+    the knot interval, whose Hermite coefficients (and those of the target offset ``D``)
+    are arguments of the generated code; ``NominalTrajectory.sample`` and
+    :class:`~zpm_models.target.MomentumOffset` themselves are traced on them. Two variants:
+    inside ``[t0, tf]``, and where the nominal is held (zero time derivative of the nominal,
+    as the complex step has there; traced at first use).
+
+    Calling it with ``(t, s, w, h, w_dot, h_dot)`` (3-sequences of floats; ``s_dot`` is
+    Eq. 2 of ``s`` and ``w``, traced in) returns the 21 floats of :data:`RATE_OUTPUTS`;
+    raises FloatingPointError for a non-finite command, as
+    :meth:`GuidanceController.command_kernel`.
+    """
+
+    def __init__(self, ctrl: GuidanceController) -> None:
+        nom = ctrl.nominal
+        if not isinstance(nom, NominalTrajectory):
+            raise TypeError(f"rate_program: needs a NominalTrajectory, got {type(nom).__name__}")
+        self._ctrl = ctrl
+        self._nom = nom
+        D = ctrl._constants[7]
+        self._coef = nom._coef  # (M-1, 4, 39)
+        self._D = None if D is None else D._coef  # (M-1, 4, 3) lists
+        self._t0, self._tf = nom.t0, nom.tf
+        self._locate = nom.locate
+        self._seg: tuple[int, list[float]] = (-1, [])  # the last interval and its block
+        self.inside = self._trace(held=False)
+        self._held: Any = None
+
+    def _trace(self, held: bool) -> Any:
+        rec = Recorder("g")
+
+        def var3(a: str) -> tuple[Any, ...]:
+            return tuple(rec.var(f"{a}{i}") for i in range(3))
+
+        def dual3(x: tuple[Any, ...], dx: tuple[Any, ...]) -> tuple[Dual, ...]:
+            return tuple(Dual(a, b) for a, b in zip(x, dx, strict=True))
+
+        nB = 4 * 39 + (0 if self._D is None else 12)
+        B = [Dual(rec.var(f"b{j}")) for j in range(nB)]
+        seg = _SegmentTrace(self._nom, np.array(B[:156], dtype=object).reshape(4, 39),
+                            Dual(rec.var("so"), 0.0 if held else 1.0))
+        D = None if self._D is None else MomentumOffset(
+            np.array(B[156:], dtype=object).reshape(1, 4, 3), seg.locate)
+        sv, wv = var3("s"), var3("w")
+        s = dual3(sv, sigma_dot_kernel(sv, wv, self._ctrl._constants[0]))  # Eq. 2
+        w, h = dual3(wv, var3("wd")), dual3(var3("h"), var3("hd"))
+        u, dH, adj, sample = self._ctrl._law(seg, D, Dual(rec.var("t"), 1.0), s, w, h)
+        outs = [*(x.v for x in u), *(x.d for x in u), *dH, *adj[0], *adj[3],
+                *sample.sigma_BO.tolist(), *sample.h_cmg_B.tolist()]
+        outs = [x.v if isinstance(x, Dual) else x for x in outs]
+        unpack = [f"{', '.join(f'{a}{i}' for i in range(3))}, = {a}"
+                  for a in ("s", "w", "h", "wd", "hd")]
+        unpack.append(f"{', '.join(f'b{j}' for j in range(nB))}, = B")
+        return rec.compile("guidance_rate", ["t", "so", "B", "s", "w", "h", "wd", "hd"],
+                           [*unpack, *rec.body(outs)],
+                           "(" + "".join(rec.src(o) + ", " for o in outs) + ")")
+
+    def __call__(self, t: float, s: Vec, w: Vec, h: Vec, w_dot: Vec, h_dot: Vec
+                 ) -> tuple[float, ...]:
+        k, so = self._locate(t)
+        seg = self._seg
+        if seg[0] != k:  # a new interval: its coefficients as floats (one tuple: threads)
+            B = self._coef[k].ravel().tolist()
+            if self._D is not None:
+                B += [x for row in self._D[k] for x in row]
+            self._seg = seg = (k, B)
+        if self._t0 <= t <= self._tf:
+            f = self.inside
+        else:
+            if self._held is None:
+                self._held = self._trace(held=True)
+            f = self._held
+        out = f(t, so, seg[1], s, w, h, w_dot, h_dot)
+        c = out[0] + out[1] + out[2]
+        if c - c != 0.0:
+            raise FloatingPointError(
+                f"guidance: non-finite command at t = {t} s (sigma_BO = {list(s)})")
+        return out
