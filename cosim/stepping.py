@@ -55,19 +55,35 @@ class _Copy(tuple):
     """Copy a slice of a source's buffer into a target's input buffer (no FMI call)."""
 
 
+def _bare(slave: Any, name: str) -> tuple[Callable[..., int], Any, Any]:
+    """``(function, instance, int -> size_t)`` for calling ``name`` of ``slave``'s library.
+
+    fmpy's function objects check and convert every argument against their ``argtypes``
+    (a good part of a transfer's cost, 15 calls a step); the same function as a bare
+    pointer (``restype`` int, no ``argtypes``) takes the ctypes objects the op holds as
+    they are: the instance as a ``c_void_p``, the count as a ``c_size_t``. A slave without
+    a C library (the Python backend) keeps its callables."""
+    fn = getattr(slave.dll, name)
+    if not isinstance(fn, ctypes._CFuncPtr):
+        return fn, slave.component, int
+    bare = ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(fn, ctypes.c_void_p).value)
+    return bare, ctypes.c_void_p(slave.component), ctypes.c_size_t
+
+
 def _get_op(w: Wiring, source: str, typ: str, vrs: list[int], buf: Any = None) -> _Get:
     src = w.comps[source]
     n = len(vrs)
-    return _Get((src, getattr(src.slave.dll, f"fmi2Get{typ}"), src.slave.component,
-                 (ctypes.c_uint * n)(*vrs), n, (_CTYPES[typ] * n)() if buf is None else buf))
+    fn, inst, size = _bare(src.slave, f"fmi2Get{typ}")
+    return _Get((src, fn, inst, (ctypes.c_uint * n)(*vrs), n,
+                 (_CTYPES[typ] * n)() if buf is None else buf, size(n)))
 
 
 def _set_op(w: Wiring, trs: list[Transfer], dst_vrs: list[int], buf: Any) -> tuple[Any, ...]:
     dst = w.comps[trs[0].target]
     n = len(dst_vrs)
-    return (", ".join(dict.fromkeys(tr.source for tr in trs)), dst,
-            getattr(dst.slave.dll, f"fmi2Set{trs[0].type}"), dst.slave.component,
-            (ctypes.c_uint * n)(*dst_vrs), n, buf)
+    fn, inst, size = _bare(dst.slave, f"fmi2Set{trs[0].type}")
+    return (", ".join(dict.fromkeys(tr.source for tr in trs)), dst, fn, inst,
+            (ctypes.c_uint * n)(*dst_vrs), n, size(n), buf)
 
 
 def _view(buf: Any, typ: str, start: int, n: int) -> Any:
@@ -140,11 +156,11 @@ def _move(ops: list[tuple[Any, ...]], t: float) -> None:
         if kind is _Copy:
             memmove(op[0], op[1], op[2])
         elif kind is _Get:
-            src, get, sc, svr, n, buf = op
+            src, get, sc, svr, _, buf, n = op
             if get(sc, svr, n, buf) > 1:  # above fmi2Warning
                 raise fail(src, t, "reading outputs", "status > fmi2Warning")
         else:
-            names, dst, set_, dc, dvr, n, buf = op
+            names, dst, set_, dc, dvr, _, n, buf = op
             if set_(dc, dvr, n, buf) > 1:
                 raise fail(dst, t, f"setting inputs from {names}", "status > fmi2Warning")
             if dst.log.errors:  # PythonFMU reports a rejected value only in the log's status
