@@ -261,6 +261,8 @@ class ZpmSlave(Fmi2Slave):
         self._str_set: set[int] = set()  # settable Strings (parameters before initialization)
         self._of_kind: dict[str, set[int]] = {"Real": set(), "Integer": set(), "Boolean": set(),
                                               "String": set()}  # vrs by type, for get
+        self._reals = self._of_kind["Real"]
+        self._free_real: set[int] = set()  # settable Reals with the range (-inf, inf)
         self._params: set[int] = set()
         self._errors: dict[str, str] = {}  # variable (or "step_size", ...) -> message
         self._initialized = False
@@ -317,6 +319,8 @@ class ZpmSlave(Fmi2Slave):
         if causality in ("parameter", "input"):
             if kind == "Real":  # an open lower bound is the next double up, inclusive
                 self._real_set[vr] = (math.nextafter(lo, INF) if lo_open else lo, hi)
+                if lo == -INF and hi == INF:
+                    self._free_real.add(vr)
             elif kind == "Integer":
                 self._int_set[vr] = (lo, hi)
             elif kind == "String":
@@ -491,6 +495,11 @@ class ZpmSlave(Fmi2Slave):
         return [v[i] if i in ok else default for i in vrs]
 
     def get_real(self, vrs: list[int]) -> list[float]:
+        if self._dirty:
+            self._refresh()
+        if self._reals.issuperset(vrs):  # the hot path of _get, without its call
+            v = self._v
+            return [v[i] for i in vrs]
         return self._get(vrs, "Real", 0.0)
 
     def get_integer(self, vrs: list[int]) -> list[int]:
@@ -503,6 +512,15 @@ class ZpmSlave(Fmi2Slave):
         return self._get(vrs, "String", "")
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
+        # Hot path: unbounded settable Reals (every input of the zpm FMUs) and finite values
+        # (a finite sum; an overflowing one takes the checks below), no error to clear.
+        total = sum(values)
+        if total - total == 0.0 and not self._errors and self._free_real.issuperset(vrs):
+            v = self._v
+            for vr, x in zip(vrs, values, strict=False):
+                v[vr] = x
+            self._dirty = True
+            return
         chk = self._real_set
         v = self._v
         errors = self._errors
@@ -548,6 +566,7 @@ class ZpmSlave(Fmi2Slave):
     def _lock_parameters(self) -> None:
         for vr in self._params:
             self._real_set.pop(vr, None)
+            self._free_real.discard(vr)
             self._int_set.pop(vr, None)
             self._bool_set.pop(vr, None)
             self._str_set.discard(vr)
