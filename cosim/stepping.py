@@ -12,7 +12,8 @@ Each macro step ``[t_k, t_k + h]``, ``t_k = t0 + k h`` (never ``t += h``):
 
 The transfers are raw FMI calls on preallocated ctypes buffers, resolved once per run, so
 a step costs only the FMI calls themselves; transfers are merged: one get per source into
-a buffer, one set per target (:func:`_merged`).
+a buffer, one set per target, and a source is read again within a phase only when inputs
+set since that its outputs depend on (:func:`_merged`).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from .slaves import check_log, fail
 from .ssp import SSPError
 from .wiring import Transfer, Wiring
 
-__all__ = ["grid_steps", "run_steps"]
+__all__ = ["direct_dependencies", "grid_steps", "run_steps"]
 
 _CTYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int}
 
@@ -105,13 +106,33 @@ def _groups(transfers: list[Transfer]) -> list[list[Transfer]]:
     return out
 
 
+def direct_dependencies(md: Any) -> dict[int, frozenset[int] | None]:
+    """Output value reference -> the value references of the inputs it depends on directly
+    (``ModelStructure/Outputs``); None where the model description lists none (the output
+    may then depend on every input, FMI 2.0 section 2.2.8)."""
+    return {u.variable.valueReference: None if u.dependencies is None else
+            frozenset(v.valueReference for v in u.dependencies) for u in md.outputs}
+
+
+def _reads_depend_on(deps: dict[int, frozenset[int] | None], reads: list[int],
+                     inputs: set[int]) -> bool:
+    """Whether any of ``reads`` may change when ``inputs`` are set (a variable that is no
+    declared output is assumed to)."""
+    for vr in reads:
+        d = deps.get(vr)
+        if d is None or not d.isdisjoint(inputs):
+            return True
+    return False
+
+
 def _merged(w: Wiring, transfers: list[Transfer]) -> list[tuple[Any, ...]]:
     """The transfers of one phase, in their order, as few FMI calls: one get per source (and
     type) into a buffer, one set per target from its own input buffer, filled from the
     sources' buffers by memory copies (a lone transfer sets straight from a view of its
     source's buffer). A source is read again only after one of its own inputs was set since
-    its last read (its outputs may depend on them), so every input gets exactly the value
-    the one-get-and-set-per-transfer sequence gives it."""
+    its last read that one of the values read depends on directly, as its model description
+    declares (:func:`direct_dependencies`), so every input gets exactly the value the
+    one-get-and-set-per-transfer sequence gives it."""
     union: dict[tuple[str, str], list[int]] = {}
     for tr in transfers:
         vrs = union.setdefault((tr.source, tr.type), [])
@@ -145,7 +166,11 @@ def _merged(w: Wiring, transfers: list[Transfer]) -> list[tuple[Any, ...]]:
                 ops.append(_get_op(w, tr.source, typ, tr.src_vrs, _view(inbuf, typ, at, n)))
                 dst_vrs += tr.dst_vrs
         ops.append(_set_op(w, group, dst_vrs, inbuf))
-        fresh = {k for k in fresh if k[0] != group[0].target}
+        target, inputs = group[0].target, set(dst_vrs)
+        if any(k[0] == target for k in fresh):
+            deps = direct_dependencies(w.comps[target].md)
+            fresh = {k for k in fresh
+                     if k[0] != target or not _reads_depend_on(deps, union[k], inputs)}
     return ops
 
 

@@ -43,10 +43,11 @@ def test_merged_reads_give_bit_identical_runs(nominal, fmu_dir, backend):
 
 
 def test_one_read_per_source_until_its_inputs_change(nominal, fmu_dir):
-    """The resolve phase of the ZPM system reads plant, environment, cmg, then plant again
-    (its inputs were set in between: its outputs may depend on them), then guidance; cmg is
-    not read again for the cmg -> guidance transfer (nothing was set into cmg). Each of the
-    four targets gets one set with the inputs of all its sources."""
+    """The resolve phase of the ZPM system reads plant, environment, cmg, then guidance:
+    plant is not read again after its inputs were set (its model description declares that
+    none of its outputs depends on them), cmg not for the cmg -> guidance transfer (nothing
+    was set into cmg). Each of the four targets gets one set with the inputs of all its
+    sources."""
     system = zpm_system(SC.case("rtac"), nominal, fmu_dir=fmu_dir, step_size=1.0)
     with Master(system, backend="python") as m:
         m.initialize()
@@ -55,7 +56,7 @@ def test_one_read_per_source_until_its_inputs_change(nominal, fmu_dir):
         ops = stepping._merged(w, trs)
         reads = [op[0].name for op in ops if type(op) is stepping._Get]
         assert len(trs) == 7
-        assert reads == ["plant", "environment", "cmg", "plant", "guidance"]
+        assert reads == ["plant", "environment", "cmg", "guidance"]
         sets = [op for op in ops if type(op) not in (stepping._Get, stepping._Copy)]
         assert [op[1].name for op in sets] == w.resolve_order
         assert {op[1].name: op[0] for op in sets}["plant"] == "environment, cmg"
