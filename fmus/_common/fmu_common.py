@@ -135,8 +135,9 @@ def _substeps(h: float, dt_max: float) -> tuple[int, float, float, float]:
 
 def rk4_program(stage: Callable[..., Sequence[Any]], n: int, n_par: int,
                 mode: Callable[..., Any] | None = None,
-                after: Callable[..., tuple[Sequence[Any], Any]] | None = None
-                ) -> Callable[..., tuple[tuple[float, ...], int]]:
+                after: Callable[..., tuple[Sequence[Any], Any]] | None = None,
+                outputs: Callable[..., Sequence[Any]] | None = None
+                ) -> Callable[..., tuple[Any, ...]]:
     """The sub-step loop of :meth:`ZpmSlave.rk4_traced` for ``y' = stage(y, c, P, m)``,
     generated once by tracing the kernels (``zpm_models.pytrace``): straight-line Python,
     bit for bit the float evaluation of :func:`_rk4_substep` on the same kernels, without
@@ -146,7 +147,9 @@ def rk4_program(stage: Callable[..., Sequence[Any]], n: int, n_par: int,
     (a condition) is decided at the start of each sub-step and the stages are traced with
     ``m`` a Python ``True`` or ``False``, so a kernel may take its fast path; ``after(y, P)
     -> (y, flag)`` maps the state after each sub-step (shadow set, envelope projection); the
-    loop returns the new ``y`` and the number of sub-steps whose flag was true.
+    loop returns the new ``y`` and the number of sub-steps whose flag was true, and with
+    ``outputs(y, P) -> values`` the traced values of the new ``y`` as a third item (the
+    FMU's outputs at the step end, in the same function call).
     """
     from zpm_models.pytrace import Recorder
 
@@ -181,7 +184,13 @@ def rk4_program(stage: Callable[..., Sequence[Any]], n: int, n_par: int,
         src += ["        " + x for x in rec.body([m])]
         src += [f"        if {rec.src(m)}:", *substep(True, "            "), "        else:",
                 *substep(False, "            ")]
-    src.append(f"    return ({', '.join(ys)},), count")
+    if outputs is None:
+        src.append(f"    return ({', '.join(ys)},), count")
+    else:
+        rec, out = traced("o_", lambda y, P, rec: tuple(outputs(y, P)))
+        src += ["    " + x for x in rec.body(out)]
+        src.append(f"    return ({', '.join(ys)},), count, ("
+                   + "".join(rec.src(o) + ", " for o in out) + ")")
     text = "\n".join(src)
     exec(compile(text, "<rk4 program>", "exec"), scope)
     loop = scope["loop"]
@@ -416,12 +425,22 @@ class ZpmSlave(Fmi2Slave):
         return list(y)
 
     @staticmethod
-    def rk4_traced(loop: Callable[..., tuple[tuple[float, ...], int]], y: Sequence[float],
-                   P: Sequence[float], h: float, dt_max: float) -> tuple[list[float], int]:
+    def rk4_traced(loop: Callable[..., tuple[Any, ...]], y: Sequence[float],
+                   P: Sequence[float], h: float, dt_max: float) -> tuple[Any, ...]:
         """:meth:`rk4` with a :func:`rk4_program` ``loop`` (the plant and CMG FMUs): the new
-        ``y`` and the number of sub-steps whose ``after`` flag was set."""
-        y, count = loop(y, P, *_substeps(h, dt_max))
-        return list(y), count
+        ``y``, the number of sub-steps whose ``after`` flag was set (and the ``outputs``)."""
+        out = loop(y, P, *_substeps(h, dt_max))
+        return (list(out[0]), *out[1:])
+
+    def output_slice(self, names: Sequence[str]) -> slice:
+        """The value references of the scalar variables ``names`` as one slice of the
+        values (a traced function's outputs stored in one assignment); they must be
+        consecutive."""
+        vrs = [self._vr[n] for n in names]
+        if vrs != list(range(vrs[0], vrs[0] + len(vrs))):
+            raise ValueError(f"{type(self).__name__}: {list(names)} are not declared "
+                             "consecutively (zpm_models.interfaces)")
+        return slice(vrs[0], vrs[0] + len(vrs))
 
     # ------------------------------------------------------------------ logging
     def error(self, key: str, msg: str) -> None:

@@ -73,7 +73,24 @@ def _outputs_kernel(*a: Any) -> tuple[Any, ...]:
     return (*limit_cmg_kernel(u, x, w, a[22], a[23]), norm3(*x))
 
 
-_LOOP = rk4_program(_stage, 3, 21, mode=_on_envelope, after=_onto_envelope)
+# the outputs of _step_outputs, in its order (declared consecutively)
+_OUTPUT_NAMES = ("h_cmg_B[1]", "h_cmg_B[2]", "h_cmg_B[3]", "h_cmg_dot_B[1]", "h_cmg_dot_B[2]",
+                 "h_cmg_dot_B[3]", "h_cmg_dot_mean_B[1]", "h_cmg_dot_mean_B[2]",
+                 "h_cmg_dot_mean_B[3]", "u_B[1]", "u_B[2]", "u_B[3]", "envelope_active",
+                 "rate_active", "h_cmg_norm")
+
+
+def _step_outputs(x: Vec, P: Any) -> tuple[Any, ...]:
+    """The outputs (:data:`_OUTPUT_NAMES`) at the step end ``h = P[22]`` from the new h,
+    ``P[21]`` = h_max (1 - tol) and the momentum at the step start ``P[23:26]``."""
+    h = P[22]
+    u_B, h_dot, env, rate, hn = _outputs_kernel(h, *x, *P[0:18], P[21], P[19])
+    return (*x, *h_dot, (x[0] - P[23]) / h, (x[1] - P[24]) / h, (x[2] - P[25]) / h, *u_B,
+            env, rate, hn)
+
+
+_LOOP = rk4_program(_stage, 3, 26, mode=_on_envelope, after=_onto_envelope,
+                    outputs=_step_outputs)
 _OUTPUTS = compile_kernel(_outputs_kernel, 24, "cmg_outputs")
 
 
@@ -88,6 +105,7 @@ class ZpmCmg(ZpmSlave):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self.declare(CMG, _M)  # zpm_models.interfaces, shared with ZpmDgcmg
+        self._outs = self.output_slice(_OUTPUT_NAMES)
         self._h: list[float] = [0.0, 0.0, 0.0]
         self._hmax = _M.cmg.h_max
         self._hdmax = _M.cmg.hdot_max
@@ -119,21 +137,20 @@ class ZpmCmg(ZpmSlave):
         rates = v[self.vr_ud:self.vr_ud + 3] + v[self.vr_wd:self.vr_wd + 3]
         q = self._curv = input_curvature(rates, self._prev, self._order)
         hmax = self._hmax
-        P = [*self._input_data(q), hmax, self._hdmax, (hmax * (1.0 - _ENVELOPE_TOL)) ** 2]
         h_old = self._h
-        (x1, x2, x3), _ = self.rk4_traced(_LOOP, h_old, P, h, self._dt_max)
-        chk = x1 + x2 + x3
+        P = [*self._input_data(q), hmax, self._hdmax, (hmax * (1.0 - _ENVELOPE_TOL)) ** 2,
+             hmax * (1.0 - _ENVELOPE_TOL), h, *h_old]
+        x, _, o = self.rk4_traced(_LOOP, h_old, P, h, self._dt_max)  # o: _step_outputs
+        chk = x[0] + x[1] + x[2]
         if chk - chk != 0.0:  # NaN or overflow: refuse the step, keep state and outputs
-            raise FloatingPointError(f"h_cmg_B not finite after the step: {[x1, x2, x3]} "
+            raise FloatingPointError(f"h_cmg_B not finite after the step: {x} "
                                      "(inputs too large)")
-        self._h = [x1, x2, x3]
-        i = self.vr_hdm
-        v[i:i + 3] = [(x1 - h_old[0]) / h, (x2 - h_old[1]) / h, (x3 - h_old[2]) / h]
+        self._h = x
         self._prev = [h, *rates]
-        self._outputs(h, self._h)
+        v[self._outs] = o
 
     def _outputs(self, c: float, hv: list[float]) -> None:
-        """h, limited h_dot, delivered u and flags at the communication point (offset c)."""
+        """h, limited h_dot, delivered u and flags at the start (offset c = 0)."""
         v = self._v
         o = _OUTPUTS(c, *hv, *self._input_data(self._curv if c > 0.0 else [0.0] * 6),
                      self._hmax * (1.0 - _ENVELOPE_TOL), self._hdmax)

@@ -28,7 +28,7 @@ from zpm_models.frames import dcm_OI_rows
 from zpm_models.interfaces import PLANT
 from zpm_models.mission import paper_mission
 from zpm_models.mrp import dcm_rows, short_set_kernel
-from zpm_models.pytrace import compile_kernel
+from zpm_models.pytrace import compile_kernel, flatten
 from zpm_models.vec3 import Mat, Vec, cross, mtv, mv, sub, xyz
 
 _M = paper_mission()
@@ -56,20 +56,37 @@ def _short_set(y: Vec, _P: Any) -> tuple[tuple[Any, ...], Any]:
     return (*s, y[3], y[4], y[5]), switched
 
 
+# the outputs of _outputs_kernel, in its order (declared consecutively)
+_OUTPUT_NAMES = ("sigma_BO", "omega_BI_B", "omega_dot_BI_B", "H_B", "H_O", "H_I",
+                 "h_cmg_used_B")
+
+
 def _outputs_kernel(s1: Any, s2: Any, s3: Any, H1: Any, H2: Any, H3: Any, c1: Any, c2: Any,
                     c3: Any, d1: Any, d2: Any, d3: Any, q1: Any, q2: Any, q3: Any, t: Any,
                     n: Any, t0: Any, *Ji: Any) -> tuple[Vec, ...]:
-    """omega, omega_dot = J^-1 (tau - omega x H - h_dot), H_O (Eq. 8) and H_I from the state
-    and the CMG momentum ``c``, its rate ``d`` and the torque ``q`` at time t."""
+    """The outputs (:data:`_OUTPUT_NAMES`) from the state and the CMG momentum ``c``, its
+    rate ``d`` and the torque ``q`` at time t: sigma, omega, omega_dot = J^-1 (tau - omega x H
+    - h_dot), H_B, H_O (Eq. 8), H_I and the CMG momentum used."""
     J_inv = _J_inv_rows(*Ji)
     s, H = (s1, s2, s3), (H1, H2, H3)
     w = mv(J_inv, sub(H, (c1, c2, c3)))
     H_O = mtv(dcm_rows(s), H)
-    return (w, mv(J_inv, sub(sub((q1, q2, q3), cross(w, H)), (d1, d2, d3))), H_O,
-            mtv(dcm_OI_rows(t, n, t0), H_O))
+    return (s, w, mv(J_inv, sub(sub((q1, q2, q3), cross(w, H)), (d1, d2, d3))), H, H_O,
+            mtv(dcm_OI_rows(t, n, t0), H_O), (c1, c2, c3))
 
 
-_LOOP = rk4_program(_stage, 6, 22, after=_short_set)  # traced once per process
+def _step_outputs(y: Vec, P: Any) -> tuple[Any, ...]:
+    """The outputs at the step end: the ramps' ends at offset ``h = P[25]`` (``P[22:25]``
+    the input h_cmg_dot_B, ``P[26]`` the end time, ``P[27]`` t0)."""
+    h = P[25]
+    return flatten(_outputs_kernel(
+        *y, P[0] + P[22] * h, P[1] + P[23] * h, P[2] + P[24] * h,
+        P[3] + 2.0 * P[6] * h, P[4] + 2.0 * P[7] * h, P[5] + 2.0 * P[8] * h,
+        P[9] + P[12] * h, P[10] + P[13] * h, P[11] + P[14] * h, P[26], P[21], P[27],
+        *P[15:21]))
+
+
+_LOOP = rk4_program(_stage, 6, 28, after=_short_set, outputs=_step_outputs)  # once per process
 _OUTPUTS = compile_kernel(_outputs_kernel, 24, "plant_outputs")
 
 
@@ -84,6 +101,7 @@ class ZpmPlant(ZpmSlave):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self.declare(PLANT, _M)  # zpm_models.interfaces: the variable table
+        self._outs = self.output_slice([f"{n}[{i}]" for n in _OUTPUT_NAMES for i in (1, 2, 3)])
         self._y: list[float] = [0.0] * 6
         self._Ji: list[float] = [0.0] * 6
         self._started = False
@@ -135,29 +153,22 @@ class ZpmPlant(ZpmSlave):
             g1 = g2 = g3 = 0.0
         q1, q2, q3 = v[self.vr_tau:self.vr_tau + 3]
         qd1, qd2, qd3 = v[self.vr_taud:self.vr_taud + 3]
-        y, nshadow = self.rk4_traced(
+        # the outputs at the step end (the ramps' ends, the rate: the ramp's slope there)
+        # come from the same generated function (_step_outputs)
+        y, nshadow, o = self.rk4_traced(
             _LOOP, self._y, (h1, h2, h3, b1, b2, b3, g1, g2, g3, q1, q2, q3, qd1, qd2, qd3,
-                             *self._Ji, self._n), h, self._dt_max)
+                             *self._Ji, self._n, hd1, hd2, hd3, h, t + h, self._t0),
+            h, self._dt_max)
         self._nshadow += nshadow
         chk = sum(y)
         if chk - chk != 0.0:  # NaN or overflow: refuse the step, keep state and outputs
             raise FloatingPointError(f"state not finite after the step: sigma_BO = {y[0:3]}, "
                                      f"H_B = {y[3:6]} (inputs too large)")
         self._y = y
-        # the rate at the step end: the ramp's slope there
-        self._outputs((h1 + hd1 * h, h2 + hd2 * h, h3 + hd3 * h),
-                      (b1 + 2.0 * g1 * h, b2 + 2.0 * g2 * h, b3 + 2.0 * g3 * h),
-                      (q1 + qd1 * h, q2 + qd2 * h, q3 + qd3 * h), t + h)
+        v[self._outs] = o
 
-    def _outputs(self, hc: Any, hd: Any, tau: Any, t: float | None = None) -> None:
-        """Outputs at the communication point from the state and the CMG momentum ``hc``."""
-        v = self._v
-        y = self._y
-        o = _OUTPUTS(*y, *hc, *hd, *tau, self._time if t is None else t, self._n, self._t0,
-                     *self._Ji)
-        v[self.vr_sigma:self.vr_sigma + 3] = y[0:3]
-        v[self.vr_H:self.vr_H + 3] = y[3:6]
-        for k, i in enumerate((self.vr_omega, self.vr_omegad, self.vr_HO, self.vr_HI)):
-            v[i:i + 3] = o[3 * k:3 * k + 3]
-        i = self.vr_hend
-        v[i:i + 3] = [float(hc[0]), float(hc[1]), float(hc[2])]
+    def _outputs(self, hc: Any, hd: Any, tau: Any) -> None:
+        """Outputs at the start time from the state and the CMG momentum ``hc``, its rate
+        ``hd`` and the torque ``tau``."""
+        self._v[self._outs] = _OUTPUTS(*self._y, *hc, *hd, *tau, self._time, self._n,
+                                       self._t0, *self._Ji)
