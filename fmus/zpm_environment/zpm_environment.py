@@ -43,14 +43,20 @@ def _params(p: Any) -> EnvParams:
                      tuple(p[8:11]), *p[11:18], tuple(p[18:21]))
 
 
+# the outputs of _torques, in its order (declared consecutively)
+_OUTPUT_NAMES = ("tau_env_B", "tau_gg_B", "tau_aero_B", "tau_dist_B", "tau_modelled_B",
+                 "tau_env_dot_B")
+
+
 def _torques(s1: Any, s2: Any, s3: Any, w1: Any, w2: Any, w3: Any, t: Any, *p: Any
              ) -> tuple[Any, ...]:
-    """gg, aero, disturbance, modelled (gg + aero), total torque and its rate [Nm, Nm/s]."""
+    """Total torque, gg, aero, disturbance, modelled (gg + aero) and the rate of the total
+    [Nm, Nm/s] (:data:`_OUTPUT_NAMES`)."""
     P = _params(p)
     C = dcm_rows((s1, s2, s3))
     gg, aero, dist = environment_torques_kernel(C, t, P)
     mod = add(gg, aero)
-    return gg, aero, dist, mod, add(mod, dist), environment_rate_kernel(C, (w1, w2, w3), t, P)
+    return add(mod, dist), gg, aero, dist, mod, environment_rate_kernel(C, (w1, w2, w3), t, P)
 
 
 _TORQUES = compile_kernel(_torques, 28, "environment_torques")  # traced once per process
@@ -66,6 +72,7 @@ class ZpmEnvironment(ZpmSlave):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self.declare(ENVIRONMENT, _M)  # zpm_models.interfaces: the variable table
+        self._outs = self.output_slice([f"{n}[{i}]" for n in _OUTPUT_NAMES for i in (1, 2, 3)])
         self._p: list[float] = []
 
     def initialize(self) -> None:
@@ -93,13 +100,11 @@ class ZpmEnvironment(ZpmSlave):
         t = self._time
         o = _TORQUES(*v[self.vr_sigma:self.vr_sigma + 3], *v[self.vr_omega:self.vr_omega + 3],
                      t, *self._p)
-        chk = sum(o[12:18])
+        chk = o[0] + o[1] + o[2] + o[15] + o[16] + o[17]  # the total and its rate
         if chk - chk != 0.0:  # keep the last valid outputs; the next doStep is refused
             self.error("outputs", f"torque not finite at t = {t!r} s for sigma_BO = "
                                   f"{v[self.vr_sigma:self.vr_sigma + 3]}, omega_BI_B = "
                                   f"{v[self.vr_omega:self.vr_omega + 3]}")
             return
         self._errors.pop("outputs", None)
-        for k, vr in enumerate((self.vr_gg, self.vr_aero, self.vr_dist, self.vr_mod,
-                                self.vr_tau, self.vr_taud)):
-            v[vr:vr + 3] = o[3 * k:3 * k + 3]
+        v[self._outs] = o
