@@ -13,8 +13,8 @@ Prints, measured side by side in one run (Section 4.1, RTAC), with the targets o
   order of convergence from h/2 and h/4 (target: 2; tests/test_cosim.py explains why not
   from h = 1 s);
 * with ``--baseline DIR``: the per-step CPU of another checkout (e.g. ``main`` under /tmp,
-  with its own .venv), measured alternately with this one in the same run (ABAB, best of
-  ``--repeat``), and the ratio.
+  with its own .venv) and its breakdown by FMU, measured alternately with this one in the
+  same run (ABAB, best of ``--repeat``), side by side with the ratios.
 
 Usage: .venv/bin/python benchmarks/bench_cosim.py [--step 1.0] [--repeat 2]
        [--baseline /tmp/speed_main] [--no-order]
@@ -24,10 +24,11 @@ from __future__ import annotations
 
 import argparse
 import inspect
+import json
+import os
 import subprocess
 import sys
 import time
-from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -70,9 +71,58 @@ def single_run_cpu(step: float, repeat: int) -> float:
     return best
 
 
-# The one timed run as a script any checkout runs with its own code (the --baseline).
+def breakdown_us(step: float, repeat: int) -> dict[str, float]:
+    """Where a step's CPU time goes [us per step], python backend (no FMI), best of
+    ``repeat`` maneuvers: each slave's doStep and output evaluation (wrapped with a CPU
+    clock, whose own cost lands in those figures), the rest as ``master and glue``, and the
+    ``total``. Self-contained like :func:`single_run_cpu` (:data:`_BREAKDOWN`)."""
+    import time
+    from collections import Counter
+
+    from cosim.master import Master
+    from cosim.run import ensure_fmus
+    from cosim.scenario import load_scenario
+    from cosim.zpm_system import zpm_system
+    from zpm_models.nominal import load_default_nominal
+
+    case = load_scenario("4.1").case("rtac")
+    system = zpm_system(case, load_default_nominal(), fmu_dir=ensure_fmus().resolve(),
+                        step_size=step)
+    steps = round(6000.0 / step)
+    clock = time.process_time
+    best: dict[str, float] = {}
+    with Master(system, backend="python") as m:
+        for _ in range(repeat):
+            m.initialize()  # a reset makes new slave objects: wrap them afresh
+            acc: Counter = Counter()
+
+            def counted(f, key, acc=acc):
+                def timed(*a):
+                    c = clock()
+                    r = f(*a)
+                    acc[key] += clock() - c
+                    return r
+                return timed
+
+            for name, comp in m.comps.items():
+                obj = comp.slave.obj
+                for meth in ("do_step", "evaluate"):
+                    setattr(obj, meth, counted(getattr(obj, meth), f"{name}.{meth}"))
+            c = clock()
+            m.run(record=["cmg.h_cmg_B"], record_every=10**6)
+            total = clock() - c
+            us = {k: 1e6 * v / steps for k, v in acc.items()}
+            us["master and glue"] = 1e6 * (total - sum(acc.values())) / steps
+            us["total"] = 1e6 * total / steps
+            best = {k: min(v, best.get(k, v)) for k, v in us.items()}
+    return best
+
+
+# The timed runs as scripts any checkout runs with its own code (the --baseline).
 _ONE_RUN = (inspect.getsource(single_run_cpu)
             + "\nimport sys\nprint(single_run_cpu(float(sys.argv[1]), int(sys.argv[2])))\n")
+_BREAKDOWN = (inspect.getsource(breakdown_us) + "\nimport json, sys\n"
+              "print(json.dumps(breakdown_us(float(sys.argv[1]), int(sys.argv[2]))))\n")
 
 
 def _timed(f):
@@ -81,31 +131,16 @@ def _timed(f):
     return time.perf_counter() - w, time.process_time() - c, out
 
 
+def _in_checkout(root: Path, script: str, step: float, repeat: int) -> str:
+    """The last line ``script`` prints, run with the code and FMUs of checkout ``root``."""
+    out = subprocess.run([str(root / ".venv" / "bin" / "python"), "-c", script, str(step),
+                          str(repeat)], cwd=root, check=True, capture_output=True, text=True)
+    return out.stdout.strip().splitlines()[-1]
+
+
 def _checkout_cpu(root: Path, step: float, repeat: int) -> float:
     """Best CPU seconds of one FMI maneuver with the code and FMUs of checkout ``root``."""
-    out = subprocess.run([str(root / ".venv" / "bin" / "python"), "-c", _ONE_RUN, str(step),
-                          str(repeat)], cwd=root, check=True, capture_output=True, text=True)
-    return float(out.stdout.split()[-1])
-
-
-def _breakdown(m: Master) -> Counter:
-    """Wrap each Python slave's doStep and evaluate with a CPU-time counter (seconds)."""
-    acc: Counter = Counter()
-    clock = time.process_time
-
-    def counted(f, key: str):
-        def timed(*a):
-            c = clock()
-            r = f(*a)
-            acc[key] += clock() - c
-            return r
-        return timed
-
-    for name, comp in m.comps.items():
-        obj = comp.slave.obj
-        for meth in ("do_step", "evaluate"):
-            setattr(obj, meth, counted(getattr(obj, meth), f"{name}.{meth}"))
-    return acc
+    return float(_in_checkout(root, _ONE_RUN, step, repeat))
 
 
 def _final(system, backend: str, repeat: int = 1):
@@ -136,10 +171,7 @@ def main() -> None:
     for backend in ("fmi", "python"):
         rows[f"co-simulation, {backend}"], res[backend] = _final(system(args.step), backend,
                                                                  args.repeat)
-    with Master(system(args.step), backend="python") as m:
-        m.initialize()
-        acc = _breakdown(m)
-        _, c_split, _ = _timed(lambda: m.run(record=FINAL, record_every=10**6))
+    split = breakdown_us(args.step, args.repeat)
     w, c, truth = _timed(lambda: simulate_truth(case, nominal))
     rows["truth model (DOP853, rtol 1e-9)"] = (w, c)
     x = truth.series["x"][-1]
@@ -156,11 +188,12 @@ def main() -> None:
           f"{TARGET_STEP_US:g} us)")
     print(f"  FMI overhead (fmi / python, cpu)   {fmi[1] / py[1]:.2f}x  (target <= 1.5x)")
     print(f"  co-simulation / truth model (cpu)  {fmi[1] / tr[1]:.2f}x")
-    print(f"  per step, python backend, by FMU ({1e6 * c_split / steps:.0f} us in all):")
-    for key, sec in sorted(acc.items(), key=lambda kv: -kv[1]):
-        if sec / steps >= 0.5e-6:
-            print(f"    {key:24s} {1e6 * sec / steps:6.1f} us")
-    print(f"    {'master and glue':24s} {1e6 * (c_split - sum(acc.values())) / steps:6.1f} us")
+    if args.baseline is None:
+        print(f"  per step, python backend, by FMU ({split['total']:.0f} us in all):")
+        for key, us in sorted(split.items(), key=lambda kv: -kv[1]):
+            if us >= 0.5 and key not in ("total", "master and glue"):
+                print(f"    {key:24s} {us:6.1f} us")
+        print(f"    {'master and glue':24s} {split['master and glue']:6.1f} us")
     same = all(np.array_equal(res["fmi"].vector(*r.split(".")), res["python"].vector(
         *r.split("."))) for r in FINAL)
     h_f, s_f = (res["fmi"].vector(*r.split("."))[-1] for r in FINAL)
@@ -174,14 +207,29 @@ def main() -> None:
         print(f"  order from h/2, h/4: {np.log2(err[0] / err[1]):.2f} (target 2; errors "
               f"{err[0]:.3f}, {err[1]:.3f} Nms)")
     if args.baseline is not None:
-        here, there = [], []
+        roots = (Path(__file__).resolve().parents[1], args.baseline.resolve())
+        cpu: list[list[float]] = [[], []]
+        parts: list[list[dict[str, float]]] = [[], []]
         for _ in range(args.repeat):  # alternating, so both see the same machine load
-            here.append(_checkout_cpu(Path(__file__).resolve().parents[1], args.step, 1))
-            there.append(_checkout_cpu(args.baseline.resolve(), args.step, 1))
-        a, b = 1e6 * min(here) / steps, 1e6 * min(there) / steps
+            for i, root in enumerate(roots):
+                cpu[i].append(_checkout_cpu(root, args.step, 1))
+                parts[i].append(json.loads(_in_checkout(root, _BREAKDOWN, args.step, 1)))
+        a, b = (1e6 * min(x) / steps for x in cpu)
         print(f"  per step, this checkout / {args.baseline}: {a:.0f} / {b:.0f} us = "
-              f"{a / b:.2f}x (best of {args.repeat}, alternating)")
+              f"{a / b:.2f}x (fmi, best of {args.repeat}, alternating)")
+        here, there = ({k: min(p[k] for p in ps if k in p) for k in ps[0]} for ps in parts)
+        print(f"  per step, python backend, by FMU: this checkout / {args.baseline} [us] "
+              "(best of each, alternating)")
+        for key in sorted(here.keys() | there.keys(), key=lambda k: -max(
+                here.get(k, 0.0), there.get(k, 0.0)) if k != "total" else 1.0):
+            x, y = here.get(key, 0.0), there.get(key, 0.0)
+            if max(x, y) >= 0.5:
+                print(f"    {key:24s} {x:6.1f} / {y:6.1f}  = {x / y if y else float('nan'):.2f}x")
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    main()
+    # PythonFMU 0.7 occasionally corrupts the heap when the interpreter is finalized after
+    # its instances were freed (docs/interop.md, cosim/signals.py): end without finalizing
+    sys.stdout.flush()
+    os._exit(0)
