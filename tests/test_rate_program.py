@@ -133,3 +133,21 @@ def test_dual_refuses_what_it_cannot_differentiate():
         rec.call(math.log, x)
     with pytest.raises(TypeError, match="dual number in a float operation"):
         rec.emit("{} + 1.0", x)
+
+
+def test_a_controller_inertia_is_an_argument_of_the_trace_not_a_constant(nominal):
+    """Two controllers that differ only in J_ctrl (two Monte-Carlo samples) share one trace
+    and each gets its own law."""
+    J = np.array(nominal.mission.inertia_B)
+    ctrls = [GuidanceController.from_mission(nominal.mission, nominal, Strategy.RTAC,
+                                             J_ctrl=k * J) for k in (1.1, 0.95)]
+    progs = [c.rate_program() for c in ctrls]
+    assert progs[0].inside is progs[1].inside
+    nom = nominal.sample(1500.0)
+    s, w, h = tuple(nom.sigma_BO), tuple(nom.omega_BI_B), tuple(nom.h_cmg_B)
+    wd, hd = (1e-7, 0.0, -1e-7), (0.5, -0.2, 0.1)
+    outs = [np.array(p(1500.0, s, w, h, wd, hd)) for p in progs]
+    for c, out in zip(ctrls, outs, strict=True):
+        err = _rel_errors(out, _reference(c, 1500.0, s, w, h, wd, hd), _H(c, w, h))
+        assert max(err.values()) <= REL, err
+    assert not np.allclose(outs[0][:6], outs[1][:6])  # the inertia reaches the command

@@ -24,7 +24,7 @@ from typing import Any, NamedTuple, Protocol
 import numpy as np
 
 from .dynamics import sigma_dot_kernel
-from .environment import EnvironmentModel
+from .environment import EnvironmentModel, EnvParams, modelled_torque_kernel
 from .frames import omega_OI_O
 from .mission import GuidanceGains, MissionData, MissionDataError
 from .mrp import T_inverse_times, T_times, dcm, dcm_rows, skew
@@ -202,6 +202,29 @@ def tracking_command(sigma_BO: np.ndarray, omega_BI_B: np.ndarray, J: np.ndarray
         xyz(sigma_hat_dot), xyz(sigma_hat_ddot), k_p, k_d, C))
 
 
+def _law(nominal: Any, constants: tuple[Any, ...], env: EnvParams, t: Any, s: Vec, w: Vec,
+         h: Vec) -> tuple[Vec, Vec, tuple[Vec, ...], Any]:
+    """:meth:`GuidanceController.command_kernel` along ``nominal`` with the controller's
+    ``constants`` (``GuidanceController._constants``) and environment model ``env``, without
+    the finiteness check (a trace has no truth values)."""
+    n, Jm, Rm, k_a, k_p, k_d, active, D = constants
+    nom = nominal.sample(t)
+    C = dcm_rows(s)
+    H_O = mtv(C, add(mv(Jm, w), h))
+    dH = sub(H_O, xyz(nom.H_O if D is None else nom.H_O + D(t)))
+    sn, sdn, sddn = xyz(nom.sigma_BO), xyz(nom.sigma_dot), xyz(nom.sigma_ddot)
+    if active:
+        ds, dsd, dsdd = trajectory_adjustment_kernel(rows(nom.C), rows(nom.C_dot),
+                                                     rows(nom.C_ddot), Rm, dH, k_a, n)
+        sh, shd, shdd = add(sn, ds), add(sdn, dsd), add(sddn, dsdd)
+    else:
+        ds = dsd = dsdd = (0.0, 0.0, 0.0)
+        sh, shd, shdd = sn, sdn, sddn
+    u = tracking_command_kernel(s, w, Jm, modelled_torque_kernel(C, t, env), n, sh, shd, shdd,
+                                k_p, k_d, C)
+    return u, dH, (ds, dsd, dsdd, sh, shd, shdd), nom
+
+
 class GuidanceOutput(NamedTuple):
     """Everything the guidance computes at one instant."""
 
@@ -282,33 +305,14 @@ class GuidanceController:
         (:func:`trajectory_adjustment_kernel`) and the tracking law of Eq. 25-30
         (:func:`tracking_command_kernel`) with the controller's environment model.
         """
-        u, dH, adj, nom = self._law(self.nominal, self._constants[7], t, s, w, h)
+        u, dH, adj, nom = _law(self.nominal, self._constants, self.env_model.params, t, s, w,
+                               h)
         u1, u2, u3 = u
         if not (cmath.isfinite(u1) and cmath.isfinite(u2) and cmath.isfinite(u3)):
             raise FloatingPointError(
                 f"guidance: non-finite command at t = {t} s (sigma_BO = {list(s)})")
         return u, dH, adj, nom
 
-    def _law(self, nominal: Any, D: Any, t: Any, s: Vec, w: Vec, h: Vec
-             ) -> tuple[Vec, Vec, tuple[Vec, ...], Any]:
-        """:meth:`command_kernel` along ``nominal`` with the target offset ``D`` (None: none),
-        without the finiteness check (a trace has no truth values)."""
-        n, Jm, Rm, k_a, k_p, k_d, active, _ = self._constants
-        nom = nominal.sample(t)
-        C = dcm_rows(s)
-        H_O = mtv(C, add(mv(Jm, w), h))
-        dH = sub(H_O, xyz(nom.H_O if D is None else nom.H_O + D(t)))
-        sn, sdn, sddn = xyz(nom.sigma_BO), xyz(nom.sigma_dot), xyz(nom.sigma_ddot)
-        if active:
-            ds, dsd, dsdd = trajectory_adjustment_kernel(rows(nom.C), rows(nom.C_dot),
-                                                         rows(nom.C_ddot), Rm, dH, k_a, n)
-            sh, shd, shdd = add(sn, ds), add(sdn, dsd), add(sddn, dsdd)
-        else:
-            ds = dsd = dsdd = (0.0, 0.0, 0.0)
-            sh, shd, shdd = sn, sdn, sddn
-        u = tracking_command_kernel(s, w, Jm, self.env_model._modelled(C, t), n, sh, shd,
-                                    shdd, k_p, k_d, C)
-        return u, dH, (ds, dsd, dsdd, sh, shd, shdd), nom
 
     def command(self, t: float, sigma_BO: np.ndarray, omega_BI_B: np.ndarray,
                 h_cmg_B: np.ndarray) -> GuidanceOutput:
@@ -387,17 +391,24 @@ class _SegmentTrace:
         return 0, self._so
 
 
+# Traced programs by what they bake in as constants (RateProgram._key): a controller that
+# differs only in J_ctrl (a Monte-Carlo sample's inertia) reuses the trace (~50 ms).
+_TRACES: dict[str, Any] = {}
+
+
 class RateProgram:
-    """:meth:`GuidanceController.rate_kernel` with forward-mode derivatives, traced once into
+    """:meth:`GuidanceController.rate_kernel` with forward-mode derivatives, traced into
     straight-line Python (:class:`zpm_models.pytrace.Dual`): the same law, Eq. 13-30, on
     floats, and its exact rate along ``(1, s_dot, w_dot, h_dot)``.
 
     The data-dependent part stays outside the trace: :meth:`NominalTrajectory.locate` picks
     the knot interval, whose Hermite coefficients (and those of the target offset ``D``)
     are arguments of the generated code; ``NominalTrajectory.sample`` and
-    :class:`~zpm_models.target.MomentumOffset` themselves are traced on them. Two variants:
-    inside ``[t0, tf]``, and where the nominal is held (zero time derivative of the nominal,
-    as the complex step has there; traced at first use).
+    :class:`~zpm_models.target.MomentumOffset` themselves are traced on them. ``J_ctrl`` is
+    an argument too; the other parameters are constants of the trace, which is made once
+    per process for each set of them (:data:`_TRACES`). Two variants: inside ``[t0, tf]``,
+    and where the nominal is held (zero time derivative of the nominal, as the complex step
+    has there; traced at first use).
 
     Calling it with ``(t, s, w, h, w_dot, h_dot)`` (3-sequences of floats; ``s_dot`` is
     Eq. 2 of ``s`` and ``w``, traced in) returns the 21 floats of :data:`RATE_OUTPUTS`;
@@ -414,11 +425,28 @@ class RateProgram:
         D = ctrl._constants[7]
         self._coef = nom._coef  # (M-1, 4, 39)
         self._D = None if D is None else D._coef  # (M-1, 4, 3) lists
+        self._J = [x for row in ctrl._constants[1] for x in row]
         self._t0, self._tf = nom.t0, nom.tf
         self._locate = nom.locate
         self._seg: tuple[int, list[float]] = (-1, [])  # the last interval and its block
-        self.inside = self._trace(held=False)
+        self.inside = self._program(held=False)
         self._held: Any = None
+
+    def _key(self, held: bool) -> str:
+        """What a trace bakes in (``repr``: -0.0 is not 0.0)."""
+        n, _, Rm, k_a, k_p, k_d, active, D = self._ctrl._constants
+        nom = self._nom
+        return repr((n, [list(r) for r in Rm], k_a, k_p, k_d, active, D is None,
+                     self._ctrl.env_model.params._replace(J_B=None), nom._n, nom._Jl, held))
+
+    def _program(self, held: bool) -> Any:
+        key = self._key(held)
+        f = _TRACES.get(key)
+        if f is None:
+            if len(_TRACES) >= 32:
+                _TRACES.clear()
+            f = _TRACES[key] = self._trace(held)
+        return f
 
     def _trace(self, held: bool) -> Any:
         rec = Recorder("g")
@@ -433,19 +461,23 @@ class RateProgram:
         B = [Dual(rec.var(f"b{j}")) for j in range(nB)]
         seg = _SegmentTrace(self._nom, np.array(B[:156], dtype=object).reshape(4, 39),
                             Dual(rec.var("so"), 0.0 if held else 1.0))
-        D = None if self._D is None else MomentumOffset(
-            np.array(B[156:], dtype=object).reshape(1, 4, 3), seg.locate)
+        J = tuple(var3(f"j{i}") for i in range(3))  # J_ctrl, rows
+        n, _, Rm, k_a, k_p, k_d, active, D = self._ctrl._constants
+        constants = (n, J, Rm, k_a, k_p, k_d, active, None if D is None else MomentumOffset(
+            np.array(B[156:], dtype=object).reshape(1, 4, 3), seg.locate))
+        env = self._ctrl.env_model.params._replace(J_B=J)  # its gravity gradient: J_ctrl
         sv, wv = var3("s"), var3("w")
-        s = dual3(sv, sigma_dot_kernel(sv, wv, self._ctrl._constants[0]))  # Eq. 2
+        s = dual3(sv, sigma_dot_kernel(sv, wv, n))  # Eq. 2
         w, h = dual3(wv, var3("wd")), dual3(var3("h"), var3("hd"))
-        u, dH, adj, sample = self._ctrl._law(seg, D, Dual(rec.var("t"), 1.0), s, w, h)
+        u, dH, adj, sample = _law(seg, constants, env, Dual(rec.var("t"), 1.0), s, w, h)
         outs = [*(x.v for x in u), *(x.d for x in u), *dH, *adj[0], *adj[3],
                 *sample.sigma_BO.tolist(), *sample.h_cmg_B.tolist()]
         outs = [x.v if isinstance(x, Dual) else x for x in outs]
         unpack = [f"{', '.join(f'{a}{i}' for i in range(3))}, = {a}"
                   for a in ("s", "w", "h", "wd", "hd")]
+        unpack.append(f"{', '.join(f'j{i}{k}' for i in range(3) for k in range(3))}, = J")
         unpack.append(f"{', '.join(f'b{j}' for j in range(nB))}, = B")
-        return rec.compile("guidance_rate", ["t", "so", "B", "s", "w", "h", "wd", "hd"],
+        return rec.compile("guidance_rate", ["t", "so", "B", "J", "s", "w", "h", "wd", "hd"],
                            [*unpack, *rec.body(outs)],
                            "(" + "".join(rec.src(o) + ", " for o in outs) + ")")
 
@@ -462,9 +494,9 @@ class RateProgram:
             f = self.inside
         else:
             if self._held is None:
-                self._held = self._trace(held=True)
+                self._held = self._program(held=True)
             f = self._held
-        out = f(t, so, seg[1], s, w, h, w_dot, h_dot)
+        out = f(t, so, seg[1], self._J, s, w, h, w_dot, h_dot)
         c = out[0] + out[1] + out[2]
         if c - c != 0.0:
             raise FloatingPointError(
