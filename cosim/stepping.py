@@ -158,9 +158,10 @@ def _merged(w: Wiring, transfers: list[Transfer]) -> list[tuple[Any, ...]]:
                 if len(group) == 1:
                     inbuf = _view(src_buf, typ, p0, n)
                 else:
-                    ops.append(_Copy((ctypes.addressof(inbuf) + at * size,
-                                      ctypes.addressof(src_buf) + p0 * size, n * size,
-                                      inbuf, src_buf)))
+                    # byte views of both buffers: a slice assignment copies in C, without
+                    # the foreign call of ctypes.memmove
+                    ops.append(_Copy((memoryview(inbuf).cast("B")[at * size:(at + n) * size],
+                                      memoryview(src_buf).cast("B")[p0 * size:(p0 + n) * size])))
                 dst_vrs += [tr.dst_vrs[i] for i in order]
             else:  # repeated or scattered references: a read of its own, into place
                 ops.append(_get_op(w, tr.source, typ, tr.src_vrs, _view(inbuf, typ, at, n)))
@@ -175,11 +176,10 @@ def _merged(w: Wiring, transfers: list[Transfer]) -> list[tuple[Any, ...]]:
 
 
 def _move(ops: list[tuple[Any, ...]], t: float) -> None:
-    memmove = ctypes.memmove
     for op in ops:
         kind = type(op)
         if kind is _Copy:
-            memmove(op[0], op[1], op[2])
+            op[0][:] = op[1]
         elif kind is _Get:
             src, get, sc, svr, _, buf, n = op
             if get(sc, svr, n, buf) > 1:  # above fmi2Warning
