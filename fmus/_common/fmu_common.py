@@ -433,10 +433,15 @@ class ZpmSlave(Fmi2Slave):
         return (list(out[0]), *out[1:])
 
     def output_slice(self, names: Sequence[str]) -> slice:
-        """The value references of the scalar variables ``names`` as one slice of the
-        values (a traced function's outputs stored in one assignment); they must be
-        consecutive."""
-        vrs = [self._vr[n] for n in names]
+        """The scalars of the declared variables ``names`` (of the interface, found through
+        their ``attr``: a subclass may register them under other names) as one slice of the
+        values, for a traced function's outputs stored in one assignment; they must be
+        declared consecutively."""
+        by_name = self._iface.by_name()
+        vrs: list[int] = []
+        for name in names:
+            first = getattr(self, by_name[name].attr)
+            vrs += range(first, first + len(by_name[name].names()))
         if vrs != list(range(vrs[0], vrs[0] + len(vrs))):
             raise ValueError(f"{type(self).__name__}: {list(names)} are not declared "
                              "consecutively (zpm_models.interfaces)")

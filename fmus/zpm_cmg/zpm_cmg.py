@@ -74,9 +74,7 @@ def _outputs_kernel(*a: Any) -> tuple[Any, ...]:
 
 
 # the outputs of _step_outputs, in its order (declared consecutively)
-_OUTPUT_NAMES = ("h_cmg_B[1]", "h_cmg_B[2]", "h_cmg_B[3]", "h_cmg_dot_B[1]", "h_cmg_dot_B[2]",
-                 "h_cmg_dot_B[3]", "h_cmg_dot_mean_B[1]", "h_cmg_dot_mean_B[2]",
-                 "h_cmg_dot_mean_B[3]", "u_B[1]", "u_B[2]", "u_B[3]", "envelope_active",
+_OUTPUT_NAMES = ("h_cmg_B", "h_cmg_dot_B", "h_cmg_dot_mean_B", "u_B", "envelope_active",
                  "rate_active", "h_cmg_norm")
 
 

@@ -72,7 +72,7 @@ class ZpmEnvironment(ZpmSlave):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self.declare(ENVIRONMENT, _M)  # zpm_models.interfaces: the variable table
-        self._outs = self.output_slice([f"{n}[{i}]" for n in _OUTPUT_NAMES for i in (1, 2, 3)])
+        self._outs = self.output_slice(_OUTPUT_NAMES)
         self._p: list[float] = []
 
     def initialize(self) -> None:

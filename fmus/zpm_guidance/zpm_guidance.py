@@ -79,13 +79,7 @@ class ZpmGuidance(ZpmSlave):
         self.declare(GUIDANCE, _M, strategy=Strategy,  # zpm_models.interfaces
                      default_nominal=default_nominal_path())
         self._prog: RateProgram | None = None
-        # RateProgram's outputs land in one slice of the values
-        first = self._vr[f"{RATE_OUTPUTS[0]}[1]"]
-        if [self._vr[f"{n}[{i}]"] for n in RATE_OUTPUTS for i in (1, 2, 3)] != \
-                list(range(first, first + 3 * len(RATE_OUTPUTS))):
-            raise ValueError(f"ZpmGuidance: the outputs {RATE_OUTPUTS} must be declared "
-                             "consecutively in zpm_models.interfaces.GUIDANCE")
-        self._outs = slice(first, first + 3 * len(RATE_OUTPUTS))
+        self._outs = self.output_slice(RATE_OUTPUTS)  # where RateProgram's outputs go
 
     def _nominal(self) -> NominalTrajectory | None:
         """The nominal of ``nominal_file`` (relative: to the bundled data folder), checked

@@ -101,7 +101,7 @@ class ZpmPlant(ZpmSlave):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self.declare(PLANT, _M)  # zpm_models.interfaces: the variable table
-        self._outs = self.output_slice([f"{n}[{i}]" for n in _OUTPUT_NAMES for i in (1, 2, 3)])
+        self._outs = self.output_slice(_OUTPUT_NAMES)
         self._y: list[float] = [0.0] * 6
         self._Ji: list[float] = [0.0] * 6
         self._started = False
