@@ -9,7 +9,8 @@ Each FMU built afresh (PythonFMU ones and the C environment), driven through fmp
   ``fmi2SetFMUstate`` (where the FMU can);
 
 and ``NominalTrajectory.sample(t)``, one guidance command with its rate
-(``GuidanceController.command_and_rate``, Section 4.1 and 4.3) and the Section 4.3 momentum
+(``GuidanceController.command_and_rate``, complex step, and ``rate_program``, the traced
+forward mode the guidance FMU runs; Section 4.1 and 4.3) and the Section 4.3 momentum
 target (``zpm_models.target``: the basis, the offset for J_ctrl, one evaluation). Each
 figure is the best of ``--repeat`` batches of CPU time of this process (the machine is
 shared: CPU time, and the best batch, are the least disturbed by other jobs), in
@@ -138,6 +139,12 @@ def library_calls(repeat: int) -> dict[str, float]:
     g43 = GuidanceController.from_mission(case43.mission, nom, Strategy.RTAC,
                                           J_ctrl=case43.J_ctrl)
     out["command_and_rate_43_us"] = best_us(lambda: g43.command_and_rate(*args), 500, repeat)
+    # the same law and rate as the guidance FMU runs it: traced, forward mode
+    xs = (x.sigma_BO.tolist(), x.omega_BI_B.tolist(), x.h_cmg_B.tolist(), z.tolist(),
+          z.tolist())
+    for key, ctrl in (("rate_program_us", g), ("rate_program_43_us", g43)):
+        prog = ctrl.rate_program()
+        out[key] = best_us(lambda prog=prog: prog(3000.0, *xs), 2000, repeat)
     return out
 
 
