@@ -12,7 +12,8 @@ Each macro step ``[t_k, t_k + h]``, ``t_k = t0 + k h`` (never ``t += h``):
 
 The transfers are raw FMI calls on preallocated ctypes buffers, resolved once per run, so
 a step costs only the FMI calls themselves; transfers are merged: one get per source into
-a buffer, one set per target (:func:`_merged`).
+a buffer, one set per target, and a source is read again within a phase only when inputs
+set since that its outputs depend on (:func:`_merged`).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from .slaves import check_log, fail
 from .ssp import SSPError
 from .wiring import Transfer, Wiring
 
-__all__ = ["grid_steps", "run_steps"]
+__all__ = ["direct_dependencies", "grid_steps", "run_steps"]
 
 _CTYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int}
 
@@ -55,19 +56,35 @@ class _Copy(tuple):
     """Copy a slice of a source's buffer into a target's input buffer (no FMI call)."""
 
 
+def _bare(slave: Any, name: str) -> tuple[Callable[..., int], Any, Any]:
+    """``(function, instance, int -> size_t)`` for calling ``name`` of ``slave``'s library.
+
+    fmpy's function objects check and convert every argument against their ``argtypes``
+    (a good part of a transfer's cost, 15 calls a step); the same function as a bare
+    pointer (``restype`` int, no ``argtypes``) takes the ctypes objects the op holds as
+    they are: the instance as a ``c_void_p``, the count as a ``c_size_t``. A slave without
+    a C library (the Python backend) keeps its callables."""
+    fn = getattr(slave.dll, name)
+    if not isinstance(fn, ctypes._CFuncPtr):
+        return fn, slave.component, int
+    bare = ctypes.CFUNCTYPE(ctypes.c_int)(ctypes.cast(fn, ctypes.c_void_p).value)
+    return bare, ctypes.c_void_p(slave.component), ctypes.c_size_t
+
+
 def _get_op(w: Wiring, source: str, typ: str, vrs: list[int], buf: Any = None) -> _Get:
     src = w.comps[source]
     n = len(vrs)
-    return _Get((src, getattr(src.slave.dll, f"fmi2Get{typ}"), src.slave.component,
-                 (ctypes.c_uint * n)(*vrs), n, (_CTYPES[typ] * n)() if buf is None else buf))
+    fn, inst, size = _bare(src.slave, f"fmi2Get{typ}")
+    return _Get((src, fn, inst, (ctypes.c_uint * n)(*vrs), n,
+                 (_CTYPES[typ] * n)() if buf is None else buf, size(n)))
 
 
 def _set_op(w: Wiring, trs: list[Transfer], dst_vrs: list[int], buf: Any) -> tuple[Any, ...]:
     dst = w.comps[trs[0].target]
     n = len(dst_vrs)
-    return (", ".join(dict.fromkeys(tr.source for tr in trs)), dst,
-            getattr(dst.slave.dll, f"fmi2Set{trs[0].type}"), dst.slave.component,
-            (ctypes.c_uint * n)(*dst_vrs), n, buf)
+    fn, inst, size = _bare(dst.slave, f"fmi2Set{trs[0].type}")
+    return (", ".join(dict.fromkeys(tr.source for tr in trs)), dst, fn, inst,
+            (ctypes.c_uint * n)(*dst_vrs), n, size(n), buf)
 
 
 def _view(buf: Any, typ: str, start: int, n: int) -> Any:
@@ -89,13 +106,33 @@ def _groups(transfers: list[Transfer]) -> list[list[Transfer]]:
     return out
 
 
+def direct_dependencies(md: Any) -> dict[int, frozenset[int] | None]:
+    """Output value reference -> the value references of the inputs it depends on directly
+    (``ModelStructure/Outputs``); None where the model description lists none (the output
+    may then depend on every input, FMI 2.0 section 2.2.8)."""
+    return {u.variable.valueReference: None if u.dependencies is None else
+            frozenset(v.valueReference for v in u.dependencies) for u in md.outputs}
+
+
+def _reads_depend_on(deps: dict[int, frozenset[int] | None], reads: list[int],
+                     inputs: set[int]) -> bool:
+    """Whether any of ``reads`` may change when ``inputs`` are set (a variable that is no
+    declared output is assumed to)."""
+    for vr in reads:
+        d = deps.get(vr)
+        if d is None or not d.isdisjoint(inputs):
+            return True
+    return False
+
+
 def _merged(w: Wiring, transfers: list[Transfer]) -> list[tuple[Any, ...]]:
     """The transfers of one phase, in their order, as few FMI calls: one get per source (and
     type) into a buffer, one set per target from its own input buffer, filled from the
     sources' buffers by memory copies (a lone transfer sets straight from a view of its
     source's buffer). A source is read again only after one of its own inputs was set since
-    its last read (its outputs may depend on them), so every input gets exactly the value
-    the one-get-and-set-per-transfer sequence gives it."""
+    its last read that one of the values read depends on directly, as its model description
+    declares (:func:`direct_dependencies`), so every input gets exactly the value the
+    one-get-and-set-per-transfer sequence gives it."""
     union: dict[tuple[str, str], list[int]] = {}
     for tr in transfers:
         vrs = union.setdefault((tr.source, tr.type), [])
@@ -121,30 +158,34 @@ def _merged(w: Wiring, transfers: list[Transfer]) -> list[tuple[Any, ...]]:
                 if len(group) == 1:
                     inbuf = _view(src_buf, typ, p0, n)
                 else:
-                    ops.append(_Copy((ctypes.addressof(inbuf) + at * size,
-                                      ctypes.addressof(src_buf) + p0 * size, n * size,
-                                      inbuf, src_buf)))
+                    # byte views of both buffers: a slice assignment copies in C, without
+                    # the foreign call of ctypes.memmove
+                    ops.append(_Copy((memoryview(inbuf).cast("B")[at * size:(at + n) * size],
+                                      memoryview(src_buf).cast("B")[p0 * size:(p0 + n) * size])))
                 dst_vrs += [tr.dst_vrs[i] for i in order]
             else:  # repeated or scattered references: a read of its own, into place
                 ops.append(_get_op(w, tr.source, typ, tr.src_vrs, _view(inbuf, typ, at, n)))
                 dst_vrs += tr.dst_vrs
         ops.append(_set_op(w, group, dst_vrs, inbuf))
-        fresh = {k for k in fresh if k[0] != group[0].target}
+        target, inputs = group[0].target, set(dst_vrs)
+        if any(k[0] == target for k in fresh):
+            deps = direct_dependencies(w.comps[target].md)
+            fresh = {k for k in fresh
+                     if k[0] != target or not _reads_depend_on(deps, union[k], inputs)}
     return ops
 
 
 def _move(ops: list[tuple[Any, ...]], t: float) -> None:
-    memmove = ctypes.memmove
     for op in ops:
         kind = type(op)
         if kind is _Copy:
-            memmove(op[0], op[1], op[2])
+            op[0][:] = op[1]
         elif kind is _Get:
-            src, get, sc, svr, n, buf = op
+            src, get, sc, svr, _, buf, n = op
             if get(sc, svr, n, buf) > 1:  # above fmi2Warning
                 raise fail(src, t, "reading outputs", "status > fmi2Warning")
         else:
-            names, dst, set_, dc, dvr, n, buf = op
+            names, dst, set_, dc, dvr, _, n, buf = op
             if set_(dc, dvr, n, buf) > 1:
                 raise fail(dst, t, f"setting inputs from {names}", "status > fmi2Warning")
             if dst.log.errors:  # PythonFMU reports a rejected value only in the log's status

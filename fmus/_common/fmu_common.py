@@ -135,8 +135,9 @@ def _substeps(h: float, dt_max: float) -> tuple[int, float, float, float]:
 
 def rk4_program(stage: Callable[..., Sequence[Any]], n: int, n_par: int,
                 mode: Callable[..., Any] | None = None,
-                after: Callable[..., tuple[Sequence[Any], Any]] | None = None
-                ) -> Callable[..., tuple[tuple[float, ...], int]]:
+                after: Callable[..., tuple[Sequence[Any], Any]] | None = None,
+                outputs: Callable[..., Sequence[Any]] | None = None
+                ) -> Callable[..., tuple[Any, ...]]:
     """The sub-step loop of :meth:`ZpmSlave.rk4_traced` for ``y' = stage(y, c, P, m)``,
     generated once by tracing the kernels (``zpm_models.pytrace``): straight-line Python,
     bit for bit the float evaluation of :func:`_rk4_substep` on the same kernels, without
@@ -146,7 +147,9 @@ def rk4_program(stage: Callable[..., Sequence[Any]], n: int, n_par: int,
     (a condition) is decided at the start of each sub-step and the stages are traced with
     ``m`` a Python ``True`` or ``False``, so a kernel may take its fast path; ``after(y, P)
     -> (y, flag)`` maps the state after each sub-step (shadow set, envelope projection); the
-    loop returns the new ``y`` and the number of sub-steps whose flag was true.
+    loop returns the new ``y`` and the number of sub-steps whose flag was true, and with
+    ``outputs(y, P) -> values`` the traced values of the new ``y`` as a third item (the
+    FMU's outputs at the step end, in the same function call).
     """
     from zpm_models.pytrace import Recorder
 
@@ -181,7 +184,13 @@ def rk4_program(stage: Callable[..., Sequence[Any]], n: int, n_par: int,
         src += ["        " + x for x in rec.body([m])]
         src += [f"        if {rec.src(m)}:", *substep(True, "            "), "        else:",
                 *substep(False, "            ")]
-    src.append(f"    return ({', '.join(ys)},), count")
+    if outputs is None:
+        src.append(f"    return ({', '.join(ys)},), count")
+    else:
+        rec, out = traced("o_", lambda y, P, rec: tuple(outputs(y, P)))
+        src += ["    " + x for x in rec.body(out)]
+        src.append(f"    return ({', '.join(ys)},), count, ("
+                   + "".join(rec.src(o) + ", " for o in out) + ")")
     text = "\n".join(src)
     exec(compile(text, "<rk4 program>", "exec"), scope)
     loop = scope["loop"]
@@ -261,6 +270,8 @@ class ZpmSlave(Fmi2Slave):
         self._str_set: set[int] = set()  # settable Strings (parameters before initialization)
         self._of_kind: dict[str, set[int]] = {"Real": set(), "Integer": set(), "Boolean": set(),
                                               "String": set()}  # vrs by type, for get
+        self._reals = self._of_kind["Real"]
+        self._free_real: set[int] = set()  # settable Reals with the range (-inf, inf)
         self._params: set[int] = set()
         self._errors: dict[str, str] = {}  # variable (or "step_size", ...) -> message
         self._initialized = False
@@ -317,6 +328,8 @@ class ZpmSlave(Fmi2Slave):
         if causality in ("parameter", "input"):
             if kind == "Real":  # an open lower bound is the next double up, inclusive
                 self._real_set[vr] = (math.nextafter(lo, INF) if lo_open else lo, hi)
+                if lo == -INF and hi == INF:
+                    self._free_real.add(vr)
             elif kind == "Integer":
                 self._int_set[vr] = (lo, hi)
             elif kind == "String":
@@ -412,12 +425,27 @@ class ZpmSlave(Fmi2Slave):
         return list(y)
 
     @staticmethod
-    def rk4_traced(loop: Callable[..., tuple[tuple[float, ...], int]], y: Sequence[float],
-                   P: Sequence[float], h: float, dt_max: float) -> tuple[list[float], int]:
+    def rk4_traced(loop: Callable[..., tuple[Any, ...]], y: Sequence[float],
+                   P: Sequence[float], h: float, dt_max: float) -> tuple[Any, ...]:
         """:meth:`rk4` with a :func:`rk4_program` ``loop`` (the plant and CMG FMUs): the new
-        ``y`` and the number of sub-steps whose ``after`` flag was set."""
-        y, count = loop(y, P, *_substeps(h, dt_max))
-        return list(y), count
+        ``y``, the number of sub-steps whose ``after`` flag was set (and the ``outputs``)."""
+        out = loop(y, P, *_substeps(h, dt_max))
+        return (list(out[0]), *out[1:])
+
+    def output_slice(self, names: Sequence[str]) -> slice:
+        """The scalars of the declared variables ``names`` (of the interface, found through
+        their ``attr``: a subclass may register them under other names) as one slice of the
+        values, for a traced function's outputs stored in one assignment; they must be
+        declared consecutively."""
+        by_name = self._iface.by_name()
+        vrs: list[int] = []
+        for name in names:
+            first = getattr(self, by_name[name].attr)
+            vrs += range(first, first + len(by_name[name].names()))
+        if vrs != list(range(vrs[0], vrs[0] + len(vrs))):
+            raise ValueError(f"{type(self).__name__}: {list(names)} are not declared "
+                             "consecutively (zpm_models.interfaces)")
+        return slice(vrs[0], vrs[0] + len(vrs))
 
     # ------------------------------------------------------------------ logging
     def error(self, key: str, msg: str) -> None:
@@ -491,6 +519,11 @@ class ZpmSlave(Fmi2Slave):
         return [v[i] if i in ok else default for i in vrs]
 
     def get_real(self, vrs: list[int]) -> list[float]:
+        if self._dirty:
+            self._refresh()
+        if self._reals.issuperset(vrs):  # the hot path of _get, without its call
+            v = self._v
+            return [v[i] for i in vrs]
         return self._get(vrs, "Real", 0.0)
 
     def get_integer(self, vrs: list[int]) -> list[int]:
@@ -503,6 +536,15 @@ class ZpmSlave(Fmi2Slave):
         return self._get(vrs, "String", "")
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
+        # Hot path: unbounded settable Reals (every input of the zpm FMUs) and finite values
+        # (a finite sum; an overflowing one takes the checks below), no error to clear.
+        total = sum(values)
+        if total - total == 0.0 and not self._errors and self._free_real.issuperset(vrs):
+            v = self._v
+            for vr, x in zip(vrs, values, strict=False):
+                v[vr] = x
+            self._dirty = True
+            return
         chk = self._real_set
         v = self._v
         errors = self._errors
@@ -548,6 +590,7 @@ class ZpmSlave(Fmi2Slave):
     def _lock_parameters(self) -> None:
         for vr in self._params:
             self._real_set.pop(vr, None)
+            self._free_real.discard(vr)
             self._int_set.pop(vr, None)
             self._bool_set.pop(vr, None)
             self._str_set.discard(vr)
