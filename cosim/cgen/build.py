@@ -33,6 +33,7 @@ from cosim.c_fmu import (
 )
 from cosim.fmu_build import DEFAULT_DEST, DEFAULT_OPTIONS, FMUS_DIR
 
+from .checks import Check
 from .models import MODELS, CModel
 
 __all__ = ["SHELL", "build_c", "build_model", "c_model_description", "generate_sources"]
@@ -101,9 +102,11 @@ def _table(ctype: str, name: str, items: list[str], size: str) -> list[str]:
     return [f"static const {ctype} {name}[{size}] = {{", *(f"    {x}," for x in items), "};"]
 
 
-def model_header(model: CModel, funcs: list[ca.Function]) -> str:
+def model_header(model: CModel, funcs: list[ca.Function],
+                 checks: list[Check] | None = None) -> str:
     """``zpm_model.h``: identity, sizes and the variable tables by value reference (from
-    ``model.interface.scalars``), and the generated Functions the shell calls."""
+    ``model.interface.scalars``), the generated Functions the shell calls, and for each
+    initialisation check (:meth:`CModel.trace_all`) the variable it names and its rule."""
 
     scalars = model.interface.scalars(model.sources())
     n = len(scalars)
@@ -131,7 +134,10 @@ def model_header(model: CModel, funcs: list[ca.Function]) -> str:
              f"#define SZ_IW {max(f.sz_iw() for f in funcs) + 1}",
              f"#define SZ_W {max(f.sz_w() for f in funcs) + 1}"]
     lines += [f"#define ZPM_{p.upper()} {model.prefix}{p}" for p in
-              ("init", "pre", "sub", "post", "out")]
+              ("init", "pre", "sub", "post", "out", "chk")]
+    checks = checks or []
+    by_name = {var.name: var.names() for var in model.interface}
+    lines.append(f"#define N_CHK {len(checks)}")
     lines += [f"#define {k} {v}" for k, v in model.defines.items()]
     lines.append("")
     lines += _table("char *const", "VAR_NAME", [_c_string(s.name) for s in scalars], "N_VARS")
@@ -149,6 +155,15 @@ def model_header(model: CModel, funcs: list[ca.Function]) -> str:
     lines += _table("unsigned char", "VAR_LO_OPEN", [str(int(s.lo_open)) for s in scalars],
                     "N_VARS")
     lines += _table("int", "OUT_VR", [str(i) for i in outs], "N_OUT")
+    n_chk = str(max(len(checks), 1))
+    lines += _table("int", "CHK_VR", [str(vr[by_name[c.variable][0]]) for c in checks] or
+                    ["0"], n_chk)
+    lines += _table("int", "CHK_NV", [str(len(by_name[c.variable])) for c in checks] or
+                    ["0"], n_chk)
+    lines += _table("char *const", "CHK_NAME", [_c_string(c.variable) for c in checks] or
+                    ['""'], n_chk)
+    lines += _table("char *const", "CHK_RULE", [_c_string(c.rule) for c in checks] or
+                    ['""'], n_chk)
     lines += ["", "#endif", ""]
     return "\n".join(lines)
 
@@ -165,12 +180,12 @@ def _fmu_common() -> Any:
 def generate_sources(model: CModel, out: Path) -> list[Path]:
     """Write ``<folder>_gen.c/.h`` (CasADi), ``zpm_model.h`` and the shell into ``out``."""
     out.mkdir(parents=True, exist_ok=True)
-    funcs = model.functions()
+    funcs, checks = model.trace_all()
     cg = ca.CodeGenerator(f"{model.folder}_gen.c", {"with_header": True})
     for f in funcs:
         cg.add(f)
     cg.generate(str(out) + "/")
-    (out / "zpm_model.h").write_text(model_header(model, funcs))
+    (out / "zpm_model.h").write_text(model_header(model, funcs, checks))
     shutil.copy(SHELL, out / SHELL.name)
     return [out / SHELL.name, out / f"{model.folder}_gen.c", out / f"{model.folder}_gen.h",
             out / "zpm_model.h"]

@@ -41,9 +41,11 @@ from zpm_models.environment import (
     environment_torques_kernel,
 )
 from zpm_models.frames import dcm_OI_rows
-from zpm_models.interfaces import CMG, ENVIRONMENT, GUIDANCE, PLANT, Interface
+from zpm_models.interfaces import CMG, DGCMG, ENVIRONMENT, GUIDANCE, PLANT, Interface
 from zpm_models.mrp import dcm_rows, short_set_kernel
 from zpm_models.vec3 import add, cross, mtv, mv, sub
+
+from .checks import Check, interface_checks
 
 __all__ = ["ARGS", "CModel", "Symbols", "rk4_substep"]
 
@@ -225,6 +227,96 @@ def _cmg(s: Symbols) -> dict[str, Any]:
     return {"init": init, "pre": pre, "sub": sub_x, "post": post, "out": out}
 
 
+# ---------------------------------------------------------------------- ZpmDgcmg
+def _dgcmg(s: Symbols) -> dict[str, Any]:
+    """ZpmDgcmg (fmus/zpm_dgcmg): ``x = [delta (8), have_prev, h_prev, prev (u_cmd_dot_B,
+    omega_dot_BI_B), half curvatures (6), h_cmg_B at the step start (3), Newton failed]``;
+    the initial angles by the Newton iterations of ``DGCMGArray.gimbal_angles_for``
+    (unrolled), the gimbal rates by ``command_kernel``, the angles wrapped after each step."""
+    from fmus_cmg_interface import input_curvature
+
+    from zpm_models.dgcmg import (
+        DGCMGArray,
+        command_kernel,
+        gimbal_angles_kernel,
+        momentum_kernel,
+        wrap_angle,
+    )
+
+    geo = DGCMGArray()  # the FMU's outer axes (the defaults), numbers in the code
+    hmax, hw = s("h_max"), s("h_wheel")
+    p = (*geo.axis_params(), hw, s("gimbal_rate_max"), s("sr_lambda0"), s("sr_mu"), hmax,
+         s("hdot_max"))
+    d = s.xs(0, 8)
+    have_prev, h_prev, prev_rates = s.x[8], s.x[9], s.xs(10, 6)
+    curv, h_old, failed = s.xs(16, 6), s.xs(22, 3), s.x[25]
+    u, ud, w, wd = s("u_cmd_B"), s("u_cmd_dot_B"), s("omega_BI_B"), s("omega_dot_BI_B")
+    rates = (*ud, *wd)
+    h0 = s("h0_cmg_B")
+    d0, ok, _ = gimbal_angles_kernel(p, h0, geo.default_angles().tolist())
+    init = [*d0, 0.0, 0.0, *(0.0,) * 6, *(0.0,) * 6, *(0.0,) * 3, if_else(ok, 0.0, 1.0)]
+    second = logic_and(s("extrapolation_order") == 2, have_prev != 0)
+    q = if_else(second, tuple(input_curvature(rates, [h_prev, *prev_rates], 2)), (0.0,) * 6)
+    pre = [*d, have_prev, h_prev, *prev_rates, *q, *momentum_kernel(p, list(d)), failed]
+
+    def at(c: Any, k: tuple[Any, ...]) -> tuple[tuple[Any, ...], tuple[Any, ...]]:
+        cc = c * c
+        return (tuple(u[j] + c * ud[j] + cc * k[j] for j in range(3)),
+                tuple(w[j] + c * wd[j] + cc * k[3 + j] for j in range(3)))
+
+    def on_envelope(dd: Any) -> Any:
+        h1, h2, h3 = momentum_kernel(p, list(dd))
+        return ge(h1 * h1 + h2 * h2 + h3 * h3, (hmax * (1.0 - ENVELOPE_TOL)) ** 2)
+
+    def f(y: list[Any], c: Any, sat: Any) -> list[Any]:
+        uc, wc = at(c, curv)
+        return list(command_kernel(p, list(y), uc, wc, sat)[0])
+
+    y = rk4_substep(f, list(d), s.c, s.dt, on_envelope(d))
+    sub_x = [*y, *s.xs(8, 18)]
+    post = [*(wrap_angle(a) for a in d), 1.0, s.h, *rates, *curv, *h_old, failed]
+
+    stepped = gt(s.h, 0.0)
+    uc, wc = at(s.h, tuple(if_else(stepped, c, 0.0) for c in curv))
+    dd, r = command_kernel(p, list(d), uc, wc, on_envelope(d))
+    h1, h2, h3, hd1, hd2, hd3, ub1, ub2, ub3, m, _lam, env, rate, grate = r
+    h_now = momentum_kernel(p, list(d))
+    out = {"h_cmg_B": (h1, h2, h3), "h_cmg_dot_B": (hd1, hd2, hd3),
+           "h_cmg_dot_mean_B": if_else(stepped, tuple((h_now[k] - h_old[k]) / _positive(s.h)
+                                                      for k in range(3)), (0.0,) * 3),
+           "u_B": (ub1, ub2, ub3), "envelope_active": if_else(env, 1.0, 0.0),
+           "rate_active": if_else(rate, 1.0, 0.0),
+           "h_cmg_norm": ca.sqrt(h1 * h1 + h2 * h2 + h3 * h3),
+           "outer_gimbal_angle": d[:4], "inner_gimbal_angle": d[4:],
+           "outer_gimbal_rate": tuple(dd[:4]), "inner_gimbal_rate": tuple(dd[4:]),
+           "singularity_measure": m,
+           "torque_error_B": (ub1 - uc[0], ub2 - uc[1], ub3 - uc[2]),
+           "gimbal_rate_active": if_else(grate, 1.0, 0.0)}
+    cap = ca.fmin(hmax, 4.0 * hw)
+    checks = [Check("h0_cmg_B", _norm_sq(h0) > cap * cap,
+                    "its norm must be <= min(h_max, 4 h_wheel) N.m.s"),
+              Check("h0_cmg_B", ca.logic_not(ok), "no gimbal angles found: the minimum-norm "
+                    "Newton iterations of DGCMGArray.gimbal_angles_for did not converge")]
+    return {"init": init, "pre": pre, "sub": sub_x, "post": post, "out": out,
+            "checks": checks}
+
+
+def _norm_sq(v: Any) -> Any:
+    return v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+
+
+def _traced_dgcmg(s: Symbols) -> dict[str, Any]:
+    _shared_module()
+    return _dgcmg(s)
+
+
+def _dgcmg_sources() -> dict[str, Any]:
+    from zpm_models.dgcmg import DGCMGArray
+    from zpm_models.mission import paper_mission
+
+    return {"mission": paper_mission(), "array": DGCMGArray()}
+
+
 # ---------------------------------------------------------------------- ZpmGuidance
 @contextlib.contextmanager
 def _symbolic_isfinite() -> Any:
@@ -250,11 +342,8 @@ def _guidance(s: Symbols) -> dict[str, Any]:
     """ZpmGuidance (fmus/zpm_guidance): stateless; the nominal from the segment ``seg``;
     ``u_cmd_dot_B`` by forward AD along ``(1, sigma_dot, omega_dot, h_cmg_dot)`` where the
     Python FMU takes the complex step (``rate_kernel``)."""
-    from types import SimpleNamespace
-
     from zpm_models.dynamics import sigma_dot_kernel
     from zpm_models.guidance import GuidanceController, Strategy, coupling_matrix
-    from zpm_models.mission import GuidanceGains
 
     from .nominal import SegmentNominal
 
@@ -262,21 +351,17 @@ def _guidance(s: Symbols) -> dict[str, Any]:
     k = nom.const
     Jm = s("J_ctrl_B")
     n = k["n"]
-    env = object.__new__(EnvironmentModel)
-    env.__dict__.update(n=n, params=EnvParams(n, Jm, k["q"], (k["r_cp1"], k["r_cp2"], k["r_cp3"]),
-                                              k["orbit_radius"], k["earth_rate"], k["cos_i"],
-                                              k["sin_i"], k["arg_latitude0"], k["t0"], k["tf"],
-                                              (0.0, 0.0, 0.0)))
+    env = EnvironmentModel.from_params(EnvParams(
+        n, Jm, k["q"], (k["r_cp1"], k["r_cp2"], k["r_cp3"]), k["orbit_radius"],
+        k["earth_rate"], k["cos_i"], k["sin_i"], k["arg_latitude0"], k["t0"], k["tf"],
+        (0.0, 0.0, 0.0)))
     code = s("strategy")
     rtac = [[e for e in r] for r in coupling_matrix(Strategy.RTAC, s("k_r1"), s("k_r2"))]
     Rm = tuple(tuple(if_else(code == Strategy.RTAC.code, rtac[i][j], float(i == j))
                      for j in range(3)) for i in range(3))
-    gains = SimpleNamespace(omega_n=s("omega_n"), zeta=s("zeta"))
     k_a = if_else(code == Strategy.TRADITIONAL.code, 0.0, s("k_a"))  # traditional: ds = 0
-    ctrl = object.__new__(GuidanceController)
-    ctrl.__dict__.update(nominal=nom, env_model=env, _constants=(
-        n, Jm, Rm, k_a, GuidanceGains.k_p.fget(gains), GuidanceGains.k_d.fget(gains), True,
-        nom.offset(Jm)))
+    ctrl = GuidanceController.from_parts(nom, env, Jm, Rm, k_a, s("omega_n"), s("zeta"),
+                                         nom.offset(Jm))
     sig, w, h = s("sigma_BO"), s("omega_BI_B"), s("h_cmg_B")
     with _symbolic_isfinite():
         u, dH, adj, sample = ctrl.command_kernel(s.t, sig, w, h)
@@ -285,12 +370,16 @@ def _guidance(s: Symbols) -> dict[str, Any]:
                       *s("h_cmg_dot_B"))
     u_dot = ca.jtimes(ca.vertcat(*u), state, rate)
     ok = abs(s("orbit_rate") - n) <= 1e-12 * abs(n)  # nominal.check_orbit_rate
-    keep = [if_else(ok, 0.0, 1.0)]
+    keep = [0.0]
     out = {"u_cmd_B": u, "u_cmd_dot_B": tuple(u_dot[i] for i in range(3)), "delta_H_O": dH,
            "delta_sigma_BO": adj[0], "sigma_hat_BO": adj[3],
            "sigma_nominal_BO": tuple(sample.sigma_BO.tolist()),
            "h_cmg_nominal_B": tuple(sample.h_cmg_B.tolist())}
-    return {"init": keep, "pre": [s.x[0]], "sub": [s.x[0]], "post": [s.x[0]], "out": out}
+    checks = [Check("orbit_rate", ca.logic_not(ok), "disagrees with the orbit rate of the "
+                    "mission of the nominal of nominal_file (1e-12 relative): plan a nominal "
+                    "for this mission or set orbit_rate to the nominal's")]
+    return {"init": keep, "pre": [s.x[0]], "sub": [s.x[0]], "post": [s.x[0]], "out": out,
+            "checks": checks}
 
 
 def _guidance_sources() -> dict[str, Any]:
@@ -339,9 +428,17 @@ class CModel:
         return self.folder + "_"
 
     def functions(self) -> list[ca.Function]:
-        """The five Functions of the module docstring, named ``<folder>_<phase>``."""
+        """The Functions of the module docstring, named ``<folder>_<phase>``."""
+        return self.trace_all()[0]
+
+    def trace_all(self) -> tuple[list[ca.Function], list[Check]]:
+        """The Functions ``init, pre, sub, post, out, chk`` and the checks ``chk`` evaluates
+        (1 where refused; at exitInitializationMode, ``x`` the result of ``init``): the
+        model's own and the mission's (:func:`cosim.cgen.checks.interface_checks`)."""
         s = Symbols(self.interface, self.n_x, self.n_seg)
         traced = self.trace(s)
+        checks = [*interface_checks(self.interface, self.sources()["mission"], s),
+                  *traced.get("checks", [])]
         args = [s.x, s.v, s.t, s.h, s.c, s.dt, s.seg]
         funcs = []
         for phase in PHASES:
@@ -351,7 +448,10 @@ class CModel:
                         for e in _flat(expr[var.name])]
             funcs.append(ca.Function(self.prefix + phase, args, [ca.vertcat(*expr)],
                                      list(ARGS), [phase]))
-        return funcs
+        flags = [if_else(c.failed, 1.0, 0.0) for c in checks] or [0.0]
+        funcs.append(ca.Function(self.prefix + "chk", args, [ca.vertcat(*flags)], list(ARGS),
+                                 ["chk"]))
+        return funcs, checks
 
     def output_count(self) -> int:
         return sum(len(v.names()) for v in self.interface if v.causality == "output")
@@ -414,8 +514,10 @@ MODELS: dict[str, CModel] = {m.folder: m for m in (
            "24-30) along the nominal of nominal_file, C generated by CasADi from "
            "zpm_models.guidance: the interface of ZpmGuidance",
            _guidance, _guidance_sources, n_x=1, feedthrough=True, dt_max=None,
-           n_seg=_seg_size(), resources=_guidance_resources,
-           defines={"INIT_CHECK_X": "0", "INIT_CHECK_MSG": '"orbit_rate disagrees with the '
-                    'orbit rate of the mission of the nominal of nominal_file: plan a nominal '
-                    'for this mission or set orbit_rate to the nominal\'s"'}),
+           n_seg=_seg_size(), resources=_guidance_resources),
+    CModel("zpm_dgcmg", "ZpmDgcmgC", "{6a1f3c52-1d7e-4b2a-9a1e-17c0f0a1b005}", DGCMG,
+           "ZPM CMG array of four double-gimbal CMGs with gimbal-rate limits and a "
+           "singularity-robust inverse steering law, C generated by CasADi from "
+           "zpm_models.dgcmg: the interface of ZpmDgcmg",
+           _traced_dgcmg, _dgcmg_sources, n_x=26, feedthrough=False),
 )}

@@ -31,13 +31,13 @@
 
 #define STATE_MAGIC 0x7a706d47u /* "zpmG" */
 #define STR_MAX 1024
-#define PHASES 5
+#define PHASES 6
 
-enum { F_INIT, F_PRE, F_SUB, F_POST, F_OUT };
+enum { F_INIT, F_PRE, F_SUB, F_POST, F_OUT, F_CHK };
 
 typedef int (*zpm_fn)(const casadi_real **arg, casadi_real **res, casadi_int *iw,
                       casadi_real *w, int mem);
-static const zpm_fn FN[PHASES] = {ZPM_INIT, ZPM_PRE, ZPM_SUB, ZPM_POST, ZPM_OUT};
+static const zpm_fn FN[PHASES] = {ZPM_INIT, ZPM_PRE, ZPM_SUB, ZPM_POST, ZPM_OUT, ZPM_CHK};
 
 typedef struct {
     unsigned magic;
@@ -481,6 +481,28 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     return fmi2OK;
 }
 
+/* The model's parameter checks (chk, on x from init): each failed one logged as
+ * "<variable> = <values> rejected: <rule>"; 1 if any failed. */
+static int checks_fail(Inst *c, const double *x) {
+    double f[N_CHK > 0 ? N_CHK : 1];
+    int bad = 0;
+    if (call(c, F_CHK, x, c->s.time, 0.0, 0.0, 0.0, f)) return 1;
+    for (int k = 0; k < N_CHK; k++) {
+        char val[512], one[40];
+        if (f[k] == 0.0) continue;
+        bad = 1;
+        val[0] = 0;
+        for (int j = 0; j < CHK_NV[k]; j++) {
+            fmt_real(one, sizeof one, c->s.v[CHK_VR[k] + j]);
+            strncat(val, j ? ", " : (CHK_NV[k] > 1 ? "[" : ""), sizeof val - strlen(val) - 1);
+            strncat(val, one, sizeof val - strlen(val) - 1);
+        }
+        if (CHK_NV[k] > 1) strncat(val, "]", sizeof val - strlen(val) - 1);
+        logmsg(c, fmi2Error, "%s = %s rejected: %s", CHK_NAME[k], val, CHK_RULE[k]);
+    }
+    return bad;
+}
+
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     Inst *i = c;
     State *s = &i->s;
@@ -490,13 +512,8 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
         table_segment(i, s->time);
         if (call(i, F_INIT, s->x, s->time, 0.0, 0.0, 0.0, x) == 0 && all_finite(x, N_X)) {
             memcpy(s->x, x, sizeof x);
-#ifdef INIT_CHECK_X /* a parameter check of the model: x[INIT_CHECK_X] != 0 refuses */
-            if (x[INIT_CHECK_X] != 0.0) {
-                logmsg(i, fmi2Error, "%s", INIT_CHECK_MSG);
-                s->param_err = 1;
-            }
-#endif
-            if (!FEEDTHROUGH) outputs(i, s->x, 0.0);
+            if (checks_fail(i, x)) s->param_err = 1;
+            else if (!FEEDTHROUGH) outputs(i, s->x, 0.0);
         } else {
             logmsg(i, fmi2Error, "exitInitializationMode: initial state not finite");
             s->param_err = 1;

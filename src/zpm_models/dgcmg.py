@@ -53,18 +53,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from .cmg import limit_cmg_torque, limit_h_dot
-from .elementary import cos, exp, fabs, fmax, gt, if_else, sin, sqrt
+from .elementary import cos, exp, fabs, fmax, gt, if_else, is_symbolic, logic_or, sin, sqrt
 from .mission import DGCMG_RANGES, CMGLimits, check_scalar
 from .mrp import cross
 from .vec3 import cross as cross3
 
 __all__ = ["DGCMGArray", "DGCMGOutput", "SteeringOutput", "command_kernel",
-           "momentum_kernel", "tetrahedron_axes"]
+           "gimbal_angles_kernel", "momentum_kernel", "tetrahedron_axes", "wrap_angle"]
 
 N_CMG = 4
 
@@ -222,10 +222,15 @@ class DGCMGArray:
                            lim.rate_active, st.gimbal_rate_active)
 
     # ------------------------------------------------------------------ scalar kernel
+    def axis_params(self) -> tuple[float, ...]:
+        """The 36 geometric constants ``a_i, b_i, o_i`` that open :meth:`kernel_params` (the
+        C FMU follows them with its parameters as symbols)."""
+        axes = np.concatenate((self._a.ravel(), self._b.ravel(), self.outer_axes_B.ravel()))
+        return tuple(float(x) for x in axes)
+
     def kernel_params(self) -> tuple[float, ...]:
         """The constants of :meth:`command_scalar`, flattened (for the FMU's hot loop)."""
-        axes = np.concatenate((self._a.ravel(), self._b.ravel(), self.outer_axes_B.ravel()))
-        return tuple(float(x) for x in axes) + tuple(  # Python floats: fast, JSON-able
+        return self.axis_params() + tuple(  # Python floats: fast, JSON-able
             float(x) for x in (self.h_wheel, self.gimbal_rate_max, self.sr_lambda0,
                                self.sr_mu, self.h_max, self.hdot_max))
 
@@ -250,7 +255,8 @@ class DGCMGArray:
 
         Minimum-norm Newton iterations ``delta += A^+ (h_B - h(delta))`` from
         ``delta_guess`` (default :meth:`default_angles`): each step is the smallest gimbal
-        motion that removes the residual to first order, so the result stays near the guess.
+        motion that removes the residual to first order, so the result stays near the guess
+        (:func:`gimbal_angles_kernel`, also traced into the C FMU).
 
         Raises
         ------
@@ -261,17 +267,13 @@ class DGCMGArray:
         if float(np.linalg.norm(h_B)) > N_CMG * self.h_wheel * (1.0 + 1e-12):
             raise ValueError(f"h_B = {h_B.tolist()}: |h_B| = {np.linalg.norm(h_B):.6g} Nms "
                              f"exceeds the array capacity 4 h_w = {N_CMG * self.h_wheel:.6g}")
-        d = self.default_angles() if delta_guess is None else np.array(delta_guess, float)
-        for _ in range(max_iter):
-            r = (h_B - self.momentum_B(d)) / self.h_wheel
-            if float(np.abs(r).max()) <= tol:
-                return d
-            A = self.jacobian_B(d, normalised=True)
-            step = A.T @ np.linalg.lstsq(A @ A.T, r, rcond=None)[0]
-            scale = min(1.0, 0.5 / max(float(np.abs(step).max()), 1e-300))  # <= 0.5 rad
-            d = d + scale * step
-        raise ValueError(f"no gimbal angles found for h_B = {h_B.tolist()} "
-                         f"(residual {np.abs(r).max() * self.h_wheel:.3g} Nms)")
+        d0 = self.default_angles() if delta_guess is None else np.array(delta_guess, float)
+        d, ok, r = gimbal_angles_kernel(self.kernel_params(), tuple(float(x) for x in h_B),
+                                        d0.tolist(), tol, max_iter)
+        if not ok:
+            raise ValueError(f"no gimbal angles found for h_B = {h_B.tolist()} "
+                             f"(residual {r * self.h_wheel:.3g} Nms)")
+        return np.array(d)
 
     def default_angles(self) -> np.ndarray:
         """The start of :meth:`gimbal_angles_for`: inner gimbals at 0 (spins normal to the
@@ -304,19 +306,10 @@ class DGCMGArray:
         return self.angles_with_spins(np.array([e, e, -e, -e]))
 
 
-def command_kernel(p: tuple[float, ...], delta: list[float], u: tuple[float, float, float],
-                   w: tuple[float, float, float], on_envelope: bool | None = None
-                   ) -> tuple[list[float], tuple[float, ...]]:
-    """Scalar implementation of :meth:`DGCMGArray.command` (see :meth:`command_scalar`);
-    ``p`` is :meth:`DGCMGArray.kernel_params`.
-
-    A kernel (:mod:`zpm_models.elementary`): ``delta``, ``u``, ``w`` and ``p`` may be floats,
-    complex numbers or CasADi symbols; the branches (``m = 0`` at a singularity, the
-    gimbal-rate limit, Eq. 5-6 in :func:`~zpm_models.cmg.limit_h_dot`) are ``if_else``, so
-    a symbolic trace follows them. On floats the result is bit for bit the branching code's.
-    """
-    hw, gmax, l0, mu, hmax, hdmax = p[36:42]
-    cols: list[tuple[float, float, float]] = [(0.0, 0.0, 0.0)] * 8
+def _geometry(p: tuple[float, ...], delta: list[Any]
+              ) -> tuple[tuple[Any, Any, Any], list[tuple[Any, Any, Any]]]:
+    """``sum_i s_i`` (the momentum over ``h_w``) and the columns of ``A_n`` for ``delta``."""
+    cols: list[tuple[Any, Any, Any]] = [(0.0, 0.0, 0.0)] * 8
     h1 = h2 = h3 = 0.0
     for i in range(4):
         a1, a2, a3 = p[3 * i:3 * i + 3]
@@ -330,10 +323,11 @@ def command_kernel(p: tuple[float, ...], delta: list[float], u: tuple[float, flo
         h3 += cb * c3 + sb * o3
         cols[i] = (cb * (ca * b1 - sa * a1), cb * (ca * b2 - sa * a2), cb * (ca * b3 - sa * a3))
         cols[4 + i] = (cb * o1 - sb * c1, cb * o2 - sb * c2, cb * o3 - sb * c3)
-    h1, h2, h3 = hw * h1, hw * h2, hw * h3
-    g1, g2, g3 = cross3(w, (h1, h2, h3))
-    (e1, e2, e3), env, rate_active = limit_h_dot(
-        (u[0] - g1, u[1] - g2, u[2] - g3), (h1, h2, h3), hmax, hdmax, on_envelope)
+    return (h1, h2, h3), cols
+
+
+def _gram(cols: list[tuple[Any, Any, Any]]) -> tuple[Any, ...]:
+    """Upper triangle ``(m11, m12, m13, m22, m23, m33)`` of ``A_n A_n^T``."""
     m11 = m12 = m13 = m22 = m23 = m33 = 0.0
     for x1, x2, x3 in cols:
         m11 += x1 * x1
@@ -342,6 +336,27 @@ def command_kernel(p: tuple[float, ...], delta: list[float], u: tuple[float, flo
         m22 += x2 * x2
         m23 += x2 * x3
         m33 += x3 * x3
+    return m11, m12, m13, m22, m23, m33
+
+
+def command_kernel(p: tuple[float, ...], delta: list[float], u: tuple[float, float, float],
+                   w: tuple[float, float, float], on_envelope: bool | None = None
+                   ) -> tuple[list[float], tuple[float, ...]]:
+    """Scalar implementation of :meth:`DGCMGArray.command` (see :meth:`command_scalar`);
+    ``p`` is :meth:`DGCMGArray.kernel_params`.
+
+    A kernel (:mod:`zpm_models.elementary`): ``delta``, ``u``, ``w`` and ``p`` may be floats,
+    complex numbers or CasADi symbols; the branches (``m = 0`` at a singularity, the
+    gimbal-rate limit, Eq. 5-6 in :func:`~zpm_models.cmg.limit_h_dot`) are ``if_else``, so
+    a symbolic trace follows them. On floats the result is bit for bit the branching code's.
+    """
+    hw, gmax, l0, mu, hmax, hdmax = p[36:42]
+    (h1, h2, h3), cols = _geometry(p, delta)
+    h1, h2, h3 = hw * h1, hw * h2, hw * h3
+    g1, g2, g3 = cross3(w, (h1, h2, h3))
+    (e1, e2, e3), env, rate_active = limit_h_dot(
+        (u[0] - g1, u[1] - g2, u[2] - g3), (h1, h2, h3), hmax, hdmax, on_envelope)
+    m11, m12, m13, m22, m23, m33 = _gram(cols)
     det = (m11 * (m22 * m33 - m23 * m23) - m12 * (m12 * m33 - m23 * m13)
            + m13 * (m12 * m23 - m22 * m13))
     m = sqrt(fmax(det, 0.0))  # det < 0 only by round-off at a singularity
@@ -386,3 +401,57 @@ def momentum_kernel(p: tuple[float, ...], delta: list[float]) -> tuple[float, fl
         h2 += cb * (ca * p[3 * i + 1] + sa * p[13 + 3 * i]) + sb * p[25 + 3 * i]
         h3 += cb * (ca * p[3 * i + 2] + sa * p[14 + 3 * i]) + sb * p[26 + 3 * i]
     return hw * h1, hw * h2, hw * h3
+
+
+def gimbal_angles_kernel(p: tuple[Any, ...], h_B: tuple[Any, Any, Any], delta0: list[Any],
+                         tol: float = 1e-12, max_iter: int = 100
+                         ) -> tuple[list[Any], Any, Any]:
+    """Minimum-norm Newton iterations of :meth:`DGCMGArray.gimbal_angles_for` from
+    ``delta0``: ``delta += s A_n^T (A_n A_n^T)^-1 r``, ``r = (h_B - h(delta)) / h_w``, the step
+    scaled by ``s`` to at most 0.5 rad per gimbal, until ``max |r| <= tol``.
+
+    Returns ``(delta, converged, max |r|)``. A kernel: on floats it stops at convergence;
+    on CasADi symbols (the C FMU's initialization) the ``max_iter`` iterations are unrolled,
+    each kept only while not yet converged.
+    """
+    hw = p[36]
+    d = list(delta0)
+    done: Any = False
+    res: Any = 0.0
+    for _ in range(max_iter):
+        (s1, s2, s3), cols = _geometry(p, d)
+        r1, r2, r3 = (h_B[0] - hw * s1) / hw, (h_B[1] - hw * s2) / hw, (h_B[2] - hw * s3) / hw
+        res = fmax(fabs(r1), fmax(fabs(r2), fabs(r3)))
+        done = logic_or(done, res <= tol)
+        if done is True:
+            return d, True, res
+        m11, m12, m13, m22, m23, m33 = _gram(cols)
+        i11, i12, i13 = m22 * m33 - m23 * m23, m13 * m23 - m12 * m33, m12 * m23 - m22 * m13
+        i22, i23, i33 = m11 * m33 - m13 * m13, m12 * m13 - m11 * m23, m11 * m22 - m12 * m12
+        dn = m11 * i11 + m12 * i12 + m13 * i13
+        y1 = (i11 * r1 + i12 * r2 + i13 * r3) / dn
+        y2 = (i12 * r1 + i22 * r2 + i23 * r3) / dn
+        y3 = (i13 * r1 + i23 * r2 + i33 * r3) / dn
+        step = [x1 * y1 + x2 * y2 + x3 * y3 for x1, x2, x3 in cols]
+        peak = fabs(step[0])
+        for x in step[1:]:
+            peak = fmax(peak, fabs(x))
+        big = gt(peak, 0.5)  # at most 0.5 rad per gimbal and iteration
+        k = if_else(big, 0.5 / if_else(big, peak, 1.0), 1.0)
+        d = list(if_else(done, tuple(d), tuple(x + k * sx for x, sx in zip(d, step, strict=True))))
+    return d, done, res
+
+
+def wrap_angle(x: Any) -> Any:
+    """``x`` reduced to ``[-pi, pi]``: ``math.remainder(x, 2 pi)`` on floats; on CasADi
+    symbols ``fmod`` and one shift by ``2 pi``, exact (Sterbenz), so the same double."""
+    if not is_symbolic(x):
+        return math.remainder(x, _TWO_PI)
+    import casadi
+
+    r = casadi.fmod(x, _TWO_PI)
+    r = if_else(gt(r, math.pi), r - _TWO_PI, r)
+    return if_else(gt(-math.pi, r), r + _TWO_PI, r)
+
+
+_TWO_PI = 2.0 * math.pi

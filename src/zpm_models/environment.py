@@ -20,7 +20,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .elementary import cos, gt, if_else, norm3, sin
+from .elementary import atan2, cos, gt, if_else, norm3, sin
 from .mission import MissionData, MissionDataError
 from .mrp import dcm
 from .vec3 import Mat, Vec, add, cross, mv, rows, scale, xyz
@@ -265,3 +265,20 @@ class EnvironmentModel:
     def modelled_O(self, sigma_BO: np.ndarray, t: float) -> np.ndarray:
         """``tau_e^o``: gravity gradient + aero in orbit components (Eq. 8, 14)."""
         return dcm(sigma_BO).T @ self.modelled_B(sigma_BO, t)
+
+    # ------------------------------------------------------------------ from the kernels' view
+    @classmethod
+    def from_params(cls, p: EnvParams) -> EnvironmentModel:
+        """The model whose kernels read exactly ``p`` (floats or CasADi symbols: the C
+        guidance traces its controller's model on the constants of a nominal segment).
+
+        ``p`` folds some fields: here ``area = drag_coefficient = 1``, ``density = 2 q``
+        (their product is what the model uses), ``rotating_atmosphere`` true with the
+        effective ``earth_rate`` of ``p`` and ``inclination = atan2(sin_i, cos_i)``.
+        """
+        model = cls(n=p.n, J_B=p.J_B, area=1.0, drag_coefficient=1.0, density=2.0 * p.q,
+                    r_cp_B=p.r_cp_B, rotating_atmosphere=True, earth_rate=p.earth_rate,
+                    inclination=atan2(p.sin_i, p.cos_i), arg_latitude0=p.arg_latitude0,
+                    orbit_radius=p.orbit_radius, t0=p.t0, tf=p.tf, v_d_B=p.v_d_B)
+        model.__dict__["params"] = p  # the kernels' constants as given, not recomputed
+        return model

@@ -349,3 +349,28 @@ class GuidanceController:
                               type(nom)(**{k: getattr(nom, k).real
                                            for k in nom.__dataclass_fields__}))
         return real, np.array(u_dot)
+
+    # ------------------------------------------------------------------ from parts
+    @classmethod
+    def from_parts(cls, nominal: NominalLike, env_model: EnvironmentModel, J_ctrl: Mat,
+                   R: Mat, k_a: Any, omega_n: Any, zeta: Any,
+                   offset: Any = None) -> GuidanceController:
+        """A controller given by the constants :meth:`command_kernel` reads, which may be
+        CasADi symbols (the C guidance traces one controller for every strategy): the
+        coupling ``R`` and gain ``k_a`` of Eq. 17-18 (``R = I``, ``k_a = 0`` is traditional
+        tracking), the tracking gains of Eq. 32 from ``omega_n``, ``zeta``
+        (:class:`GuidanceGains`' own ``k_p``, ``k_d``) and the target offset ``D(t)`` of
+        :attr:`target_offset` (None: none). ``strategy`` and ``gains`` are None: the parts
+        say what they would."""
+        from types import SimpleNamespace
+
+        ctrl = object.__new__(cls)
+        for name, value in (("nominal", nominal), ("strategy", None), ("gains", None),
+                            ("J_ctrl", J_ctrl), ("env_model", env_model),
+                            ("J_nominal", None)):
+            object.__setattr__(ctrl, name, value)
+        g = SimpleNamespace(omega_n=omega_n, zeta=zeta)
+        ctrl.__dict__["_constants"] = (env_model.n, rows(J_ctrl), rows(R), k_a,
+                                       GuidanceGains.k_p.fget(g), GuidanceGains.k_d.fget(g),
+                                       True, offset)
+        return ctrl

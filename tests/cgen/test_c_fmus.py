@@ -23,7 +23,7 @@ from zpm_models.nominal import default_nominal_path
 FMI2_ERROR, FMI2_DISCARD = 3, 2
 NAMES = list(MODELS)
 PY_MODEL = {"zpm_plant": "ZpmPlant", "zpm_environment": "ZpmEnvironment",
-            "zpm_cmg": "ZpmCmg", "zpm_guidance": "ZpmGuidance"}
+            "zpm_cmg": "ZpmCmg", "zpm_guidance": "ZpmGuidance", "zpm_dgcmg": "ZpmDgcmg"}
 
 
 def _worst(a: np.ndarray, b: np.ndarray) -> float:
@@ -59,14 +59,21 @@ def test_interface_equals_the_python_fmus(c_fmus, built_fmus, name):
 def test_reference_experiment_equals_the_python_fmus_reference(c_fmus, name):
     """``fmpy simulate`` over the default experiment (6000 s, h = 0.25 s), every output at
     every 60 s sample within 1e-9 of the Python FMU's reference output (measured 2026-12-16:
-    plant 2.0e-13, environment 1.7e-12, CMG 0, guidance 7.5e-16)."""
+    plant 2.0e-13, environment 1.7e-12, CMG 0, guidance 7.5e-16, DGCMG 5.4e-12), relative
+    to the largest output of its unit: the DGCMG's ``u_B = h_dot + omega x h`` cancels to
+    round-off in this experiment (u_cmd = 0), where only the size of its terms counts."""
     res = reference_result(c_fmus[name])
     ref = read_reference(FMUS_DIR / name / f"{PY_MODEL[name]}_ref.csv")
     assert len(res) == len(ref) == 101
+    units = {v.name: v.unit for v in read_model_description(str(c_fmus[name])).modelVariables}
+    scale: dict[str | None, float] = {}
+    for col in ref.dtype.names[1:]:
+        scale[units[col]] = max(scale.get(units[col], 0.0), float(np.abs(ref[col]).max()))
     moved = 0
     for col in ref.dtype.names:
         a, b = res[col].astype(float), ref[col]
-        assert _worst(a, b) <= 1e-9, col
+        unit_scale = scale.get(units.get(col), 0.0)
+        assert _worst(a, b) <= 1e-9 or np.abs(a - b).max() <= 1e-9 * unit_scale, col
         moved += not np.all(b == b[0])
     assert moved >= 3  # the comparison is not between constants
 
@@ -210,4 +217,5 @@ def test_guidance_nominal_file_as_the_python_fmu(c_fmus, built_fmus, make_instan
     g = make_instance(c_fmus["zpm_guidance"])
     with pytest.raises(FMICallException):
         g.init(orbit_rate=1.01 * n)
-    assert any("orbit_rate disagrees" in m for m in g.errors()), g.errors()
+    assert any(m.startswith("orbit_rate = ") and "disagrees with the orbit rate" in m
+               for m in g.errors()), g.errors()
