@@ -39,6 +39,8 @@ from .models import MODELS, CModel
 __all__ = ["SHELL", "build_c", "build_model", "c_model_description", "generate_sources"]
 
 SHELL = FMUS_DIR / "_cshell" / "zpm_cshell.c"
+# the math functions through pointers: no libm to link (fmus/_cshell/zpm_libm.h says why)
+LIBM = FMUS_DIR / "_cshell" / "zpm_libm.h"
 _KIND = {"Real": "R", "Integer": "I", "Boolean": "B", "String": "S"}
 
 
@@ -185,10 +187,18 @@ def generate_sources(model: CModel, out: Path) -> list[Path]:
     for f in funcs:
         cg.add(f)
     cg.generate(str(out) + "/")
+    gen = out / f"{model.folder}_gen.c"
+    text = gen.read_text()
+    if text.count("#include <math.h>\n") != 1:
+        raise CFmuError(f"{gen.name}: expected one '#include <math.h>' to follow with "
+                        f"{LIBM.name}")
+    gen.write_text(text.replace("#include <math.h>\n",
+                                f'#include <math.h>\n#include "{LIBM.name}"\n'))
     (out / "zpm_model.h").write_text(model_header(model, funcs, checks))
     shutil.copy(SHELL, out / SHELL.name)
-    return [out / SHELL.name, out / f"{model.folder}_gen.c", out / f"{model.folder}_gen.h",
-            out / "zpm_model.h"]
+    shutil.copy(LIBM, out / LIBM.name)
+    return [out / SHELL.name, gen, out / f"{model.folder}_gen.h", out / "zpm_model.h",
+            out / LIBM.name]
 
 
 def compile_shared(sources: list[Path], so: Path) -> None:
@@ -198,7 +208,7 @@ def compile_shared(sources: list[Path], so: Path) -> None:
         raise CFmuError("gcc not found on PATH: cannot compile the C FMUs")
     inc = sorted({str(p.parent) for p in sources})
     cmd = [gcc, *CFLAGS, *(f"-I{d}" for d in inc), f"-I{fmi2_headers()}",
-           *[str(p) for p in sources if p.suffix == ".c"], "-o", str(so), "-lm"]
+           *[str(p) for p in sources if p.suffix == ".c"], "-o", str(so)]
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if proc.returncode != 0:
         raise CFmuError(f"{so.name}: gcc failed:\n{' '.join(cmd)}\n{proc.stderr}")

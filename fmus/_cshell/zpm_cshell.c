@@ -20,6 +20,9 @@
  * valid value is set (inputs) or fmi2Reset (parameters). Unlike PythonFMU the set and get
  * functions also return fmi2Error. The FMU state is the plain State struct (also serialized).
  */
+#ifndef _POSIX_C_SOURCE
+#define _POSIX_C_SOURCE 200809L /* dlopen under -std=c99 */
+#endif
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -27,7 +30,42 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
+#include "zpm_libm.h"
 #include "zpm_model.h"
+
+/* ------------------------------------------------------------------ libm (zpm_libm.h) */
+#if defined(__GLIBC__)
+#include <dlfcn.h>
+#define ZPM_LIBM_DEF(f) zpm_libm_f1 zpm_libm_##f = NULL;
+#define ZPM_LIBM_DEF2(f) zpm_libm_f2 zpm_libm_##f = NULL;
+ZPM_LIBM_F1(ZPM_LIBM_DEF)
+ZPM_LIBM_F2(ZPM_LIBM_DEF2)
+
+int zpm_libm_load(void) {
+    static void *lib = NULL;
+    void *p;
+    if (lib != NULL) return 0;
+    p = dlopen("libm.so.6", RTLD_NOW | RTLD_LOCAL);
+    if (p == NULL) return 1;
+#define ZPM_LIBM_SYM(f)                                                                    \
+    {                                                                                      \
+        void *q = dlsym(p, #f);                                                            \
+        if (q == NULL) return 1;                                                           \
+        memcpy(&zpm_libm_##f, &q, sizeof q); /* POSIX: object to function pointer */     \
+    }
+    ZPM_LIBM_F1(ZPM_LIBM_SYM)
+    ZPM_LIBM_F2(ZPM_LIBM_SYM)
+    lib = p;
+    return 0;
+}
+#else /* the math functions are in the C library: the pointers are the functions */
+#define ZPM_LIBM_DEF(f) zpm_libm_f1 zpm_libm_##f = (f);
+#define ZPM_LIBM_DEF2(f) zpm_libm_f2 zpm_libm_##f = (f);
+ZPM_LIBM_F1(ZPM_LIBM_DEF)
+ZPM_LIBM_F2(ZPM_LIBM_DEF2)
+
+int zpm_libm_load(void) { return 0; }
+#endif
 
 #define STATE_MAGIC 0x7a706d47u /* "zpmG" */
 #define STR_MAX 1024
@@ -445,6 +483,11 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
     if (guid == NULL || strcmp(guid, MODEL_GUID) != 0) {
         logmsg(c, fmi2Error, "fmi2Instantiate: GUID %s does not match %s",
                guid ? guid : "(null)", MODEL_GUID);
+        free(c);
+        return NULL;
+    }
+    if (zpm_libm_load()) {
+        logmsg(c, fmi2Error, "fmi2Instantiate: cannot load the math functions from libm.so.6");
         free(c);
         return NULL;
     }

@@ -29,6 +29,10 @@ CASES = {
                 ["h_cmg_B", "h_cmg_dot_B", "h_cmg_dot_mean_B", "h_cmg_norm"]),
     "zpm_guidance": ({"sigma_BO": [0.1, 0.05, -0.2], "omega_BI_B": [1e-4, -1.2e-3, 2e-4]},
                      ["u_cmd_B", "u_cmd_dot_B", "sigma_hat_BO", "h_cmg_nominal_B"]),
+    "zpm_dgcmg": ({"u_cmd_B": [120.0, -80.0, 45.0], "omega_BI_B": [2e-4, -1.1e-3, 3e-5],
+                   "h0_cmg_B": [-500.0, 3000.0, -5000.0]},
+                  ["h_cmg_B", "h_cmg_dot_B", "singularity_measure", "outer_gimbal_angle[1]",
+                   "inner_gimbal_angle[4]", "inner_gimbal_rate[2]"]),
 }
 
 
@@ -76,13 +80,14 @@ def _assert_close(a: np.ndarray, b: np.ndarray) -> None:
 @pytest.mark.parametrize("name", list(CASES))
 def test_the_c_host_runs_each_c_fmu_without_python(host, c_fmus, built_fmus, make_instance,
                                                    tmp_path, name):
-    """No libpython in the binary's dependencies and none in the host's environment; the
-    numbers are those of the same binary through fmpy to the bit, and the Python FMU's to
-    1e-9 relative."""
+    """No libpython (nor libm) in the binary's dependencies and none in the host's
+    environment; the numbers are those of the same binary through fmpy to the bit, and the
+    Python FMU's to 1e-9 relative."""
     fmu = c_fmus[name]
     unzip = Path(extract(str(fmu), unzipdir=str(tmp_path / "u")))
     so = next((unzip / "binaries" / "linux64").glob("*.so"))
     assert b"libpython" not in so.read_bytes()
+    assert not set(_undefined(so)) & LIBM  # nor libm: fmus/_cshell/zpm_libm.h
     got = _run_host(host, fmu, unzip, name)
     assert np.array_equal(got, _run_fmpy(make_instance, fmu, name))
     ref = _run_fmpy(make_instance, built_fmus[name], name)
@@ -114,12 +119,12 @@ def _compile_from_sources(fmu: Path, tmp: Path) -> Path:
 def test_fmpy_compile_from_the_listed_sources_gives_the_same_fmu(host, c_fmus, make_instance,
                                                                  tmp_path, name):
     """The guidance (generated code, shell, resource): rebuilt by ``fmpy compile``'s CMake
-    project, it validates and runs through fmpy and in the C host to within 1e-9 of the
-    shipped binary (another compiler setting may change the last bits). That CMake project
-    does not link libm (FMI 2.0 has no way to ask for it) and the C host does not load it:
-    there it needs ``LD_PRELOAD=libm.so.6``, the shipped binary (gcc ... -lm) does not."""
-    import ctypes.util
-
+    project, it validates and runs through fmpy and in the bare C host (nothing preloaded)
+    to within 1e-9 of the shipped binary (another compiler setting may change the last
+    bits). That project links no libm (FMI 2.0 cannot ask for it, CATIA-Systems/FMPy#165)
+    and the host does not load it: the FMU's code calls the math functions through the
+    pointers of fmus/_cshell/zpm_libm.h, so the rebuilt binary has no undefined libm
+    symbol."""
     from fmpy.validation import validate_fmu
 
     rebuilt = _compile_from_sources(c_fmus[name], tmp_path)
@@ -127,12 +132,27 @@ def test_fmpy_compile_from_the_listed_sources_gives_the_same_fmu(host, c_fmus, m
     shipped = _run_fmpy(make_instance, c_fmus[name], name)
     _assert_close(_run_fmpy(make_instance, rebuilt, name), shipped)
     unzip = Path(extract(str(rebuilt), unzipdir=str(tmp_path / "run")))
-    libm = ctypes.util.find_library("m") or "libm.so.6"
-    _assert_close(_run_host(host, rebuilt, unzip, name, LD_PRELOAD=libm), shipped)
+    so = next((unzip / "binaries" / "linux64").glob("*.so"))
+    assert not set(_undefined(so)) & LIBM, set(_undefined(so)) & LIBM
+    _assert_close(_run_host(host, rebuilt, unzip, name), shipped)
+
+
+def _undefined(so: Path) -> list[str]:
+    """The undefined symbols of ``so`` (``nm -uD``), without their versions."""
+    if shutil.which("nm") is None:
+        pytest.skip("nm not found")
+    out = subprocess.run(["nm", "-uD", str(so)], capture_output=True, text=True, check=True)
+    return [line.split()[-1].split("@")[0] for line in out.stdout.splitlines() if line.strip()]
+
+
+# what glibc keeps in libm.so.6 and the generated code or the shell would call
+LIBM = {"sin", "cos", "sincos", "exp", "sqrt", "fmod", "fmin", "fmax", "ceil", "fabs",
+        "atan2", "acos", "pow", "log"}
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["zpm_plant", "zpm_environment", "zpm_cmg"])
+@pytest.mark.parametrize("name", ["zpm_plant", "zpm_environment", "zpm_cmg",
+                                  "zpm_dgcmg"])
 def test_fmpy_compile_rebuilds_the_other_c_fmus(host, c_fmus, make_instance, tmp_path, name):
     test_fmpy_compile_from_the_listed_sources_gives_the_same_fmu(host, c_fmus, make_instance,
                                                                  tmp_path, name)
