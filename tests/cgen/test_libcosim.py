@@ -21,7 +21,9 @@ OUT = ["cmg.h_cmg_B", "plant.sigma_BO", "plant.H_I", "guidance.u_cmd_B"]
 STOP = 600.0
 
 
-def test_libcosim_runs_the_c_fmus_as_the_python_fmus(built_fmus, c_fmus, tmp_path):
+@pytest.mark.parametrize("cmg", ["zpm_cmg", "zpm_dgcmg"])
+def test_libcosim_runs_the_c_fmus_as_the_python_fmus(built_fmus, c_fmus, tmp_path, cmg):
+    """Also with the DGCMG array in the CMG's place (ZpmDgcmgC against ZpmDgcmg)."""
     pytest.importorskip("libcosimpy", reason="libcosimpy is not installed")
     # the bundled nominal (no nominal_file parameter: each guidance FMU flies its own)
     nominal = copy.copy(load_default_nominal())
@@ -32,7 +34,7 @@ def test_libcosim_runs_the_c_fmus_as_the_python_fmus(built_fmus, c_fmus, tmp_pat
         d = tmp_path / label
         d.mkdir()
         for comp, model in COMPONENT_FMUS.items():  # the file names the system expects
-            shutil.copy(fmus[f"zpm_{comp}"], d / f"{model}.fmu")
+            shutil.copy(fmus[cmg if comp == "cmg" else f"zpm_{comp}"], d / f"{model}.fmu")
         ssp = export_zpm_ssp(case, nominal, d, tmp_path / f"{label}.ssp", step_size=1.0)
         res[label] = run_libcosim(ssp, STOP, 1.0, OUT)
     for key in res["python"]:
