@@ -339,6 +339,29 @@ def _gram(cols: list[tuple[Any, Any, Any]]) -> tuple[Any, ...]:
     return m11, m12, m13, m22, m23, m33
 
 
+def _sr_step(cols: list[tuple[Any, Any, Any]], n: tuple[Any, ...], r: tuple[Any, Any, Any]
+             ) -> tuple[list[Any], Any]:
+    """``A_n^T N^-1 r`` for the symmetric ``N`` of upper triangle ``n`` (by cofactors) and
+    its largest ``|component|``."""
+    n11, m12, m13, n22, m23, n33 = n
+    r1, r2, r3 = r
+    i11 = n22 * n33 - m23 * m23
+    i12 = m13 * m23 - m12 * n33
+    i13 = m12 * m23 - n22 * m13
+    i22 = n11 * n33 - m13 * m13
+    i23 = m12 * m13 - n11 * m23
+    i33 = n11 * n22 - m12 * m12
+    dn = n11 * i11 + m12 * i12 + m13 * i13
+    y1 = (i11 * r1 + i12 * r2 + i13 * r3) / dn
+    y2 = (i12 * r1 + i22 * r2 + i23 * r3) / dn
+    y3 = (i13 * r1 + i23 * r2 + i33 * r3) / dn
+    dd = [x1 * y1 + x2 * y2 + x3 * y3 for x1, x2, x3 in cols]
+    peak = fabs(dd[0])
+    for x in dd[1:]:
+        peak = fmax(peak, fabs(x))
+    return dd, peak
+
+
 def command_kernel(p: tuple[float, ...], delta: list[float], u: tuple[float, float, float],
                    w: tuple[float, float, float], on_envelope: bool | None = None
                    ) -> tuple[list[float], tuple[float, ...]]:
@@ -361,22 +384,8 @@ def command_kernel(p: tuple[float, ...], delta: list[float], u: tuple[float, flo
            + m13 * (m12 * m23 - m22 * m13))
     m = sqrt(fmax(det, 0.0))  # det < 0 only by round-off at a singularity
     lam = l0 * exp(-mu * m)
-    n11, n22, n33 = m11 + lam, m22 + lam, m33 + lam
-    i11 = n22 * n33 - m23 * m23
-    i12 = m13 * m23 - m12 * n33
-    i13 = m12 * m23 - n22 * m13
-    i22 = n11 * n33 - m13 * m13
-    i23 = m12 * m13 - n11 * m23
-    i33 = n11 * n22 - m12 * m12
-    dn = n11 * i11 + m12 * i12 + m13 * i13
-    r1, r2, r3 = e1 / hw, e2 / hw, e3 / hw
-    y1 = (i11 * r1 + i12 * r2 + i13 * r3) / dn
-    y2 = (i12 * r1 + i22 * r2 + i23 * r3) / dn
-    y3 = (i13 * r1 + i23 * r2 + i33 * r3) / dn
-    dd = [x1 * y1 + x2 * y2 + x3 * y3 for x1, x2, x3 in cols]
-    peak = fabs(dd[0])
-    for x in dd[1:]:
-        peak = fmax(peak, fabs(x))
+    dd, peak = _sr_step(cols, (m11 + lam, m12, m13, m22 + lam, m23, m33 + lam),
+                        (e1 / hw, e2 / hw, e3 / hw))
     grate = gt(peak, gmax)
     k = gmax / if_else(grate, peak, gmax)  # 1 when not limited; no division by a zero peak
     dd = list(if_else(grate, tuple(x * k for x in dd), tuple(dd)))
@@ -425,17 +434,7 @@ def gimbal_angles_kernel(p: tuple[Any, ...], h_B: tuple[Any, Any, Any], delta0: 
         done = logic_or(done, res <= tol)
         if done is True:
             return d, True, res
-        m11, m12, m13, m22, m23, m33 = _gram(cols)
-        i11, i12, i13 = m22 * m33 - m23 * m23, m13 * m23 - m12 * m33, m12 * m23 - m22 * m13
-        i22, i23, i33 = m11 * m33 - m13 * m13, m12 * m13 - m11 * m23, m11 * m22 - m12 * m12
-        dn = m11 * i11 + m12 * i12 + m13 * i13
-        y1 = (i11 * r1 + i12 * r2 + i13 * r3) / dn
-        y2 = (i12 * r1 + i22 * r2 + i23 * r3) / dn
-        y3 = (i13 * r1 + i23 * r2 + i33 * r3) / dn
-        step = [x1 * y1 + x2 * y2 + x3 * y3 for x1, x2, x3 in cols]
-        peak = fabs(step[0])
-        for x in step[1:]:
-            peak = fmax(peak, fabs(x))
+        step, peak = _sr_step(cols, _gram(cols), (r1, r2, r3))
         big = gt(peak, 0.5)  # at most 0.5 rad per gimbal and iteration
         k = if_else(big, 0.5 / if_else(big, peak, 1.0), 1.0)
         d = list(if_else(done, tuple(d), tuple(x + k * sx for x, sx in zip(d, step, strict=True))))

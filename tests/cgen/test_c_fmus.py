@@ -9,6 +9,7 @@ import zipfile
 
 import numpy as np
 import pytest
+from cgen_compare import unit_scales
 from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
@@ -65,39 +66,45 @@ def test_reference_experiment_equals_the_python_fmus_reference(c_fmus, name):
     res = reference_result(c_fmus[name])
     ref = read_reference(FMUS_DIR / name / f"{PY_MODEL[name]}_ref.csv")
     assert len(res) == len(ref) == 101
-    units = {v.name: v.unit for v in read_model_description(str(c_fmus[name])).modelVariables}
-    scale: dict[str | None, float] = {}
-    for col in ref.dtype.names[1:]:
-        scale[units[col]] = max(scale.get(units[col], 0.0), float(np.abs(ref[col]).max()))
+    scale = unit_scales(read_model_description(str(c_fmus[name])),
+                        {col: ref[col] for col in ref.dtype.names[1:]})
     moved = 0
     for col in ref.dtype.names:
         a, b = res[col].astype(float), ref[col]
-        unit_scale = scale.get(units.get(col), 0.0)
-        assert _worst(a, b) <= 1e-9 or np.abs(a - b).max() <= 1e-9 * unit_scale, col
+        assert _worst(a, b) <= 1e-9 or np.abs(a - b).max() <= 1e-9 * scale.get(col, 0.0), col
         moved += not np.all(b == b[0])
     assert moved >= 3  # the comparison is not between constants
 
 
-def test_plant_state_save_restore_serialize_and_reset(c_fmus, make_instance):
-    inputs = {"h_cmg_dot_B": [5.0, -3.0, 2.0], "tau_env_B": [1.0, 0.5, -0.2]}
-    p = make_instance(c_fmus["zpm_plant"]).init(**inputs)
+STATE_CASES = {  # inputs, the step before the saved state, the steps after, what moves
+    "zpm_plant": ({"h_cmg_dot_B": [5.0, -3.0, 2.0], "tau_env_B": [1.0, 0.5, -0.2]}, 30.0, 7.5,
+                  "sigma_BO[1]"),
+    "zpm_dgcmg": ({"u_cmd_B": [120.0, -60.0, 40.0], "u_cmd_dot_B": [0.2, 0.1, -0.3]}, 10.0,
+                  2.5, "outer_gimbal_angle[1]"),  # the gimbal angles and the extrapolation
+}
+
+
+@pytest.mark.parametrize("name", list(STATE_CASES))
+def test_state_save_restore_serialize_and_reset(c_fmus, make_instance, name):
+    inputs, h0, h, moving = STATE_CASES[name]
+    p = make_instance(c_fmus[name]).init(**inputs)
     start = p.outputs()
-    p.step(30.0)
+    p.step(h0)
     state = p.fmu.getFMUstate()
     t_saved = p.t
     for _ in range(3):
-        p.step(7.5)
+        p.step(h)
     first = p.outputs()
     blob = p.fmu.serializeFMUstate(state)
     p.fmu.freeFMUstate(state)
     p.fmu.setFMUstate(p.fmu.deSerializeFMUstate(blob))
     p.t = t_saved
     for _ in range(3):
-        p.step(7.5)
+        p.step(h)
     again = p.outputs()
     for k in first:
         assert np.array_equal(first[k], again[k]), k
-    assert not np.array_equal(first["sigma_BO[1]"], start["sigma_BO[1]"])  # it moved
+    assert not np.array_equal(first[moving], start[moving])  # it moved
     with pytest.raises(FMICallException):
         p.fmu.deSerializeFMUstate(b"\0" * len(blob))
     p.fmu.reset()

@@ -1,12 +1,13 @@
 """ZpmDgcmgC, the double-gimbal CMG array generated from zpm_models.dgcmg, against ZpmDgcmg
 (the Python FMU) through the FMI API: gimbal angles and every output step by step near a
-singular configuration, on the momentum envelope and at the gimbal-rate limit, state
-save/restore, and a start momentum the Newton iterations cannot reach."""
+singular configuration, on the momentum envelope and at the gimbal-rate limit, the initial
+gimbal angles, and a start momentum beyond the array (state save/restore: test_c_fmus.py)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from cgen_compare import unit_scales
 from fmpy.fmi1 import FMICallException
 
 from zpm_models.dgcmg import DGCMGArray
@@ -31,15 +32,12 @@ def _same(c, py, where: str) -> dict[str, float]:
     cancels to round-off only that scale is meaningful); returns the outputs."""
     a, b = c.outputs(), py.outputs()
     assert set(a) == set(b)
-    units = {v.name: v.unit for v in py.md.modelVariables}
-    scale: dict[str | None, float] = {}
-    for k, x in b.items():
-        scale[units[k]] = max(scale.get(units[k], 0.0), abs(float(x)))
+    scale = unit_scales(py.md, b)
     for k, x in b.items():
         if isinstance(x, bool | np.bool_):
             assert bool(a[k]) == bool(x), f"{k} {where}"
         else:
-            tol = 1e-9 * max(scale[units[k]], 1e-300)
+            tol = 1e-9 * max(scale[k], 1e-300)
             assert abs(float(a[k]) - float(x)) <= tol, f"{k} {where}: {a[k]} vs {x}"
     return b
 
@@ -83,29 +81,6 @@ def test_on_the_envelope_and_at_the_gimbal_rate_limit(c_fmus, built_fmus, make_i
     seen = _drive(c, py, [200.0, -100.0, 80.0], 4, 0.5, omega_BI_B=[2e-4, -1.1e-3, 5e-5])
     assert all(s["gimbal_rate_active"] for s in seen)
     assert max(abs(seen[-1][g]) for g in GIMBAL[8:]) == pytest.approx(0.005, rel=1e-12)
-
-
-def test_state_save_restore_serialize_and_reset(c_fmus, make_instance):
-    c = make_instance(c_fmus["zpm_dgcmg"]).init(u_cmd_B=[120.0, -60.0, 40.0],
-                                               u_cmd_dot_B=[0.2, 0.1, -0.3])
-    start = c.outputs()
-    c.step(10.0)
-    state = c.fmu.getFMUstate()
-    t_saved = c.t
-    for _ in range(3):
-        c.step(2.5)
-    first = c.outputs()
-    blob = c.fmu.serializeFMUstate(state)
-    c.fmu.freeFMUstate(state)
-    c.fmu.setFMUstate(c.fmu.deSerializeFMUstate(blob))
-    c.t = t_saved
-    for _ in range(3):
-        c.step(2.5)
-    assert c.outputs() == first
-    assert first["outer_gimbal_angle[1]"] != start["outer_gimbal_angle[1]"]  # it moved
-    c.fmu.reset()
-    c.t = 0.0
-    assert c.init(u_cmd_B=[120.0, -60.0, 40.0], u_cmd_dot_B=[0.2, 0.1, -0.3]).outputs() == start
 
 
 def test_initial_angles_are_the_newton_solution(c_fmus, make_instance):
