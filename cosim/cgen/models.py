@@ -2,7 +2,7 @@
 
 Every C FMU runs the same life cycle in the shared shell ``fmus/_cshell/zpm_cshell.c``, over
 a vector ``v`` of all its variables (by value reference; Booleans and Integers as doubles)
-and an internal state ``x``. Five Functions, all of the arguments ``(x, v, t, h, c, dt,
+and an internal state ``x``. Six Functions, all of the arguments ``(x, v, t, h, c, dt,
 seg)``, are generated:
 
 * ``init``: ``x`` at exitInitializationMode (and for the initialization-mode preview);
@@ -13,11 +13,14 @@ seg)``, are generated:
 * ``out``: the output values (in value-reference order) at time ``t``, ``h`` the step just
   taken (0 at initialization). A ``feedthrough`` model (no state) has them recomputed from
   the current inputs on demand; the others at initialization and after every step, as the
-  Python FMUs do.
+  Python FMUs do;
+* ``chk``: at exitInitializationMode, on ``x`` from ``init``, 1 for each parameter check
+  that refuses (:mod:`cosim.cgen.checks` and the model's own, :meth:`CModel.trace_all`).
 
 ``seg`` carries what the shell looked up in a resource (the guidance's nominal segment).
 
-The physics is the kernels' (Eq. 2-8, 33, 5-6, 13-30): the code here only wires FMU
+The physics is the kernels' (Eq. 2-8, 33, 5-6, 13-30; the DGCMG's steering of
+``zpm_models.dgcmg``): the code here only wires FMU
 variables to kernel arguments, ramps the inputs over a step as the Python FMUs do, and
 writes the RK4 stages once, symbolically (:func:`rk4_substep`).
 """

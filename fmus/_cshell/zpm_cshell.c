@@ -4,9 +4,11 @@
  * (cosim/cgen/build.py, `zpm build --backend c`):
  *   zpm_model.h      identity, sizes and the variable tables by value reference (name, type,
  *                    causality, unit, start, min, max) written from zpm_models.interfaces;
- *   <model>_gen.c    the CasADi Functions init, pre, sub, post, out traced on the
+ *   <model>_gen.c    the CasADi Functions init, pre, sub, post, out, chk traced on the
  *                    zpm_models kernels (cosim/cgen/models.py), all of the arguments
  *                    (x, v, t, h, c, dt, seg): x the internal state, v every variable.
+ * The math functions are called through the pointers of zpm_libm.h (set at fmi2Instantiate),
+ * so the binary needs no libm linked (fmpy compile's CMake project links none).
  *
  * A doStep of size h runs pre, then ceil(h / max_internal_step) RK4 sub-steps (as
  * ZpmSlave.rk4 in fmus/_common/fmu_common.py), then post. Outputs: a FEEDTHROUGH model
@@ -18,7 +20,8 @@
  * Bad values as the Python FMUs (fmus/_common/fmu_common.py): not stored, logged with the
  * variable's name and allowed range, and every doStep is refused with fmi2Discard until a
  * valid value is set (inputs) or fmi2Reset (parameters). Unlike PythonFMU the set and get
- * functions also return fmi2Error. The FMU state is the plain State struct (also serialized).
+ * functions also return fmi2Error, and so does exitInitializationMode when a check of chk
+ * (cross-field parameter checks, cosim/cgen/checks.py) refuses. The FMU state is the plain State struct (also serialized).
  */
 #ifndef _POSIX_C_SOURCE
 #define _POSIX_C_SOURCE 200809L /* dlopen under -std=c99 */

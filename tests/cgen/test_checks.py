@@ -25,10 +25,9 @@ def _rotated(moments: tuple[float, float, float], seed: int) -> np.ndarray:
     return 0.5 * (J + J.T)
 
 
-def _refused(make_instance, fmu, values) -> tuple[list[str], int | None]:
-    """The errors of initialising ``fmu`` with ``values`` ([] if accepted) and the status
-    exitInitializationMode returned if not fmi2OK."""
-    inst = make_instance(fmu)
+def _refused(inst, values) -> tuple[list[str], int | None]:
+    """The errors of initialising the FMU instance ``inst`` with ``values`` ([] if accepted)
+    and the status exitInitializationMode returned if not fmi2OK."""
     try:
         inst.init(**values)
     except FMICallException as exc:
@@ -62,10 +61,10 @@ CASES = [  # (FMU, values, the variable refused or None)
 
 @pytest.mark.parametrize(("name", "values", "refused"), CASES,
                          ids=[f"{n}-{r or 'ok'}-{k}" for k, (n, _, r) in enumerate(CASES)])
-def test_the_c_fmus_refuse_what_the_python_fmus_refuse(c_fmus, built_fmus, make_instance,
+def test_the_c_fmus_refuse_what_the_python_fmus_refuse(c_fmus, make_instance, make_slave,
                                                        name, values, refused):
-    c, status = _refused(make_instance, c_fmus[name], values)
-    py, _ = _refused(make_instance, built_fmus[name], values)
+    c, status = _refused(make_instance(c_fmus[name]), values)
+    py, _ = _refused(make_slave(name), values)
     if refused is None:
         assert c == [] and py == [] and status is None, (c, py)
         return

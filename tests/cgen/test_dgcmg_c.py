@@ -19,9 +19,9 @@ GIMBAL = [f"{k}_gimbal_{q}[{i}]" for q in ("angle", "rate") for k in ("outer", "
           for i in range(1, 5)]
 
 
-def _pair(c_fmus, built_fmus, make_instance, **values):
+def _pair(c_fmus, make_instance, make_slave, **values):
     c = make_instance(c_fmus["zpm_dgcmg"], "c").init(**values)
-    py = make_instance(built_fmus["zpm_dgcmg"], "py").init(**values)
+    py = make_slave("zpm_dgcmg", "py").init(**values)
     assert c.errors() == [] and py.errors() == []
     return c, py
 
@@ -55,11 +55,11 @@ def _drive(c, py, u_cmd, steps: int, h: float, **inputs) -> list[dict[str, float
     return seen
 
 
-def test_near_saturation_steps_equal_the_python_fmu(c_fmus, built_fmus, make_instance):
+def test_near_saturation_steps_equal_the_python_fmu(c_fmus, make_instance, make_slave):
     """0.1 percent inside the saturation singularity along e (m < 0.5), a command along e:
     the C array loses the same part of it (torque error > 50 percent) step by step."""
     e = np.array([0.0, 0.6, 0.8])
-    c, py = _pair(c_fmus, built_fmus, make_instance, h0_cmg_B=0.999 * M.cmg.h_max * e,
+    c, py = _pair(c_fmus, make_instance, make_slave, h0_cmg_B=0.999 * M.cmg.h_max * e,
                   omega_BI_B=[0.0, 0.0, 0.0], extrapolation_order=2)
     out = _same(c, py, "at initialization")
     assert out["singularity_measure"] < 0.5
@@ -68,16 +68,16 @@ def test_near_saturation_steps_equal_the_python_fmu(c_fmus, built_fmus, make_ins
     assert np.linalg.norm(err, axis=1).min() > 50.0
 
 
-def test_on_the_envelope_and_at_the_gimbal_rate_limit(c_fmus, built_fmus, make_instance):
+def test_on_the_envelope_and_at_the_gimbal_rate_limit(c_fmus, make_instance, make_slave):
     """An envelope h_max = 10000 Nms inside the array's 4 h_wheel, 10 Nms inside it, pushed
     outward; then a gimbal-rate limit of 0.005 rad/s with a large command: the Eq. 5 and
     gimbal-rate flags, gimbal angles and rates are the Python FMU's at every step."""
     e = np.array([0.48, -0.6, 0.64])
-    c, py = _pair(c_fmus, built_fmus, make_instance, h_max=1e4, h0_cmg_B=9990.0 * e,
+    c, py = _pair(c_fmus, make_instance, make_slave, h_max=1e4, h0_cmg_B=9990.0 * e,
                   omega_BI_B=[1e-4, -2e-4, 5e-5], max_internal_step=0.1)
     seen = _drive(c, py, 150.0 * e + [20.0, 10.0, 0.0], 5, 0.5)
     assert any(s["envelope_active"] for s in seen)
-    c, py = _pair(c_fmus, built_fmus, make_instance, gimbal_rate_max=0.005)
+    c, py = _pair(c_fmus, make_instance, make_slave, gimbal_rate_max=0.005)
     seen = _drive(c, py, [200.0, -100.0, 80.0], 4, 0.5, omega_BI_B=[2e-4, -1.1e-3, 5e-5])
     assert all(s["gimbal_rate_active"] for s in seen)
     assert max(abs(seen[-1][g]) for g in GIMBAL[8:]) == pytest.approx(0.005, rel=1e-12)
@@ -94,7 +94,7 @@ def test_initial_angles_are_the_newton_solution(c_fmus, make_instance):
     assert np.abs(arr.momentum_B(d) - h0).max() <= 1e-12 * arr.h_wheel
 
 
-def test_bad_start_momentum_refused_as_the_python_fmu(c_fmus, built_fmus, make_instance):
+def test_bad_start_momentum_refused_as_the_python_fmu(c_fmus, make_instance, make_slave):
     """|h0_cmg_B| above 4 h_wheel: both refuse (the C FMU at exitInitializationMode with
     fmi2Error, naming h0_cmg_B and the bound; PythonFMU logs it and discards every step)."""
     c = make_instance(c_fmus["zpm_dgcmg"])
@@ -103,7 +103,7 @@ def test_bad_start_momentum_refused_as_the_python_fmu(c_fmus, built_fmus, make_i
     assert exc.value.status == FMI2_ERROR
     assert any(m.startswith("h0_cmg_B = [") and "min(h_max, 4 h_wheel)" in m
                for m in c.errors()), c.errors()
-    py = make_instance(built_fmus["zpm_dgcmg"]).init(h_wheel=1000.0)
+    py = make_slave("zpm_dgcmg").init(h_wheel=1000.0)
     assert any("h0_cmg_B" in m and "4 h_wheel" in m for m in py.errors())
     with pytest.raises(FMICallException):
         c.fmu.doStep(0.0, 0.5)
