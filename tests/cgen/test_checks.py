@@ -1,6 +1,7 @@
 """The C FMUs refuse at initialisation what the Python FMUs refuse (cosim/cgen/checks.py:
 MissionData's cross-field validators restated on symbols, applied with Interface.check's
-subsets; and the models' own): each FMU on values either side of each condition, the C
+subsets; the models' own; and the one-number ranges of the variable tables, refused at
+the set): each FMU on values either side of each condition, the C
 FMU with fmi2Error and a message naming the variable, the Python FMU with its logged
 error (PythonFMU cannot return fmi2Error from exitInitializationMode)."""
 
@@ -56,6 +57,11 @@ CASES = [  # (FMU, values, the variable refused or None)
     ("zpm_guidance", _matrix("J_ctrl_B", _rotated((1.0, 1.0, 2.5), 3)), "J_ctrl_B"),
     ("zpm_guidance", _matrix("J_ctrl_B", _rotated((1.0, 1.5, 2.4), 3)), None),
     ("zpm_guidance", {"orbit_rate": 1.2e-3}, "orbit_rate"),
+    # one-number ranges (mission.RANGES, mission.DGCMG_RANGES), refused at the set
+    ("zpm_dgcmg", {"sr_lambda0": 2.0}, "sr_lambda0"),  # [0, 1]
+    ("zpm_dgcmg", {"gimbal_rate_max": 0.0}, "gimbal_rate_max"),  # (0, 10]
+    ("zpm_cmg", {"h_max": 0.0}, "h_max"),  # (0, inf)
+    ("zpm_guidance", {"k_a": 2e-3}, "k_a"),  # [0, 1e-3]
 ]
 
 
