@@ -4,9 +4,11 @@
  * (cosim/cgen/build.py, `zpm build --backend c`):
  *   zpm_model.h      identity, sizes and the variable tables by value reference (name, type,
  *                    causality, unit, start, min, max) written from zpm_models.interfaces;
- *   <model>_gen.c    the CasADi Functions init, pre, sub, post, out traced on the
+ *   <model>_gen.c    the CasADi Functions init, pre, sub, post, out, chk traced on the
  *                    zpm_models kernels (cosim/cgen/models.py), all of the arguments
  *                    (x, v, t, h, c, dt, seg): x the internal state, v every variable.
+ * The math functions are called through the pointers of zpm_libm.h (set at fmi2Instantiate),
+ * so the binary needs no libm linked (fmpy compile's CMake project links none).
  *
  * A doStep of size h runs pre, then ceil(h / max_internal_step) RK4 sub-steps (as
  * ZpmSlave.rk4 in fmus/_common/fmu_common.py), then post. Outputs: a FEEDTHROUGH model
@@ -18,8 +20,12 @@
  * Bad values as the Python FMUs (fmus/_common/fmu_common.py): not stored, logged with the
  * variable's name and allowed range, and every doStep is refused with fmi2Discard until a
  * valid value is set (inputs) or fmi2Reset (parameters). Unlike PythonFMU the set and get
- * functions also return fmi2Error. The FMU state is the plain State struct (also serialized).
+ * functions also return fmi2Error, and so does exitInitializationMode when a check of chk
+ * (cross-field parameter checks, cosim/cgen/checks.py) refuses. The FMU state is the plain State struct (also serialized).
  */
+#ifndef _POSIX_C_SOURCE
+#define _POSIX_C_SOURCE 200809L /* dlopen under -std=c99 */
+#endif
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -27,17 +33,52 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
+#include "zpm_libm.h"
 #include "zpm_model.h"
+
+/* ------------------------------------------------------------------ libm (zpm_libm.h) */
+#if defined(__GLIBC__)
+#include <dlfcn.h>
+#define ZPM_LIBM_DEF(f) zpm_libm_f1 zpm_libm_##f = NULL;
+#define ZPM_LIBM_DEF2(f) zpm_libm_f2 zpm_libm_##f = NULL;
+ZPM_LIBM_F1(ZPM_LIBM_DEF)
+ZPM_LIBM_F2(ZPM_LIBM_DEF2)
+
+int zpm_libm_load(void) {
+    static void *lib = NULL;
+    void *p;
+    if (lib != NULL) return 0;
+    p = dlopen("libm.so.6", RTLD_NOW | RTLD_LOCAL);
+    if (p == NULL) return 1;
+#define ZPM_LIBM_SYM(f)                                                                    \
+    {                                                                                      \
+        void *q = dlsym(p, #f);                                                            \
+        if (q == NULL) return 1;                                                           \
+        memcpy(&zpm_libm_##f, &q, sizeof q); /* POSIX: object to function pointer */     \
+    }
+    ZPM_LIBM_F1(ZPM_LIBM_SYM)
+    ZPM_LIBM_F2(ZPM_LIBM_SYM)
+    lib = p;
+    return 0;
+}
+#else /* the math functions are in the C library: the pointers are the functions */
+#define ZPM_LIBM_DEF(f) zpm_libm_f1 zpm_libm_##f = (f);
+#define ZPM_LIBM_DEF2(f) zpm_libm_f2 zpm_libm_##f = (f);
+ZPM_LIBM_F1(ZPM_LIBM_DEF)
+ZPM_LIBM_F2(ZPM_LIBM_DEF2)
+
+int zpm_libm_load(void) { return 0; }
+#endif
 
 #define STATE_MAGIC 0x7a706d47u /* "zpmG" */
 #define STR_MAX 1024
-#define PHASES 5
+#define PHASES 6
 
-enum { F_INIT, F_PRE, F_SUB, F_POST, F_OUT };
+enum { F_INIT, F_PRE, F_SUB, F_POST, F_OUT, F_CHK };
 
 typedef int (*zpm_fn)(const casadi_real **arg, casadi_real **res, casadi_int *iw,
                       casadi_real *w, int mem);
-static const zpm_fn FN[PHASES] = {ZPM_INIT, ZPM_PRE, ZPM_SUB, ZPM_POST, ZPM_OUT};
+static const zpm_fn FN[PHASES] = {ZPM_INIT, ZPM_PRE, ZPM_SUB, ZPM_POST, ZPM_OUT, ZPM_CHK};
 
 typedef struct {
     unsigned magic;
@@ -448,6 +489,11 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
         free(c);
         return NULL;
     }
+    if (zpm_libm_load()) {
+        logmsg(c, fmi2Error, "fmi2Instantiate: cannot load the math functions from libm.so.6");
+        free(c);
+        return NULL;
+    }
     resources_dir(c, resources);
     reset_state(&c->s);
     return c;
@@ -481,6 +527,28 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
     return fmi2OK;
 }
 
+/* The model's parameter checks (chk, on x from init): each failed one logged as
+ * "<variable> = <values> rejected: <rule>"; 1 if any failed. */
+static int checks_fail(Inst *c, const double *x) {
+    double f[N_CHK > 0 ? N_CHK : 1];
+    int bad = 0;
+    if (call(c, F_CHK, x, c->s.time, 0.0, 0.0, 0.0, f)) return 1;
+    for (int k = 0; k < N_CHK; k++) {
+        char val[512], one[40];
+        if (f[k] == 0.0) continue;
+        bad = 1;
+        val[0] = 0;
+        for (int j = 0; j < CHK_NV[k]; j++) {
+            fmt_real(one, sizeof one, c->s.v[CHK_VR[k] + j]);
+            strncat(val, j ? ", " : (CHK_NV[k] > 1 ? "[" : ""), sizeof val - strlen(val) - 1);
+            strncat(val, one, sizeof val - strlen(val) - 1);
+        }
+        if (CHK_NV[k] > 1) strncat(val, "]", sizeof val - strlen(val) - 1);
+        logmsg(c, fmi2Error, "%s = %s rejected: %s", CHK_NAME[k], val, CHK_RULE[k]);
+    }
+    return bad;
+}
+
 fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
     Inst *i = c;
     State *s = &i->s;
@@ -490,13 +558,8 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
         table_segment(i, s->time);
         if (call(i, F_INIT, s->x, s->time, 0.0, 0.0, 0.0, x) == 0 && all_finite(x, N_X)) {
             memcpy(s->x, x, sizeof x);
-#ifdef INIT_CHECK_X /* a parameter check of the model: x[INIT_CHECK_X] != 0 refuses */
-            if (x[INIT_CHECK_X] != 0.0) {
-                logmsg(i, fmi2Error, "%s", INIT_CHECK_MSG);
-                s->param_err = 1;
-            }
-#endif
-            if (!FEEDTHROUGH) outputs(i, s->x, 0.0);
+            if (checks_fail(i, x)) s->param_err = 1;
+            else if (!FEEDTHROUGH) outputs(i, s->x, 0.0);
         } else {
             logmsg(i, fmi2Error, "exitInitializationMode: initial state not finite");
             s->param_err = 1;
