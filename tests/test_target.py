@@ -41,8 +41,9 @@ def _inertias(mission):
 @pytest.mark.parametrize("label", ["1.10 J", "principal x (0.92, 1.04, 1.07)"])
 def test_target_is_eq8_with_the_controller_inertia_backward_from_tf(nominal, mission, label):
     """H~^o + D(t) equals Eq. 8 integrated backward along s~ with J_ctrl (gravity gradient +
-    aero, the controller's model) from R_f^T (J_ctrl w~_f + h~_c(tf)), to 1e-3 Nms (the
-    basis is exact up to the Hermite interpolation of H~^o and D; measured 3e-5)."""
+    aero, the controller's model) from R_f^T (J_ctrl w~_f + h~_c(tf)), to 1e-3 Nms: what is
+    left is the planner's H~^o against Eq. 8 along its own interpolated s~ (measured 2.6e-4
+    for 1.1 J, 4.8e-5 for the principal scaling); D alone is checked tighter below."""
     J_ctrl = _inertias(mission)[label]
     env = EnvironmentModel.from_mission(mission, inertia_B=J_ctrl)
     w_o = omega_OI_O(mission.orbit_rate)
@@ -60,6 +61,34 @@ def test_target_is_eq8_with_the_controller_inertia_backward_from_tf(nominal, mis
     np.testing.assert_allclose(target, sol.y.T, rtol=0, atol=1e-3)
     # The offset is not a small correction: thousands of Nms at t0 under 10 % inertia error.
     assert np.linalg.norm(D(mission.t0)) > 1e3
+
+
+def test_offset_is_its_own_ode_integrated_backward_to_1e_5_nms(nominal, mission):
+    """D alone against an independent backward integration of its linear ODE (module doc:
+    dD/dt = -w_o x D + R^T tau_gg(dJ), D(tf) = R_f^T dJ w~_f; DOP853, rtol 1e-13), at every
+    knot, for a full symmetric dJ (off-diagonal terms too). Measured 1.0e-6 Nms of |D| up to
+    5.0e3 Nms (the reference's own error: 3.8e-7 at rtol 1e-14). 1e-5 Nms catches an interval
+    quadrature that is not exact to round-off: the midpoint rule (1 Gauss node) gives
+    4.3e-3 Nms. 2 nodes are not caught and need not be: 3 are exact to round-off and 2 differ
+    from 8 by 7e-14 of |D|, below any reference (docs/conventions.md, Section 4.3)."""
+    J = mission.inertia_B
+    J_ctrl = mission.with_inertia_scale(np.array([0.92, 1.04, 1.07])).inertia_B + np.array(
+        [[0.0, 2e4, -1e4], [2e4, 0.0, 3e4], [-1e4, 3e4, 0.0]])
+    gg = EnvironmentModel.from_mission(mission, inertia_B=J_ctrl - J)
+    w_o = omega_OI_O(mission.orbit_rate)
+
+    def rhs(t, D_O):
+        s = nominal.sample(t).sigma_BO
+        return -np.cross(w_o, D_O) + dcm(s).T @ gg.gravity_gradient_B(s)
+
+    nf = nominal.sample(mission.tf)
+    knots = nominal.grid["t"][::-1]
+    sol = solve_ivp(rhs, (mission.tf, mission.t0), dcm(nf.sigma_BO).T @ ((J_ctrl - J)
+                    @ nf.omega_BI_B), method="DOP853", rtol=1e-13, atol=1e-12, t_eval=knots)
+    D = momentum_target_basis(nominal).offset(J_ctrl)
+    offset = np.array([D(t) for t in knots])
+    assert np.abs(offset).max() > 1e3
+    np.testing.assert_allclose(offset, sol.y.T, rtol=0, atol=1e-5)
 
 
 def test_target_rate_is_eq8_between_knots(nominal, mission):
