@@ -134,6 +134,52 @@ def cosim_accuracy(opts: dict[str, Any]) -> Rows:
     return rows
 
 
+@table("docs/interop.md", "| configuration | m | relative torque error |", rtol=1e-6,
+       atol=1e-12, slow=False)
+def dgcmg_steering(opts: dict[str, Any]) -> Rows:
+    """The SR steering law of zpm_models.dgcmg (no Eq. 5 removal): singularity measure m and
+    relative torque error |u - u_cmd| / |u_cmd| at the Table 1 start, at random
+    well-conditioned configurations, along a straight path to saturation, and at the two
+    singular families."""
+    import math
+
+    from zpm_models.dgcmg import DGCMGArray
+    from zpm_models.mission import paper_mission
+
+    A, z = DGCMGArray(), np.zeros(3)
+    rng = np.random.default_rng(5)
+
+    def err(d: np.ndarray, u: np.ndarray, w: np.ndarray = z) -> float:
+        return float(np.linalg.norm(A.command(d, u, w, on_envelope=False).torque_error_B)
+                     / np.linalg.norm(u))
+
+    d1 = A.gimbal_angles_for(paper_mission().boundary.h0_cmg_B)
+    cmds = [150.0 * u / np.linalg.norm(u) for u in rng.normal(size=(20, 3))]
+    rows: Rows = [[[1.0, 20.0, 150.0], [A.singularity_measure(d1)],
+                   [max(err(d1, u) for u in cmds)]]]
+    good = []
+    for _ in range(5000):
+        d = rng.uniform(-math.pi, math.pi, 8)
+        if A.singularity_measure(d) >= 1.0:
+            u = rng.normal(size=3)
+            good.append(err(d, 150.0 * u / np.linalg.norm(u), rng.normal(0, 1e-3, 3)))
+    rows.append([[float(len(good)), 5000.0, 1.0, 150.0], [1.0],
+                 [max(good), float(np.median(good))]])
+    e = np.array([0.0, 0.0, 1.0])
+    d0, dsat = A.default_angles(), A.saturation_angles(e)
+    way = (0, 50, 80, 90, 94, 96, 98, 100)
+    path = [(1 - p / 100) * d0 + p / 100 * dsat for p in way]
+    rows.append([[float(p) for p in way], [A.singularity_measure(d) for d in path],
+                 [err(d, 50.0 * e) for d in path]])
+    e = np.array([0.2, 0.9, -0.4]) / np.linalg.norm([0.2, 0.9, -0.4])
+    n = np.cross(e, [1.0, 0.0, 0.0]) / np.linalg.norm(np.cross(e, [1.0, 0.0, 0.0]))
+    singular = [A.saturation_angles(e), A.internal_singular_angles(e)]
+    m0 = max(A.singularity_measure(d) for d in singular)
+    rows.append([[], [m0], [max(err(d, 100.0 * e) for d in singular)]])
+    rows.append([[], [m0], [max(err(d, 100.0 * n) for d in singular)]])
+    return rows
+
+
 # ------------------------------------------------------------------ files and Markdown
 def measure(name: str, **opts: Any) -> Rows:
     """Fresh rows of one table, as plain floats."""
