@@ -180,6 +180,69 @@ def dgcmg_steering(opts: dict[str, Any]) -> Rows:
     return rows
 
 
+@table("docs/interop.md", "| master | strategy | horizon | h = 1 s | h = 0.5 s |", rtol=1e-6,
+       atol=1e-9, slow=True)
+def third_party_masters(opts: dict[str, Any]) -> Rows:
+    """Section 4.1's exported .ssp under libcosim and fmpy.ssp (cosim/third_party.py, with
+    its start compensation for fmpy.ssp) and under our master: terminal |h_c - h_c,truth|
+    [Nms] / attitude error [deg] against the truth model at 6000 s and 600 s."""
+    import tempfile
+
+    from cosim.master import Master
+    from cosim.run import ensure_fmus
+    from cosim.scenario import load_scenario
+    from cosim.third_party import run_fmpy_ssp, run_libcosim
+    from cosim.zpm_system import export_zpm_ssp, zpm_system
+    from zpm_models.mrp import principal_angle_between
+    from zpm_models.truth import simulate_truth
+
+    sc = load_scenario("4.1")
+    nominal = sc.nominal()
+    fmu_dir = Path(opts.get("fmu_dir") or ensure_fmus())
+    out = ["cmg.h_cmg_B", "plant.sigma_BO"]
+    truth = {}
+    for s in ("rtac", "traditional"):
+        r = simulate_truth(sc.case(s), nominal)
+        truth[s] = {t: r.series["x"][int(np.argmin(np.abs(r.t - t)))] for t in (600.0, 6000.0)}
+        assert all(np.any(r.t == t) for t in (600.0, 6000.0))
+
+    def errors(s: str, stop: float, h_cmg: np.ndarray, sigma: np.ndarray) -> list[float]:
+        x = truth[s][stop]
+        return [float(np.linalg.norm(h_cmg - x[6:9])),
+                float(np.degrees(principal_angle_between(sigma, x[0:3])))]
+
+    rows: Rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        ssp = {s: export_zpm_ssp(sc.case(s), nominal, fmu_dir, Path(tmp) / f"{s}.ssp",
+                                 step_size=1.0) for s in ("rtac", "traditional")}
+        for stop, s, master, steps in (
+                (6000.0, "rtac", "libcosim", (1.0, 0.5)), (6000.0, "rtac", "fmpy", (1.0,)),
+                (6000.0, "traditional", "libcosim", (1.0,)),
+                (6000.0, "traditional", "fmpy", (1.0,)),
+                (600.0, "rtac", "libcosim", (1.0, 0.5)), (600.0, "rtac", "fmpy", (1.0, 0.5)),
+                (600.0, "traditional", "libcosim", (1.0, 0.5)),
+                (600.0, "traditional", "fmpy", (1.0, 0.5))):
+            run = run_libcosim if master == "libcosim" else run_fmpy_ssp
+            cells = []
+            for h in (1.0, 0.5):
+                if h in steps:
+                    res = run(ssp[s], stop, h, out)
+                    cells.append(errors(s, stop, res["cmg.h_cmg_B"][-1],
+                                        res["plant.sigma_BO"][-1]))
+                else:
+                    cells.append([])
+            rows.append([[], [], [stop], *cells])
+    ours = []
+    for h in (1.0, 0.5, 0.25):
+        with Master(zpm_system(sc.case("rtac"), nominal, fmu_dir=fmu_dir, step_size=h)) as m:
+            m.initialize()
+            r = m.run(record=out, record_every=10**6)
+        ours.append(errors("rtac", 6000.0, r.vector("cmg", "h_cmg_B")[-1],
+                           r.vector("plant", "sigma_BO")[-1]))
+    rows.append([[], [], [6000.0], ours[0], [*ours[1], 0.25, ours[2][0]]])
+    return rows
+
+
 # ------------------------------------------------------------------ files and Markdown
 def measure(name: str, **opts: Any) -> Rows:
     """Fresh rows of one table, as plain floats."""
