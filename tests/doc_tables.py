@@ -41,6 +41,7 @@ class DocTable:
     rtol: float | tuple[float, ...]  # one for the table, or one per row
     atol: float
     slow: bool  # the re-measurement takes more than about 10 s of CPU
+    after: str = ""  # the table is the first with this header after this text
 
     @property
     def command(self) -> str:
@@ -54,11 +55,12 @@ class DocTable:
 TABLES: dict[str, DocTable] = {}
 
 
-def table(doc: str, header: str, rtol: float | tuple[float, ...], atol: float, slow: bool
+def table(doc: str, header: str, rtol: float | tuple[float, ...], atol: float, slow: bool,
+          after: str = ""
           ) -> Callable[[Callable[[dict[str, Any]], Rows]], Callable[[dict[str, Any]], Rows]]:
     def register(f: Callable[[dict[str, Any]], Rows]) -> Callable[[dict[str, Any]], Rows]:
         name = f.__name__
-        TABLES[name] = DocTable(name, doc, header, f, rtol, atol, slow)
+        TABLES[name] = DocTable(name, doc, header, f, rtol, atol, slow, after)
         return f
     return register
 
@@ -82,6 +84,27 @@ def _truth_final(case: Any, nominal: Any) -> tuple[Any, np.ndarray]:
 
     r = simulate_truth(case, nominal)
     return r.metrics, r.series["x"][-1][6:9]
+
+
+def _with_gains(case: Any, **gains: float) -> Any:
+    import dataclasses
+
+    m = case.mission
+    return dataclasses.replace(case, mission=m.replace(
+        gains=dataclasses.replace(m.gains, **gains)))
+
+
+def _strategies_table(scenario: str, opts: dict[str, Any]) -> Rows:
+    """Terminal |h_c error| [Nms] of each strategy of a scenario, co-simulated at h = 1 s
+    and in the truth model."""
+    from cosim.scenario import load_scenario
+
+    sc = load_scenario(scenario)
+    nominal = sc.nominal()
+    with _runner(opts, 1.0, nominal=nominal) as r:
+        cosim = {s: r.run(sc.case(s), record=[]).metrics.h_cmg_error for s in STRATEGIES}
+    return [[[], [cosim[s]], [_truth_final(sc.case(s), nominal)[0].h_cmg_error]]
+            for s in STRATEGIES]
 
 
 STRATEGIES = ("traditional", "ltac", "rtac")
@@ -240,6 +263,146 @@ def third_party_masters(opts: dict[str, Any]) -> Rows:
         ours.append(errors("rtac", 6000.0, r.vector("cmg", "h_cmg_B")[-1],
                            r.vector("plant", "sigma_BO")[-1]))
     rows.append([[], [], [6000.0], ours[0], [*ours[1], 0.25, ours[2][0]]])
+    return rows
+
+
+_STRATEGY_HEADER = "| strategy | cosim \\|h_c error\\| [Nms] | truth \\|h_c error\\| [Nms] |"
+
+
+@table("docs/missions.md", _STRATEGY_HEADER, rtol=1e-4, atol=1e-6, slow=True,
+       after="**flyback** (")
+def flyback_strategies(opts: dict[str, Any]) -> Rows:
+    return _strategies_table("flyback", opts)
+
+
+@table("docs/missions.md", _STRATEGY_HEADER, rtol=1e-4, atol=1e-6, slow=True,
+       after="**three_cmg** (")
+def three_cmg_strategies(opts: dict[str, Any]) -> Rows:
+    return _strategies_table("three_cmg", opts)
+
+
+# k_a [1e-8], k_r1, k_r2 of each run of a row, and its extra gains ("other").
+_SWEEP: list[tuple[list[tuple[float, float, float]], dict[str, float]]] = [
+    ([(5, 1.6, 1.6)], {}),
+    ([(3, 1.6, 1.6), (7, 1.6, 1.6), (10, 1.6, 1.6), (15, 1.6, 1.6)], {}),
+    ([(5, 1.6, 1.6)], {"omega_n": 0.015}),
+    ([(5, g, g) for g in (0.8, 3.2, 4.8, 6.4)], {}),
+    ([(5, 3.2, 3.2)], {"omega_n": 0.015}),
+    ([(5, 1.6, 3.2)], {}),
+    ([(5, g, 1.6) for g in (2.4, 3.2, 4.0, 4.8)], {}),
+    ([(5, 3.2, 0.8)], {}),
+    ([(k, 3.2, 1.6) for k in (4, 5.5, 6, 6.5)], {}),
+    ([(6, g, 1.6) for g in (2.8, 3.6, 4.0, 4.4)], {}),
+    ([(5.5, g, 1.6) for g in (3.6, 4.0, 4.4)], {}),
+    ([(6.5, g, 1.6) for g in (3.6, 4.0)], {}),
+    ([(6, 3.6, 1.2), (6, 3.2, 0.8)], {}),
+]
+
+
+def _distinct(values: list[float]) -> list[float]:
+    return list(dict.fromkeys(values))
+
+
+@table("docs/missions.md", "| k_a | k_r1 | k_r2 | other | \\|h_c error\\| | \\|H^o error\\| | sw |",
+       rtol=(1e-4, 0.5, 1e-4, 0.5) + (1e-4,) * 9, atol=1e-6, slow=True)
+def flyback_gains(opts: dict[str, Any]) -> Rows:
+    """The RTAC case of scenarios/flyback.toml with the gains replaced, truth model: terminal
+    |h_c error|, |H^o error| [Nms] and limiter switches. Lost runs (above 1e4 Nms) move
+    with round-off: their rows are compared within 50 %."""
+    from cosim.scenario import load_scenario
+    from zpm_models.truth import simulate_truth
+
+    sc = load_scenario("flyback")
+    nominal, case = sc.nominal(), sc.case("rtac")
+    rows: Rows = []
+    for runs, other in _SWEEP:
+        res = [simulate_truth(_with_gains(case, k_a=k * 1e-8, k_r1=r1, k_r2=r2, **other),
+                              nominal) for k, r1, r2 in runs]
+        k_a, r1, r2 = (_distinct([r[i] for r in runs]) for i in range(3))
+        if len(runs) == 2 and len(r1) == len(r2) == 2:  # "1.2 / 0.8 (k_r1 3.2)"
+            r1, r2 = r1[:1], [*r2, runs[1][1]]
+        elif r1 == r2 and len(r1) > 1:  # "= k_r1"
+            r2 = []
+        rows.append([k_a, r1, r2, list(other.values()), [x.metrics.h_cmg_error for x in res],
+                     [x.metrics.H_error for x in res], [x.n_switches for x in res]])
+    return rows
+
+
+@table("docs/missions.md", "| campaign | samples 0-3 | average |", rtol=(1e-4,) * 3 + (0.5,),
+       atol=1e-6, slow=True)
+def mission_campaigns(opts: dict[str, Any]) -> Rows:
+    """RTAC |h_c error| [Nms] of the first four samples of the example campaigns (truth
+    model), with the mission's gains, the paper's, and three_cmg_mc at Section 4.1's full
+    magnitudes (its sample 0 is lost on the envelope: that row within 50 %)."""
+    import dataclasses
+
+    from cosim.scenario import load_scenario
+    from zpm_models.mission import GuidanceGains
+    from zpm_models.truth import simulate_truth
+
+    paper = {k: getattr(GuidanceGains(), k) for k in ("k_a", "k_r1", "k_r2")}
+    fb, tc = load_scenario("flyback_mc"), load_scenario("three_cmg_mc")
+    full = dataclasses.replace(tc, dispersion=dataclasses.replace(
+        tc.dispersion, attitude_error_deg=fb.dispersion.attitude_error_deg,
+        omega_error_n=fb.dispersion.omega_error_n, h_cmg_error=fb.dispersion.h_cmg_error))
+    rows: Rows = []
+    for label, sc, gains in (([float(fb.dispersion.seed)], fb, {}), ([], fb, paper),
+                             ([float(tc.dispersion.seed)], tc, {}), ([4.1], full, {})):
+        nominal = sc.nominal()
+        res = [simulate_truth(_with_gains(sc.sample_case("rtac", i)[0], **gains), nominal)
+               .metrics for i in range(4)]
+        cells = [m.h_cmg_error for m in res]
+        if sc is full:
+            cells.insert(1, res[0].attitude_error_deg)
+        rows.append([label, cells, [float(np.mean([m.h_cmg_error for m in res]))]])
+    return rows
+
+
+def _hdot_slew(nominal: Any) -> tuple[float, float]:
+    """Largest |d|h~dot_c|/dt| [Nm/s] in the first and the second half of the maneuver
+    (the nominal sampled every 0.01 s)."""
+    t0, tf = float(nominal.grid["t"][0]), float(nominal.grid["t"][-1])
+    t = np.linspace(t0, tf, round((tf - t0) / 0.01) + 1)
+    hdot = np.linalg.norm(nominal.sample_many(t)["h_cmg_dot_B"], axis=1)
+    rate = np.abs(np.gradient(hdot, t))
+    first = t < 0.5 * (t0 + tf)
+    return float(rate[first].max()), float(rate[~first].max())
+
+
+@table("docs/planner.md", "| `w_u` | peak | rate overshoot | `d|ḣ̃_c|/dt` max (start / end) | "
+       "co-sim vs truth at h = 1 s, 4.1 (trad. / LTAC / RTAC) |", rtol=0.02, atol=1e-6,
+       slow=True)
+def planner_control_weight(opts: dict[str, Any]) -> Rows:
+    """The min-peak plan of Section 4 with the control weight w_u = 0.01, 0.1 (the shipped
+    nominal) and 0.3: peak |h~_c| [Nms], rate overshoot [%] over 0.8 hdot_max, the largest
+    slew of |h~dot_c| at each end [Nm/s], and the Section 4.1 co-simulation at h = 1 s
+    against the truth model flying that nominal [Nms]. Re-plans move with IPOPT's round-off
+    (tests/zpm_plan_tolerance.py): compared within 2 %."""
+    import tempfile
+
+    from cosim.scenario import load_scenario
+    from zpm_models.nominal import NominalTrajectory, load_default_nominal
+    from zpm_models.planner import PlannerSettings, plan, write_nominal_file
+
+    sc = load_scenario("4.1")
+    shipped = load_default_nominal()
+    rows: Rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for w in (0.01, 0.1, 0.3):
+            if w == PlannerSettings().control_weight:
+                nominal = shipped
+            else:
+                path = write_nominal_file(plan(shipped.mission,
+                                               PlannerSettings(control_weight=w)),
+                                          Path(tmp) / f"w{w}.npz")
+                nominal = NominalTrajectory.load(path)
+            s = nominal.metadata["summary"]
+            truth = {st: _truth_final(sc.case(st), nominal)[1] for st in STRATEGIES}
+            with _runner(opts, 1.0, nominal=nominal) as r:
+                err = [float(np.linalg.norm(_cosim_final(r, sc.case(st))[1] - truth[st]))
+                       for st in STRATEGIES]
+            rows.append([[w], [s["peak_h"]], [100 * (s["max_hdot_over_plan_limit"] - 1)],
+                         list(_hdot_slew(nominal)), err])
     return rows
 
 

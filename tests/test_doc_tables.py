@@ -26,11 +26,15 @@ def _cells(line: str) -> list[str]:
     return [c.strip() for c in re.split(r"(?<!\\)\|", line.strip())[1:-1]]
 
 
-def doc_rows(doc: str, header: str) -> list[list[str]]:
-    """The body rows (cells as text) of the table of ``doc`` with this header row."""
-    lines = (ROOT / doc).read_text().splitlines()
+def doc_rows(doc: str, header: str, after: str = "") -> list[list[str]]:
+    """The body rows (cells as text) of the table of ``doc`` with this header row (the
+    first after the text ``after``; without it, the only one)."""
+    text = (ROOT / doc).read_text()
+    assert after in text, f"{doc}: {after!r} not found"
+    lines = text[text.index(after):].splitlines()
     starts = [k for k, ln in enumerate(lines) if _cells(ln) == _cells(header)]
-    assert len(starts) == 1, f"{doc}: {len(starts)} tables with the header {header!r}"
+    assert len(starts) == 1 or (after and starts), \
+        f"{doc}: {len(starts)} tables with the header {header!r}"
     rows = []
     for ln in lines[starts[0] + 2:]:
         if not ln.startswith("|"):
@@ -55,7 +59,7 @@ def test_doc_table_prints_the_measured_file(name):
     assert t.path.exists(), f"{t.path.name} missing: run {t.command}"
     data = load(name)
     assert (data["doc"], data["header"], data["command"]) == (t.doc, t.header, t.command)
-    rows = doc_rows(t.doc, t.header)
+    rows = doc_rows(t.doc, t.header, t.after)
     assert len(rows) == len(data["rows"]), f"{t.doc}: {len(rows)} rows, the file has " \
         f"{len(data['rows'])}"
     bad = []
@@ -68,7 +72,7 @@ def test_doc_table_prints_the_measured_file(name):
                 bad.append((r, c, cell, values))
     assert not bad, f"{t.doc}: cells that are not {t.path.name} (row, column, doc, file): {bad}"
     text = (ROOT / t.doc).read_text()
-    blocks = re.split(r"\n\s*\n", text)
+    blocks = re.split(r"\n\s*\n", text[text.index(t.after):])
     k = next(i for i, b in enumerate(blocks) if t.header in b)
     near = " ".join(" ".join(blocks[max(0, k - 2):k + 2]).split())
     assert f"`{t.command}`" in near, f"{t.doc}: name `{t.command}` beside the table"
