@@ -157,6 +157,34 @@ def cosim_accuracy(opts: dict[str, Any]) -> Rows:
     return rows
 
 
+@table("docs/fmus.md", "| plant CMG ramp | CMG extrapolation | traditional | LTAC | RTAC |",
+       rtol=1e-4, atol=1e-6, slow=True)
+def coupling_refinements(opts: dict[str, Any]) -> Rows:
+    """Section 4.1 at h = 1 s, terminal |h_c - h_c,truth| [Nms], with the plant's CMG ramp
+    linear or quadratic (``quadratic_cmg_ramp``) and the CMG's input extrapolation of order
+    1 or 2 (``extrapolation_order``)."""
+    from cosim.master import Master
+    from cosim.run import ensure_fmus
+    from cosim.scenario import load_scenario
+    from cosim.zpm_system import zpm_system
+
+    sc = load_scenario("4.1")
+    nominal = sc.nominal()
+    fmu_dir = Path(opts.get("fmu_dir") or ensure_fmus())
+    truth = {s: _truth_final(sc.case(s), nominal)[1] for s in STRATEGIES}
+    rows: Rows = []
+    for quadratic, order in ((False, 1), (True, 1), (True, 2)):
+        err = []
+        for s in STRATEGIES:
+            with Master(zpm_system(sc.case(s), nominal, fmu_dir=fmu_dir, step_size=1.0)) as m:
+                m.initialize(parameters={"plant": {"quadratic_cmg_ramp": quadratic},
+                                         "cmg": {"extrapolation_order": order}})
+                r = m.run(record=["cmg.h_cmg_B"], record_every=10**6)
+            err.append(float(np.linalg.norm(r.vector("cmg", "h_cmg_B")[-1] - truth[s])))
+        rows.append([[], [float(order)], *([e] for e in err)])
+    return rows
+
+
 @table("docs/interop.md", "| configuration | m | relative torque error |", rtol=1e-6,
        atol=1e-12, slow=False)
 def dgcmg_steering(opts: dict[str, Any]) -> Rows:
@@ -369,7 +397,7 @@ def _hdot_slew(nominal: Any) -> tuple[float, float]:
     return float(rate[first].max()), float(rate[~first].max())
 
 
-@table("docs/planner.md", "| `w_u` | peak | rate overshoot | `d|ḣ̃_c|/dt` max (start / end) | "
+@table("docs/planner.md", "| `w_u` | peak | rate overshoot | `d\\|ḣ̃_c\\|/dt` max (start / end) | "
        "co-sim vs truth at h = 1 s, 4.1 (trad. / LTAC / RTAC) |", rtol=0.02, atol=1e-6,
        slow=True)
 def planner_control_weight(opts: dict[str, Any]) -> Rows:

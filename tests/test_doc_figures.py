@@ -176,13 +176,7 @@ _TIMING = re.compile(r"\d[\d.,]*\s?(?:µs|us|ms)\b|\d[\d.]*\s?s (?:of )?(?:user 
                      r"|\btook \d|\d[\d.]*\s?min\b|\d[\d.]* s (?:per (?:step|maneuver|sample)"
                      r"|each)|\d\.\d+x\b|[Rr]un times?\b.*\d s\b", re.S)
 _DATE = re.compile(r"20\d\d-\d\d-\d\d")
-_COMMAND = re.compile(r"`[^`]*(?:bench_\w+\.py|zpm \w+|pytest|tests/[\w/]+\.py)[^`]*`")
 DOCS = ["README.md", *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "docs").glob("*.md"))]
-
-
-def _blocks(name: str) -> list[str]:
-    text = re.sub(r"```.*?```", "", (ROOT / name).read_text(), flags=re.S)
-    return [b for b in re.split(r"\n\s*\n", text) if b.strip()]
 
 
 @pytest.mark.parametrize("name", DOCS)
@@ -191,13 +185,15 @@ def test_every_timing_figure_names_its_command_and_date(name):
     was measured and when: a command (`benchmarks/...`, `zpm ...`, a test) and a date, in
     the block itself, in one of the two blocks before it (a table's caption) or in the block
     after it."""
-    blocks = _blocks(name)
+    from zpm_doc_numbers import COMMAND, blocks
+
+    paragraphs = blocks(ROOT / name)
     bad = []
-    for k, b in enumerate(blocks):
+    for k, b in enumerate(paragraphs):
         if not _TIMING.search(b):
             continue
-        near = " ".join(blocks[max(0, k - 2):k + 2])
-        if not (_DATE.search(near) and _COMMAND.search(near)):
+        near = " ".join(paragraphs[max(0, k - 2):k + 2])
+        if not (_DATE.search(near) and COMMAND.search(near)):
             bad.append(" ".join(b.split())[:120])
     assert not bad, f"{name}: timing figures without command and date: {bad}"
 

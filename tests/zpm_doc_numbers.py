@@ -3,6 +3,13 @@ keep README.md and docs/ figures from going stale)."""
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
+# A command that measures or checks a figure, named in backticks: a benchmark, a zpm
+# command, pytest, a test file or tests/doc_tables.py.
+COMMAND = re.compile(r"`[^`]*(?:bench_\w+\.py|zpm \w+|pytest|tests/[\w/]+\.py)[^`]*`")
+
 
 def within_last_digit(printed: str, value: float) -> bool:
     """``printed`` (e.g. "0.0022", "2.4e-04", "4500") is ``value`` to within one unit of
@@ -13,3 +20,9 @@ def within_last_digit(printed: str, value: float) -> bool:
     if not exp and "." not in mantissa:
         unit = 10.0 ** (len(mantissa) - len(mantissa.rstrip("0")))
     return abs(float(printed) - value) <= unit
+
+
+def blocks(path: Path) -> list[str]:
+    """The paragraphs and tables of a Markdown file, code blocks removed."""
+    text = re.sub(r"```.*?```", "", path.read_text(), flags=re.S)
+    return [b for b in re.split(r"\n\s*\n", text) if b.strip()]
