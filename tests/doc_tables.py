@@ -434,6 +434,33 @@ def planner_control_weight(opts: dict[str, Any]) -> Rows:
     return rows
 
 
+@table("docs/planner.md", "| objective | peak \\|h̃_c\\| | max \\|ḣ̃_c\\| / (0.8 ḣ_max) | IPOPT "
+       "iterations | Section 4.1 LTAC \\|h_c error\\| (truth) |", rtol=0.02, atol=1e-6, slow=True)
+def planner_objectives(opts: dict[str, Any]) -> Rows:
+    """The shipped min-peak nominal (its metadata) against a re-plan with the ``integral``
+    objective (w_u = 0.01): peak |h~_c| [Nms] and its share of h_max [%], the rate ratio,
+    IPOPT's iterations, and Section 4.1 LTAC's terminal |h_c error| in the truth model
+    [Nms]. The integral plan moves with IPOPT's round-off: within 2 %."""
+    import tempfile
+
+    from cosim.scenario import load_scenario
+    from zpm_models.nominal import NominalTrajectory, load_default_nominal
+    from zpm_models.planner import PlannerSettings, plan, write_nominal_file
+
+    sc = load_scenario("4.1")
+    shipped = load_default_nominal()
+    rows: Rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        result = plan(shipped.mission, PlannerSettings(objective="integral", control_weight=0.01))
+        integral = NominalTrajectory.load(write_nominal_file(result, Path(tmp) / "i.npz"))
+        for label, nominal in (([], shipped), ([0.01], integral)):
+            s, md = nominal.metadata["summary"], nominal.metadata["solve"]
+            ltac = _truth_final(sc.case("ltac"), nominal)[0].h_cmg_error
+            rows.append([label, [s["peak_h"], 100 * s["peak_h_over_h_max"]],
+                         [s["max_hdot_over_plan_limit"]], [float(md["iterations"])], [ltac]])
+    return rows
+
+
 # ------------------------------------------------------------------ files and Markdown
 def measure(name: str, **opts: Any) -> Rows:
     """Fresh rows of one table, as plain floats."""
