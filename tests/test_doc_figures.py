@@ -302,5 +302,24 @@ def test_mission_doc_facts_are_the_mission_files():
     assert within_last_digit(m.group(4), float(m.group(2)) * paper.cmg.hdot_max)
     assert within_last_digit(m.group(1), 0.75 * paper.cmg.h_max)
     np.testing.assert_allclose(three.inertia_B, 0.75 * paper.inertia_B, rtol=1e-12)
-    r = re.search(r"`r = \(μ/n²\)\^\(1/3\)` = ([\d.]+) km", _text("docs/conventions.md"))
+    conv = _text("docs/conventions.md")
+    r = re.search(r"`r = \(μ/n²\)\^\(1/3\)` = ([\d.]+) km", conv)
     assert r and within_last_digit(r.group(1), paper.orbit_radius / 1e3)
+    a = paper.aero
+    exp = "([⁰¹²³⁴⁵⁶⁷⁸⁹]+)"  # a superscript exponent
+    aero = re.search(rf"A = ([\d.]+) m², C_d = ([\d.]+), ρ = ([\d.]+)·10⁻{exp} kg/m³ and "
+                     r"`r_cp = \[([−\d., ]+)\]` m", conv)
+    assert aero, "docs/conventions.md: the aerodynamic data moved; update this test with it"
+    assert (float(aero.group(1)), float(aero.group(2))) == (a.area, a.drag_coefficient)
+    sup = str.maketrans("⁰¹²³⁴⁵⁶⁷⁸⁹", "0123456789")
+    assert float(aero.group(3)) * 10.0 ** -int(aero.group(4).translate(sup)) == \
+        pytest.approx(a.density)
+    r_cp = [float(x.replace("−", "-")) for x in aero.group(5).split(",")]
+    np.testing.assert_allclose(r_cp, a.r_cp_B, rtol=0, atol=0.005)
+    orbit = re.search(rf"inclination ([\d.]+)° \(ISS\), `u0 = 0`, `ω_E = ([\d.]+)·10⁻{exp}` "
+                      r"rad/s", conv)
+    assert orbit, "docs/conventions.md: the orbit row moved; update this test with it"
+    assert within_last_digit(orbit.group(1), np.degrees(a.inclination))
+    assert a.arg_latitude0 == 0.0
+    assert float(orbit.group(2)) * 10.0 ** -int(orbit.group(3).translate(sup)) == \
+        pytest.approx(a.earth_rate, rel=1e-12)
