@@ -356,6 +356,33 @@ def flyback_gains(opts: dict[str, Any]) -> Rows:
     return rows
 
 
+@table("docs/missions.md", "| gains | error along body x | body y | body z |", rtol=1e-4,
+       atol=1e-6, slow=True)
+def flyback_directions(opts: dict[str, Any]) -> Rows:
+    """The RTAC case of scenarios/flyback.toml with its 4500 Nms initial CMG error along body
+    x, y or z, truth model: terminal |h_c error| [Nms] / limiter switches, for the paper's
+    gains, the chosen ones and two candidates near them."""
+    import dataclasses
+
+    from cosim.scenario import load_scenario
+    from zpm_models.truth import simulate_truth
+
+    sc = load_scenario("flyback")
+    nominal, case = sc.nominal(), sc.case("rtac")
+    size = float(np.linalg.norm(case.h_cmg_error_B))
+    rows: Rows = []
+    for k_a, k_r1, k_r2 in ((5.0, 1.6, 1.6), (case.mission.gains.k_a * 1e8,
+                                              case.mission.gains.k_r1, case.mission.gains.k_r2),
+                            (5.0, 3.2, 0.8), (5.0, 4.0, 1.6)):
+        row: list[list[float]] = [[k_a * 1e-8, k_r1, k_r2]]
+        for axis in np.eye(3):
+            r = simulate_truth(_with_gains(dataclasses.replace(case, h_cmg_error_B=size * axis),
+                                           k_a=k_a * 1e-8, k_r1=k_r1, k_r2=k_r2), nominal)
+            row.append([r.metrics.h_cmg_error, float(r.n_switches)])
+        rows.append(row)
+    return rows
+
+
 @table("docs/missions.md", "| campaign | samples 0-3 | average |", rtol=(1e-4,) * 3 + (0.5,),
        atol=1e-6, slow=True)
 def mission_campaigns(opts: dict[str, Any]) -> Rows:
