@@ -488,6 +488,46 @@ def planner_objectives(opts: dict[str, Any]) -> Rows:
     return rows
 
 
+@table("docs/interop.md", "| the 4.1 RTAC export, 6000 s | h | \\|h_c error\\| [Nms] | attitude "
+       "error [deg] |", rtol=1e-6, atol=1e-9, slow=True)
+def ssp_plain_order(opts: dict[str, Any]) -> Rows:
+    """`zpm run X.ssp` of Section 4.1's RTAC export as it is and with every rate and
+    after-step connection removed (as another tool would write it): terminal errors
+    against the nominal from metrics.json."""
+    import tempfile
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    from cosim.cli import main as zpm
+
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription"}
+    rows: Rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        full, plain = Path(tmp) / "rtac.ssp", Path(tmp) / "plain.ssp"
+        assert zpm(["export-ssp", "4.1", "--strategy", "rtac", "--out", str(full)]) == 0
+        with zipfile.ZipFile(full) as z:
+            members = {n: z.read(n) for n in z.namelist()}
+        root = ET.fromstring(members["SystemStructure.ssd"])
+        conns = root.find("ssd:System/ssd:Connections", ns)
+        removed = [c for c in conns if "_dot" in c.get("endConnector")
+                   or c.find("ssd:Annotations", ns) is not None]
+        for c in removed:
+            conns.remove(c)
+        members["SystemStructure.ssd"] = ET.tostring(root, xml_declaration=True,
+                                                     encoding="UTF-8")
+        with zipfile.ZipFile(plain, "w") as z:
+            for n, data in members.items():
+                z.writestr(n, data)
+        for path, label, steps in ((full, [], (1.0,)), (plain, [float(len(removed))],
+                                                        (1.0, 0.5))):
+            for h in steps:
+                out = Path(tmp) / f"{path.stem}{h}"
+                assert zpm(["run", str(path), "--step", str(h), "--out", str(out)]) == 0
+                m = json.loads((out / "metrics.json").read_text())["metrics"]
+                rows.append([label, [h], [m["h_cmg_error"]], [m["attitude_error_deg"]]])
+    return rows
+
+
 # ------------------------------------------------------------------ files and Markdown
 def measure(name: str, **opts: Any) -> Rows:
     """Fresh rows of one table, as plain floats."""
