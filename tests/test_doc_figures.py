@@ -323,3 +323,21 @@ def test_mission_doc_facts_are_the_mission_files():
     assert a.arg_latitude0 == 0.0
     assert float(orbit.group(2)) * 10.0 ** -int(orbit.group(3).translate(sup)) == \
         pytest.approx(a.earth_rate, rel=1e-12)
+
+
+def test_initial_momentum_errors_in_the_orbit_frame_are_the_scenarios():
+    """docs/missions.md: the 4500 Nms body-x CMG error of the flyback and of Section 4.1 in
+    orbit components (Eq. 13, R(s~(t0))^T dh), to the Nms printed."""
+    from cosim.scenario import load_scenario
+    from zpm_models.mrp import dcm
+
+    doc = _text("docs/missions.md")
+    m = re.search(r"\(Eq\. 13\), `\[([-\d, ]+)\]` Nms: along the orbit normal \(pitch\)\. In "
+                  r"Section 4\.1 it is `\[([-\d, ]+)\]`", doc)
+    assert m, "docs/missions.md: the orbit-frame error sentence moved; update this test with it"
+    for printed, name in zip(m.groups(), ("flyback", "4.1"), strict=True):
+        sc = load_scenario(name)
+        nom = sc.nominal()
+        dH_O = dcm(nom.sample(sc.mission.t0).sigma_BO).T @ sc.case("rtac").h_cmg_error_B
+        np.testing.assert_allclose([float(x) for x in printed.split(",")], dH_O, rtol=0,
+                                   atol=0.5 + 1e-9)
