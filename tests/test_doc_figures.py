@@ -176,13 +176,7 @@ _TIMING = re.compile(r"\d[\d.,]*\s?(?:µs|us|ms)\b|\d[\d.]*\s?s (?:of )?(?:user 
                      r"|\btook \d|\d[\d.]*\s?min\b|\d[\d.]* s (?:per (?:step|maneuver|sample)"
                      r"|each)|\d\.\d+x\b|[Rr]un times?\b.*\d s\b", re.S)
 _DATE = re.compile(r"20\d\d-\d\d-\d\d")
-_COMMAND = re.compile(r"`[^`]*(?:bench_\w+\.py|zpm \w+|pytest|tests/[\w/]+\.py)[^`]*`")
 DOCS = ["README.md", *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "docs").glob("*.md"))]
-
-
-def _blocks(name: str) -> list[str]:
-    text = re.sub(r"```.*?```", "", (ROOT / name).read_text(), flags=re.S)
-    return [b for b in re.split(r"\n\s*\n", text) if b.strip()]
 
 
 @pytest.mark.parametrize("name", DOCS)
@@ -191,13 +185,15 @@ def test_every_timing_figure_names_its_command_and_date(name):
     was measured and when: a command (`benchmarks/...`, `zpm ...`, a test) and a date, in
     the block itself, in one of the two blocks before it (a table's caption) or in the block
     after it."""
-    blocks = _blocks(name)
+    from zpm_doc_numbers import COMMAND, blocks
+
+    paragraphs = blocks(ROOT / name)
     bad = []
-    for k, b in enumerate(blocks):
+    for k, b in enumerate(paragraphs):
         if not _TIMING.search(b):
             continue
-        near = " ".join(blocks[max(0, k - 2):k + 2])
-        if not (_DATE.search(near) and _COMMAND.search(near)):
+        near = " ".join(paragraphs[max(0, k - 2):k + 2])
+        if not (_DATE.search(near) and COMMAND.search(near)):
             bad.append(" ".join(b.split())[:120])
     assert not bad, f"{name}: timing figures without command and date: {bad}"
 
@@ -306,5 +302,42 @@ def test_mission_doc_facts_are_the_mission_files():
     assert within_last_digit(m.group(4), float(m.group(2)) * paper.cmg.hdot_max)
     assert within_last_digit(m.group(1), 0.75 * paper.cmg.h_max)
     np.testing.assert_allclose(three.inertia_B, 0.75 * paper.inertia_B, rtol=1e-12)
-    r = re.search(r"`r = \(μ/n²\)\^\(1/3\)` = ([\d.]+) km", _text("docs/conventions.md"))
+    conv = _text("docs/conventions.md")
+    r = re.search(r"`r = \(μ/n²\)\^\(1/3\)` = ([\d.]+) km", conv)
     assert r and within_last_digit(r.group(1), paper.orbit_radius / 1e3)
+    a = paper.aero
+    exp = "([⁰¹²³⁴⁵⁶⁷⁸⁹]+)"  # a superscript exponent
+    aero = re.search(rf"A = ([\d.]+) m², C_d = ([\d.]+), ρ = ([\d.]+)·10⁻{exp} kg/m³ and "
+                     r"`r_cp = \[([−\d., ]+)\]` m", conv)
+    assert aero, "docs/conventions.md: the aerodynamic data moved; update this test with it"
+    assert (float(aero.group(1)), float(aero.group(2))) == (a.area, a.drag_coefficient)
+    sup = str.maketrans("⁰¹²³⁴⁵⁶⁷⁸⁹", "0123456789")
+    assert float(aero.group(3)) * 10.0 ** -int(aero.group(4).translate(sup)) == \
+        pytest.approx(a.density)
+    r_cp = [float(x.replace("−", "-")) for x in aero.group(5).split(",")]
+    np.testing.assert_allclose(r_cp, a.r_cp_B, rtol=0, atol=0.005)
+    orbit = re.search(rf"inclination ([\d.]+)° \(ISS\), `u0 = 0`, `ω_E = ([\d.]+)·10⁻{exp}` "
+                      r"rad/s", conv)
+    assert orbit, "docs/conventions.md: the orbit row moved; update this test with it"
+    assert within_last_digit(orbit.group(1), np.degrees(a.inclination))
+    assert a.arg_latitude0 == 0.0
+    assert float(orbit.group(2)) * 10.0 ** -int(orbit.group(3).translate(sup)) == \
+        pytest.approx(a.earth_rate, rel=1e-12)
+
+
+def test_initial_momentum_errors_in_the_orbit_frame_are_the_scenarios():
+    """docs/missions.md: the 4500 Nms body-x CMG error of the flyback and of Section 4.1 in
+    orbit components (Eq. 13, R(s~(t0))^T dh), to the Nms printed."""
+    from cosim.scenario import load_scenario
+    from zpm_models.mrp import dcm
+
+    doc = _text("docs/missions.md")
+    m = re.search(r"\(Eq\. 13\), `\[([-\d, ]+)\]` Nms: along the orbit normal \(pitch\)\. In "
+                  r"Section 4\.1 it is `\[([-\d, ]+)\]`", doc)
+    assert m, "docs/missions.md: the orbit-frame error sentence moved; update this test with it"
+    for printed, name in zip(m.groups(), ("flyback", "4.1"), strict=True):
+        sc = load_scenario(name)
+        nom = sc.nominal()
+        dH_O = dcm(nom.sample(sc.mission.t0).sigma_BO).T @ sc.case("rtac").h_cmg_error_B
+        np.testing.assert_allclose([float(x) for x in printed.split(",")], dH_O, rtol=0,
+                                   atol=0.5 + 1e-9)
