@@ -531,7 +531,7 @@ GUIDANCE = Interface("ZpmGuidance", (
     Variable("u_cmd_B", "output", "vr_u", "commanded CMG torque u (Eq. 30), body frame",
              "N.m", shape="vec3", depends=_STATE),
     Variable("u_cmd_dot_B", "output", "vr_ud",
-             "rate of u_cmd_B along the motion (exact, complex step)", "N.m/s", shape="vec3",
+             "rate of u_cmd_B along the motion (exact: forward-mode derivative of the law)", "N.m/s", shape="vec3",
              depends=(*_STATE, "omega_dot_BI_B", "h_cmg_dot_B")),
     Variable("delta_H_O", "output", "vr_dH",
              "total-momentum error H^o - H~^o, orbit frame (Eq. 13)", "N.m.s", shape="vec3",
