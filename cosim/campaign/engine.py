@@ -233,7 +233,17 @@ class CampaignSummary:
     startup_time: float = 0.0  # [s] of wall_time until the cluster was ready
     n_workers: int = 0
     sample_time: float = 0.0  # [s] sum of the runners' wall times of ok samples
-    sample_cpu_time: float = 0.0  # [s] sum of their CPU times (the running thread's)
+    #: [s] sums over the ok samples of their CPU times (runner.CPU_TIMES): ``cpu_time`` is
+    #: the worker's CPU for the maneuver, ``setup_cpu_time`` the runners' setups
+    sample_cpu_time: float = 0.0
+    sample_thread_cpu_time: float = 0.0
+    setup_cpu_time: float = 0.0
+    driver_cpu_time: float = 0.0  # [s] of this process from the cluster's start to the end
+
+    @property
+    def maneuver_cpu(self) -> float | None:
+        """[s] CPU one ok maneuver cost its worker (setups apart), ``None`` without one."""
+        return self.sample_cpu_time / self.ok if self.ok else None
 
 
 def _default_workers() -> int:
@@ -243,18 +253,52 @@ def _default_workers() -> int:
         return os.cpu_count() or 1
 
 
+#: A worker's own periodic work that a campaign pauses or slows while it runs (period in
+#: ms, ``None``: paused), restored when it ends: dask's statistical profiler samples the
+#: stack of the running task every 10 ms (for the dashboard), the tick measures the event
+#: loop's latency every 20 ms, the system monitor polls psutil every 500 ms. Measured in a
+#: one-thread worker of table4 (benchmarks/bench_campaign.py): 10-13 % of a maneuver's CPU
+#: beside the task's thread with dask's defaults, 1.5-2 % with this.
+QUIET_WORKER = {"profile": None, "profile-cycle": None, "tick": 1000.0, "monitor": 5000.0}
+
+
 def _worker_plugin() -> Any:
     from distributed import WorkerPlugin
 
     class RunnerCachePlugin(WorkerPlugin):
-        """Closes the worker's cached runners (FMU instances) when the plugin or worker ends."""
+        """Quiets the worker while the campaign runs (:data:`QUIET_WORKER`), and closes its
+        cached runners (FMU instances) when the plugin or the worker ends."""
 
         name = "zpm-campaign-runners"
+
+        def __init__(self) -> None:
+            self.saved: dict[str, tuple[float, bool]] = {}
+
+        def setup(self, worker: Any) -> None:
+            callbacks = getattr(worker, "periodic_callbacks", {})
+            for key, period in QUIET_WORKER.items():
+                pc = callbacks.get(key)
+                if pc is None:
+                    continue
+                self.saved[key] = (pc.callback_time, pc.is_running())
+                if period is None:
+                    pc.stop()
+                else:
+                    pc.callback_time = max(pc.callback_time, period)
 
         def teardown(self, worker: Any) -> None:
             from cosim.campaign.runner import close_runners
 
             close_runners()
+            callbacks = getattr(worker, "periodic_callbacks", {})
+            running = getattr(getattr(worker, "status", None), "name", "") == "running"
+            for key, (period, was_running) in self.saved.items():
+                pc = callbacks.get(key)
+                if pc is None:
+                    continue
+                pc.callback_time = period
+                if was_running and running and not pc.is_running():
+                    pc.start()
 
     return RunnerCachePlugin()
 
@@ -422,7 +466,7 @@ def _run(spec: CampaignSpec, store: ResultStore, info: CampaignInfo, token: str,
          no_worker_timeout: float) -> None:
     """The body of :func:`run_campaign` once the campaign and its lease are held: start the
     cluster, keep a window of samples in flight, commit each result as it comes."""
-    t_start = time.perf_counter()
+    t_start, c_start = time.perf_counter(), time.process_time()
     prepare = functools.partial(prepare_runner, spec.engine, spec.engine_options)
     with _client(workers, scheduler, connect_timeout, prepare) as client, \
             _progress(progress, f"{spec.scenario} [{spec.engine}]", summary.submitted) as bar:
@@ -454,6 +498,7 @@ def _run(spec: CampaignSpec, store: ResultStore, info: CampaignInfo, token: str,
                 with contextlib.suppress(Exception):
                     client.unregister_worker_plugin(shipped.name)
             summary.wall_time = time.perf_counter() - t_start
+            summary.driver_cpu_time = time.process_time() - c_start
 
 
 def _finished(d: _Dispatch, client: Any, no_worker_timeout: float) -> Iterator[Any]:
@@ -535,6 +580,7 @@ class _Dispatch:
                                 f"{store.lease_ttl:g} s); stopped")
         _check_nominal(result, self.nominals, spec, store)
         status, attempts = store.record(info.id, result, self.version, lease_token=self.token)
+        self.summary.setup_cpu_time += float(result.get("setup_cpu_time") or 0.0)
         if status == "lost":
             self._lost(strategy, index, result)
             return result, status
@@ -545,6 +591,7 @@ class _Dispatch:
                 summary.ok += 1
                 summary.sample_time += float(result.get("wall_time") or 0.0)
                 summary.sample_cpu_time += float(result.get("cpu_time") or 0.0)
+                summary.sample_thread_cpu_time += float(result.get("thread_cpu_time") or 0.0)
             bar.advance(ok=True)
         elif attempts < MAX_ATTEMPTS:
             summary.retried += 1

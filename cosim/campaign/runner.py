@@ -31,6 +31,7 @@ from zpm_models.case import Case
 from zpm_models.metrics import TERMINAL_METRIC_NAMES, TerminalMetrics
 
 __all__ = [
+    "CPU_TIMES",
     "DEFAULT_ENGINE",
     "RUNNERS",
     "Runner",
@@ -208,14 +209,22 @@ def _options_key(options: Mapping[str, Any]) -> str:
 
 def get_runner(engine: str, options: Mapping[str, Any] | None = None) -> Runner:
     """The runner of this process for ``(engine, options)``, set up on first use."""
+    return _get_runner(engine, options)[0]
+
+
+def _get_runner(engine: str, options: Mapping[str, Any] | None) -> tuple[Runner, float]:
+    """:func:`get_runner` and the process CPU [s] its construction and setup took (0.0 for
+    the cached one)."""
     key = (engine, _options_key(options or {}))
     with _LOCK:
         runner = _CACHE.get(key)
-        if runner is None:
-            runner = resolve_runner(engine)(**dict(options or {}))
-            runner.setup()
-            _CACHE[key] = runner
-        return runner
+        if runner is not None:
+            return runner, 0.0
+        c = time.process_time()
+        runner = resolve_runner(engine)(**dict(options or {}))
+        runner.setup()
+        _CACHE[key] = runner
+        return runner, time.process_time() - c
 
 
 def discard_runner(engine: str, options: Mapping[str, Any] | None = None) -> None:
@@ -274,6 +283,15 @@ def _worker_name() -> str:
         return f"{socket.gethostname()} pid {os.getpid()}"
 
 
+#: The CPU times [s] a result carries. ``cpu_time``: the worker process's CPU while it ran
+#: the sample (the draw, the runner's reset and run, the metrics, and what the worker's own
+#: threads did meanwhile: in a one-thread worker, what the maneuver cost it), without
+#: ``setup_cpu_time``: the runner's construction and ``setup()`` when this sample made the
+#: worker's runner (its first, or the first after a failure). ``thread_cpu_time``: the
+#: running thread's alone, setup included.
+CPU_TIMES = ("cpu_time", "setup_cpu_time", "thread_cpu_time")
+
+
 def run_sample(task: Mapping[str, Any]) -> dict[str, Any]:
     """Run one sample in this process; the function every worker executes.
 
@@ -288,11 +306,13 @@ def run_sample(task: Mapping[str, Any]) -> dict[str, Any]:
     dict
         ``strategy``, ``index``, ``params`` (the draw), ``metrics`` (dict of the four floats,
         or ``None``), ``status`` (``ok``/``failed``), ``error`` (traceback text or ``None``),
-        ``wall_time`` [s], ``cpu_time`` [s] (of the thread that ran it), ``worker``,
-        ``engine``, ``nominal_version``. A runner exception is returned as a failed result,
-        not raised: only the death of the worker itself reaches the engine as an exception.
+        ``wall_time`` [s], ``cpu_time`` [s], ``thread_cpu_time`` [s], ``setup_cpu_time``
+        [s] (see :data:`CPU_TIMES`), ``worker``, ``engine``, ``nominal_version``. A runner
+        exception is returned as a failed result, not raised: only the death of the worker
+        itself reaches the engine as an exception.
     """
-    t0, c0 = time.perf_counter(), time.thread_time()
+    t0, c0, p0 = time.perf_counter(), time.thread_time(), time.process_time()
+    setup = 0.0
     out: dict[str, Any] = {"strategy": task["strategy"], "index": int(task["index"]),
                            "params": None, "metrics": None, "status": "failed", "error": None,
                            "worker": _worker_name(), "engine": task["engine"],
@@ -303,7 +323,7 @@ def run_sample(task: Mapping[str, Any]) -> dict[str, Any]:
                        int(task["seed"]))
         case, params = sc.sample_case(task["strategy"], int(task["index"]))
         out["params"] = params
-        runner = get_runner(task["engine"], options)
+        runner, setup = _get_runner(task["engine"], options)  # a worker's first sample's
         out["nominal_version"] = str(getattr(runner, "nominal_version", ""))
         metrics = runner.run(case)
         values = {m: float(getattr(metrics, m)) for m in TERMINAL_METRIC_NAMES}
@@ -315,5 +335,7 @@ def run_sample(task: Mapping[str, Any]) -> dict[str, Any]:
         out["error"] = traceback.format_exc(limit=8)
         discard_runner(task["engine"], options)  # the next sample gets a fresh instance
     out["wall_time"] = time.perf_counter() - t0
-    out["cpu_time"] = time.thread_time() - c0  # without the worker's other threads
+    out["setup_cpu_time"] = setup
+    out["cpu_time"] = time.process_time() - p0 - setup
+    out["thread_cpu_time"] = time.thread_time() - c0
     return out

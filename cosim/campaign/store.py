@@ -57,9 +57,13 @@ MAX_ATTEMPTS = 2
 #: renews it every LEASE_TTL / 6 s); on the same host a dead pid frees it at once.
 LEASE_TTL = 60.0
 
-#: Version 2 added ``lost``, the status ``lost`` and the ``lease`` table; version 1 files are
+#: Version 2 added ``lost``, the status ``lost`` and the ``lease`` table; version 3 the CPU
+#: times ``cpu_time`` and ``setup_cpu_time`` (NULL in rows from before). Older files are
 #: migrated in place when opened.
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
+
+#: The columns each version added to ``sample`` (at its end) and the tables it added.
+_ADDED = {2: (["lost"], ["lease"]), 3: (["cpu_time", "setup_cpu_time"], [])}
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (
@@ -103,6 +107,8 @@ CREATE TABLE IF NOT EXISTS sample (
     code_version TEXT NOT NULL,
     nominal_version TEXT NOT NULL,
     finished REAL NOT NULL,
+    cpu_time REAL,
+    setup_cpu_time REAL,
     UNIQUE (campaign_id, strategy, sample_index),
     CHECK (attempts + lost >= 1),
     CHECK (status != 'ok' OR (attitude_error_deg IS NOT NULL AND omega_error IS NOT NULL
@@ -132,10 +138,14 @@ def _expected_columns() -> dict[str, list[str]]:
         con.close()
 
 
-def _v1_columns() -> dict[str, list[str]]:
+def _columns(version: int) -> dict[str, list[str]]:
+    """Columns of each table of a store of schema ``version``."""
     cols = _expected_columns()
-    del cols["lease"]
-    cols["sample"] = [c for c in cols["sample"] if c != "lost"]
+    for v in range(version + 1, SCHEMA_VERSION + 1):
+        added_cols, added_tables = _ADDED[v]
+        for t in added_tables:
+            del cols[t]
+        cols["sample"] = [c for c in cols["sample"] if c not in added_cols]
     return cols
 
 
@@ -213,10 +223,10 @@ def _inspect(path: Path) -> int | None:
             raise StoreError(f"db: {path} has a 'meta' table without a schema_version: not a "
                              f"campaign store; nothing was changed")
         version = int(row[0])
-        if version not in (1, SCHEMA_VERSION):
+        if not 1 <= version <= SCHEMA_VERSION:
             raise StoreError(f"db: {path}: schema version {version}, this code reads "
-                             f"versions 1 and {SCHEMA_VERSION}")
-        expected = _v1_columns() if version == 1 else _expected_columns()
+                             f"versions 1 to {SCHEMA_VERSION}")
+        expected = _columns(version)
         for table, cols in expected.items():
             have = [r[1] for r in con.execute(f"PRAGMA table_info({table})")]
             if have != cols:
@@ -244,8 +254,13 @@ SELECT id, campaign_id, strategy, sample_index, params, attitude_error_deg, omeg
     CASE WHEN status = 'failed' AND error LIKE 'worker lost:%' THEN 0 ELSE attempts END,
     CASE WHEN status = 'failed' AND error LIKE 'worker lost:%' THEN attempts ELSE 0 END,
     engine, code_version, nominal_version, finished FROM sample_v1;
-DROP TABLE sample_v1;
-UPDATE meta SET value = '2' WHERE key = 'schema_version'
+DROP TABLE sample_v1
+"""
+
+#: v2 -> v3: the CPU times, unknown (NULL) for the rows of before.
+_MIGRATE_V2 = """
+ALTER TABLE sample ADD COLUMN cpu_time REAL;
+ALTER TABLE sample ADD COLUMN setup_cpu_time REAL
 """
 
 
@@ -293,6 +308,19 @@ class SampleRow:
     code_version: str
     nominal_version: str
     finished: float
+    cpu_time: float | None = None  # [s] see cosim.campaign.runner.CPU_TIMES (NULL before v3)
+    setup_cpu_time: float | None = None
+
+
+def _seconds(result: Mapping[str, Any], key: str) -> float | None:
+    """A result's CPU time ``key``: ``None`` if absent, else a finite number >= 0."""
+    v = result.get(key)
+    if v is None:
+        return None
+    if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v)
+                                                                     and v >= 0):
+        raise StoreError(f"{key}: must be a finite number of seconds >= 0, got {v!r}")
+    return float(v)
 
 
 def _options_json(options: Mapping[str, Any] | None) -> str:
@@ -335,9 +363,8 @@ class ResultStore:
             self._conn.execute("PRAGMA synchronous = NORMAL")
             with self.transaction() as c:
                 # Re-read under the write lock: another process may have migrated it since.
-                if version == 1 and c.execute("SELECT value FROM meta WHERE key = "
-                                              "'schema_version'").fetchone()[0] == "1":
-                    self._migrate_v1(c)
+                if version is not None and version < SCHEMA_VERSION:
+                    self._migrate(c)
                 for stmt in _SCHEMA.split(";"):
                     if stmt.strip():
                         c.execute(stmt)
@@ -354,11 +381,22 @@ class ResultStore:
             raise StoreError(f"db: cannot write {self.path}: {exc}") from None
 
     @staticmethod
-    def _migrate_v1(c: sqlite3.Connection) -> None:
-        create = next(s for s in _SCHEMA.split(";") if "TABLE IF NOT EXISTS sample" in s)
-        for stmt in _MIGRATE_V1.format(create_sample=create.strip()).split(";"):
+    def _migrate(c: sqlite3.Connection) -> None:
+        """Bring the file to :data:`SCHEMA_VERSION` (inside the caller's transaction)."""
+        version = int(c.execute("SELECT value FROM meta WHERE key = 'schema_version'"
+                                ).fetchone()[0])
+        if version == SCHEMA_VERSION:
+            return
+        if version == 1:  # recreates ``sample`` as it is now: every later column with it
+            create = next(s for s in _SCHEMA.split(";") if "TABLE IF NOT EXISTS sample" in s)
+            script = _MIGRATE_V1.format(create_sample=create.strip())
+        else:
+            script = _MIGRATE_V2
+        for stmt in script.split(";"):
             if stmt.strip():
                 c.execute(stmt)
+        c.execute("UPDATE meta SET value = ? WHERE key = 'schema_version'",
+                  (str(SCHEMA_VERSION),))
 
     # ------------------------------------------------------------------ plumbing
     @contextmanager
@@ -595,7 +633,9 @@ class ResultStore:
             ``strategy``, ``index``, ``status`` (``ok``; ``failed``: the sample's own error;
             ``lost``: the run was lost with its worker or connection), ``params``,
             ``metrics`` (dict or None), ``error``, ``wall_time``, ``worker``, ``engine``,
-            ``nominal_version``.
+            ``nominal_version``, and optionally ``cpu_time`` and ``setup_cpu_time``
+            (:data:`cosim.campaign.runner.CPU_TIMES`; a sample's setups add up over its
+            attempts, its ``cpu_time`` is that of the attempt kept).
         code_version:
             Version of the code that produced it.
         lease_token:
@@ -621,11 +661,12 @@ class ResultStore:
         values = [None if v is None else float(v) for v in values]
         params = result.get("params")
         charged = 0 if status == "lost" else 1
+        cpu = [_seconds(result, k) for k in ("cpu_time", "setup_cpu_time")]
         row = (campaign_id, str(result["strategy"]), int(result["index"]),
                None if params is None else json.dumps(params), *values,
                result.get("wall_time"), result.get("worker"), status, result.get("error"),
                charged, 1 - charged, str(result.get("engine", "")), code_version,
-               str(result.get("nominal_version", "")), time.time())
+               str(result.get("nominal_version", "")), time.time(), *cpu)
         with self.transaction() as c:
             if lease_token is not None:
                 held = c.execute("SELECT token FROM lease WHERE campaign_id = ?",
@@ -638,7 +679,8 @@ class ResultStore:
                 "INSERT INTO sample (campaign_id, strategy, sample_index, params, "
                 "attitude_error_deg, omega_error, h_cmg_error, H_error, wall_time, worker, "
                 "status, error, attempts, lost, engine, code_version, nominal_version, "
-                "finished) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?) "
+                "finished, cpu_time, setup_cpu_time) "
+                "VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?) "
                 "ON CONFLICT (campaign_id, strategy, sample_index) DO UPDATE SET "
                 "params = coalesce(excluded.params, params), "
                 "attitude_error_deg = excluded.attitude_error_deg, "
@@ -648,7 +690,10 @@ class ResultStore:
                 "error = coalesce(excluded.error, error), "
                 "attempts = attempts + excluded.attempts, lost = lost + excluded.lost, "
                 "engine = excluded.engine, code_version = excluded.code_version, "
-                "nominal_version = excluded.nominal_version, finished = excluded.finished "
+                "nominal_version = excluded.nominal_version, finished = excluded.finished, "
+                "cpu_time = excluded.cpu_time, "
+                "setup_cpu_time = coalesce(setup_cpu_time, 0) + "
+                "coalesce(excluded.setup_cpu_time, 0) "
                 "WHERE status != 'ok'", row)
             final, attempts = c.execute(
                 "SELECT status, attempts FROM sample WHERE campaign_id = ? AND strategy = ? "
@@ -716,7 +761,8 @@ class ResultStore:
         """The campaign's sample rows ordered by (strategy, index), optionally one status."""
         q = ("SELECT campaign_id, strategy, sample_index, params, attitude_error_deg, "
              "omega_error, h_cmg_error, H_error, wall_time, worker, status, error, attempts, "
-             "lost, engine, code_version, nominal_version, finished FROM sample "
+             "lost, engine, code_version, nominal_version, finished, cpu_time, setup_cpu_time "
+             "FROM sample "
              "WHERE campaign_id = ?")
         args: tuple[Any, ...] = (campaign_id,)
         if status is not None:
@@ -732,5 +778,5 @@ class ResultStore:
                 params=None if r[3] is None else json.loads(r[3]), metrics=metrics,
                 wall_time=r[8], worker=r[9], status=r[10], error=r[11], attempts=r[12],
                 lost=r[13], engine=r[14], code_version=r[15], nominal_version=r[16],
-                finished=r[17]))
+                finished=r[17], cpu_time=r[18], setup_cpu_time=r[19]))
         return out

@@ -25,6 +25,24 @@ CLOSED_FORM = f"{MODULE}:ClosedFormRunner"
 _FACTOR = {"traditional": 1.0, "ltac": 0.1, "rtac": 0.01}
 
 
+def burn(seconds: float) -> None:
+    """Spend ``seconds`` of this thread's CPU."""
+    end = time.thread_time() + seconds
+    while time.thread_time() < end:
+        pass
+
+
+def worker_is_quiet() -> bool:
+    """Whether this process is a dask worker whose statistical profiler is paused."""
+    try:
+        from distributed import get_worker
+
+        pc = get_worker().periodic_callbacks["profile"]
+    except (ImportError, ValueError, KeyError):
+        return False
+    return not pc.is_running()
+
+
 def closed_form(case: Case) -> TerminalMetrics:
     """Terminal 'errors' as fixed functions of the drawn initial errors."""
     f = _FACTOR[case.strategy.value]
@@ -46,8 +64,9 @@ class ClosedFormRunner:
     def __init__(self, sleep: float = 0.0, fail_on: float | None = None,
                  crash_on: float | None = None, marker: str | None = None,
                  log: str | None = None, prepared: str | None = None,
-                 crashes: int = 1) -> None:
+                 crashes: int = 1, busy: float = 0.0, setup_busy: float = 0.0) -> None:
         self.sleep = sleep
+        self.busy, self.setup_busy = busy, setup_busy  # [s] CPU burnt per run / at setup
         self.fail_on = fail_on  # h_cmg_error_B[0] of the sample that always fails
         self.crash_on = crash_on  # ... of the sample that kills its worker once
         self.marker = marker  # file that records the crashes, one line each
@@ -68,15 +87,17 @@ class ClosedFormRunner:
                 f.write(what + "\n")
 
     def setup(self) -> None:
+        burn(self.setup_busy)
         type(self).setups += 1
         self.nominal_version = os.environ.get("ZPM_TEST_NOMINAL_VERSION", "closed-form-v1")
         self._log("setup")
 
     def run(self, case: Case) -> TerminalMetrics:
         self.runs += 1
-        self._log("run")
+        self._log("run quiet" if worker_is_quiet() else "run")
         if self.sleep:
             time.sleep(self.sleep)
+        burn(self.busy)
         hx = float(case.h_cmg_error_B[0])
         if self.fail_on is not None and hx == self.fail_on:
             raise RuntimeError("deterministic failure of this sample (test)")

@@ -102,7 +102,14 @@ def test_campaign_on_an_external_scheduler_and_worker(tmp_path, dask_cluster):
     # Clean shutdown: the client asks scheduler and worker to stop; both exit by themselves.
     from distributed import Client
 
+    def profiler(dask_worker) -> tuple[bool, float]:
+        pcs = dask_worker.periodic_callbacks
+        return pcs["profile"].is_running(), pcs["tick"].callback_time
+
     with Client(address, timeout=30) as client:
+        # The campaign paused the worker's profiler and slowed its tick while it ran
+        # (the runs saw it paused: test_engine); it gave them back when it ended.
+        assert set(client.run(profiler).values()) == {(True, 20.0)}
         client.shutdown()
     assert sched.wait(timeout=30) == 0
     worker.wait(timeout=30)

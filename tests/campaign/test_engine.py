@@ -68,6 +68,39 @@ def test_campaign_commits_every_sample_once_with_the_runner_result(tmp_path):
     assert sum(e.count("run") for e in events) == 3 * N
     assert all(e.count("setup") == 1 for e in events), events
     assert all(e[-1] == "close" for e in events), events  # plugin teardown closed them
+    # ... and ran every sample with the worker's statistical profiler paused.
+    assert sum(e.count("quiet") for e in events) == 3 * N, events
+
+
+def test_each_sample_carries_its_cpu_and_the_workers_setup_apart(tmp_path):
+    """A runner whose setup burns 0.3 s of CPU and each run 0.05 s: the setup is charged to
+    ``setup_cpu_time`` of one sample per worker, never to the maneuvers' ``cpu_time``; the
+    store keeps both, and the summary and the store's breakdown agree."""
+    from cosim.campaign.timing import Breakdown, CampaignCost
+
+    busy, setup_busy = 0.05, 0.3
+    with ResultStore(tmp_path / "cpu.db") as store:
+        s = run_campaign(_spec(samples=3, busy=busy, setup_busy=setup_busy), store,
+                         workers=2, progress=False)
+        rows = store.samples(s.campaign.id)
+        from_store = CampaignCost.from_store(store, s.campaign)
+    assert s.ok == 9 and all(r.status == "ok" for r in rows)
+    assert all(busy <= r.cpu_time < busy + 0.1 for r in rows), [r.cpu_time for r in rows]
+    setups = sorted(r.setup_cpu_time for r in rows)
+    assert setups[:-s.n_workers] == [0.0] * (9 - s.n_workers)  # one setup per worker
+    assert all(x >= setup_busy for x in setups[-s.n_workers:]), setups
+    assert s.sample_cpu_time == pytest.approx(sum(r.cpu_time for r in rows), rel=1e-12)
+    assert s.setup_cpu_time == pytest.approx(sum(setups), rel=1e-12)
+    assert busy <= s.maneuver_cpu < busy + 0.1
+    assert s.sample_thread_cpu_time >= s.setup_cpu_time + 9 * busy  # the thread's: setups in
+    assert s.driver_cpu_time > 0
+    ours = CampaignCost.from_summary("table5", s)
+    assert (from_store.maneuvers, from_store.cpu) == (ours.maneuvers, pytest.approx(ours.cpu))
+    assert from_store.setup_cpu == pytest.approx(ours.setup_cpu)
+    b = Breakdown([ours, from_store], single_cpu=busy)
+    assert b.ratio(ours) == pytest.approx(ours.cpu_per_maneuver / busy)
+    text = b.format()
+    assert text.splitlines()[-2].split()[:1] == ["total"] and "18" in text.splitlines()[-2]
 
 
 def test_same_seed_gives_bit_identical_results_and_another_seed_does_not(tmp_path):

@@ -209,3 +209,32 @@ def test_the_lease_is_kept_alive_and_a_stale_one_is_taken_over(tmp_path):
         store._conn.execute("UPDATE lease SET heartbeat = heartbeat - 1.0")  # our pid, stale
         store.acquire_lease(c.id, "b")
         assert store.lease(c.id).token == "b"
+
+
+def test_cpu_times_are_stored_exactly_and_a_schema_2_file_gains_them_empty(tmp_path):
+    """Schema 3 keeps each sample's CPU times; a schema-2 store (without the columns) is
+    migrated in place, its rows keep NULL, and new results carry theirs; a setup's CPU adds
+    up over a sample's attempts."""
+    path = tmp_path / "r.db"
+    with ResultStore(path) as store:
+        c = _open(store)
+        store.record(c.id, _ok(0), "v")
+    con = sqlite3.connect(path)  # back to schema 2: the sample table without the columns
+    con.executescript("""
+        ALTER TABLE sample DROP COLUMN cpu_time; ALTER TABLE sample DROP COLUMN setup_cpu_time;
+        UPDATE meta SET value = '2' WHERE key = 'schema_version';""")
+    con.close()
+    cpu = 1.0 / 3.0
+    with ResultStore(path) as store:
+        assert [(r.cpu_time, r.setup_cpu_time) for r in store.samples(c.id)] == [(None, None)]
+        store.record(c.id, {**_failed(1), "cpu_time": 0.5, "setup_cpu_time": 0.25}, "v")
+        store.record(c.id, {**_ok(1), "cpu_time": cpu, "setup_cpu_time": 0.125}, "v")
+        row = [r for r in store.samples(c.id) if r.index == 1][0]
+        assert (row.cpu_time, row.setup_cpu_time) == (cpu, 0.375)  # exactly
+        for bad in (-1.0, math.nan, math.inf, "1"):
+            with pytest.raises(StoreError, match=r"cpu_time: must be a finite number"):
+                store.record(c.id, {**_ok(2), "cpu_time": bad}, "v")
+    con = sqlite3.connect(path)
+    assert con.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone() == \
+        ("3",)
+    con.close()
