@@ -6,12 +6,22 @@ the results of all runs must be bit-identical. Efficiency is
 ``T1 / (2 T2)`` over the time from the first submitted sample to the last result (cluster
 start-up excluded, and shown apart). From the 2-worker time per maneuver it projects the
 whole reproduction (Tables 3-5 of 100 samples x 3 strategies, plus the 9 single runs of
-Sections 4.1-4.3); ``--full`` runs that reproduction instead of projecting it.
+Sections 4.1-4.3); ``--full`` runs that reproduction instead and prints its measured
+breakdown (:class:`cosim.campaign.timing.Breakdown`, as ``zpm reproduce`` can).
 
-For the cosim engine it also times the single-run benchmark (``bench_cosim.py``: one
-Section 4.1 maneuver, ``Master.run`` CPU) in this process before each campaign run, and
-prints the CPU a maneuver costs inside a worker (the thread that runs it: FMU reset and
-initialisation, the run, the metrics) against it (target <= 1.15x, issue 16).
+For the cosim engine it prints, side by side (issue 16):
+
+* the CPU a maneuver costs its worker (``cpu_time`` of the results: the worker process
+  while it runs the sample, the runner's setup apart) against the single-run benchmark
+  (``bench_cosim.py``: one Section 4.1 maneuver, ``Master.run`` CPU) timed in this process
+  before each campaign run, alone and as many at once as the campaign has workers (two
+  processes on two cores slow each other, campaign or not), target <= 1.15x; and against
+  the whole single run through the same runner (:func:`~cosim.campaign.timing.
+  reference_maneuver_cpu`: reset, run, metrics);
+* the cost of a Table 5 sample (its own inertia, known to the controller: the momentum
+  target offset of Sec. 4.3 solved when the guidance is initialised, zpm_models.target)
+  against the same draw flown with the planned inertia, as Table 3/4 samples are, in this
+  process, alternately (issue 12 allows <= 5 % extra).
 
 Usage::
 
@@ -23,6 +33,8 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import multiprocessing
 import struct
 import sys
 import tempfile
@@ -33,6 +45,12 @@ from bench_cosim import single_run_cpu
 
 from cosim.campaign.engine import CampaignSpec, CampaignSummary, run_campaign
 from cosim.campaign.store import ResultStore
+from cosim.campaign.timing import (
+    TARGET_RATIO,
+    Breakdown,
+    CampaignCost,
+    reference_maneuver_cpu,
+)
 from cosim.run import DEFAULT_STEP
 
 MC_SCENARIOS = ("table3", "table4", "table5")
@@ -57,6 +75,38 @@ def _line(label: str, s: CampaignSummary) -> str:
             f"= {run / max(n, 1):.2f} s per maneuver")
 
 
+def _singles_at_once(step: float, n: int) -> list[float]:
+    """The single-run benchmark in ``n`` processes at once (one each): its CPU under the
+    load of ``n`` busy processes, as the workers of an ``n``-worker campaign run."""
+    if n == 1:
+        return [single_run_cpu(step, 1)]
+    with multiprocessing.get_context("spawn").Pool(n) as pool:
+        return pool.starmap(single_run_cpu, [(step, 1)] * n)
+
+
+def _inertia_cost(spec: CampaignSpec, samples: int) -> str:
+    """CPU of Table 5 draws with their own inertia against the same draws with the planned
+    one, through the campaign's runner in this process, alternately (the best of each)."""
+    from cosim.campaign.runner import get_runner
+    from cosim.scenario import load_scenario
+
+    sc = load_scenario("table5")
+    runner = get_runner(spec.engine, spec.engine_options)
+    own, planned = [], []
+    J = sc.mission.inertia_B
+    for i in range(samples):
+        case = sc.sample_case("rtac", i)[0]
+        flat = dataclasses.replace(case, inertia_true_B=J, inertia_ctrl_B=J)
+        for c, acc in ((case, own), (flat, planned)):
+            t = time.process_time()
+            runner.run(c)
+            acc.append(time.process_time() - t)
+    a, b = min(own), min(planned)
+    return (f"Table 5 sample with its own inertia (rtac, best of {samples}): {a:.3f} s CPU, the "
+            f"same draws with the planned inertia: {b:.3f} s = {100 * (a / b - 1):+.1f} % "
+            f"(issue 12: <= 5 %)")
+
+
 def scaling(args: argparse.Namespace) -> int:
     spec = CampaignSpec.from_scenario(args.scenario, samples=args.samples, engine=args.engine,
                                       strategies=args.strategy)
@@ -67,12 +117,15 @@ def scaling(args: argparse.Namespace) -> int:
     # drifts, and the minimum is the least disturbed measurement.
     order = [1, 2, 2, 1] * (args.repeat // 2) + [1, 2] * (args.repeat % 2)
     runs: dict[int, list[tuple[CampaignSummary, list]]] = {1: [], 2: []}
-    singles: list[float] = []
+    singles: dict[int, list[float]] = {1: [], 2: []}  # at once with 1 or 2 processes
     step = float(spec.engine_options.get("step_size", DEFAULT_STEP))
+    cosim = spec.engine == "cosim"
     with tempfile.TemporaryDirectory() as tmp:
         for k, w in enumerate(order):
-            if spec.engine == "cosim":  # alternating with the campaigns: the same load
-                singles.append(single_run_cpu(step, 1))
+            if cosim:  # alternating with the campaigns: the same load
+                singles[1].append(single_run_cpu(step, 1))
+                if w > 1:
+                    singles[w] += _singles_at_once(step, w)
             s, bits = _campaign(spec, Path(tmp) / f"run{k}.db", w)
             runs[w].append((s, bits))
             print(_line(f"{w} worker{'s' if w > 1 else ' '}", s), flush=True)
@@ -92,13 +145,23 @@ def scaling(args: argparse.Namespace) -> int:
     print(f"runner time per ok maneuver (inside the worker): 1-worker run "
           f"{s1.sample_time / max(s1.ok, 1):.2f} s, 2-worker run "
           f"{s2.sample_time / max(s2.ok, 1):.2f} s")
-    if singles:
-        single = min(singles)
-        for label, s in (("1-worker", s1), ("2-worker", s2)):
-            cpu = s.sample_cpu_time / max(s.ok, 1)
-            print(f"maneuver CPU in a worker ({label} run) / single-run benchmark "
-                  f"({single:.2f} s, best of {len(singles)}): {cpu:.2f} s = "
-                  f"{cpu / single:.2f}x (target <= 1.15x)")
+    for label, s in (("1-worker", s1), ("2-worker", s2)):
+        print(f"CPU per maneuver in its worker ({label} run): {s.maneuver_cpu or 0:.3f} s "
+              f"(its thread {s.sample_thread_cpu_time / max(s.ok, 1):.3f} s with the setups; "
+              f"setups {s.setup_cpu_time:.2f} s in all, driver {s.driver_cpu_time:.1f} s)")
+    if cosim:
+        alone = min(singles[1])
+        for w, s in ((1, s1), (2, s2)):
+            cpu = s.maneuver_cpu or 0.0
+            at_once = min(singles[w])
+            print(f"  {w}-worker run / single-run benchmark (bench_cosim, best of "
+                  f"{len(singles[1])}) alone {alone:.3f} s: {cpu / alone:.2f}x; with {w} "
+                  f"at once ({at_once:.3f} s, best of {len(singles[w])}): "
+                  f"{cpu / at_once:.2f}x (target <= {TARGET_RATIO:g}x)")
+        ref = reference_maneuver_cpu(spec.engine, spec.engine_options)
+        print(f"  the whole single run through the same runner (reset, run, metrics), alone: "
+              f"{ref:.3f} s; 1-worker run / it: {(s1.maneuver_cpu or 0) / ref:.2f}x")
+        print(_inertia_cost(spec, args.t5_samples))
     print(f"parallel efficiency 2 vs 1 workers: {100 * eff:.1f} % (target >= 80 %); "
           f"with cluster start-up: {100 * eff_total:.1f} %")
     print(f"results of every run bit-identical: {identical}")
@@ -116,13 +179,18 @@ def full(args: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     problems = 0
+    rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for name in MC_SCENARIOS:
-            spec = CampaignSpec.from_scenario(name, engine=args.engine)
+            spec = CampaignSpec.from_scenario(name, engine=args.engine,
+                                              samples=args.samples_full)
             s, _ = _campaign(spec, Path(tmp) / f"{name}.db", args.workers)
             problems += s.failed
+            rows.append(CampaignCost.from_summary(name, s))
             print(_line(name, s), flush=True)
     t_mc = time.perf_counter() - t0
+    ref = reference_maneuver_cpu(spec.engine, spec.engine_options)
+    print(Breakdown(rows, ref).format())
     t1 = time.perf_counter()
     if args.engine == "truth":
         provider = truth_series
@@ -150,9 +218,15 @@ def main(argv: list[str] | None = None) -> int:
                    help="runs of each worker count, in ABBA order; the fastest counts (2)")
     p.add_argument("--full", action="store_true", help="run the whole reproduction")
     p.add_argument("--workers", type=int, default=2, help="workers for --full (2)")
+    p.add_argument("--samples-full", type=int, default=None,
+                   help="samples per strategy of --full (the scenarios', 100)")
+    p.add_argument("--t5-samples", type=int, default=3,
+                   help="Table 5 draws of the own-inertia cost (3)")
     args = p.parse_args(argv)
-    if args.repeat < 1 or args.samples < 1 or args.workers < 1:
-        p.error("--repeat, --samples and --workers must be >= 1")
+    if min(args.repeat, args.samples, args.workers, args.t5_samples,
+           args.samples_full or 1) < 1:
+        p.error("--repeat, --samples, --workers, --t5-samples and --samples-full must be "
+                ">= 1")
     return full(args) if args.full else scaling(args)
 
 

@@ -139,6 +139,7 @@ class CosimRunner:
             system = zpm_system(template, self.nominal, fmu_dir=self.fmu_dir.resolve(),
                                 step_size=self.step_size, components=self.components)
             self._master = Master(system)
+            self._master.initialize()  # instantiate: the setup loads the FMUs, not case 1
 
     def run(self, case: Case, record: list[str] | None = None, record_every_s: float = 10.0,
             progress: Callable[[float], None] | None = None) -> CosimRun:
