@@ -94,6 +94,7 @@ def _inertia_cost(spec: CampaignSpec, samples: int) -> str:
     runner = get_runner(spec.engine, spec.engine_options)
     own, planned = [], []
     J = sc.mission.inertia_B
+    runner.run(sc.sample_case("rtac", samples)[0])  # warm: nothing of a first run is timed
     for i in range(samples):
         case = sc.sample_case("rtac", i)[0]
         flat = dataclasses.replace(case, inertia_true_B=J, inertia_ctrl_B=J)
@@ -154,10 +155,12 @@ def scaling(args: argparse.Namespace) -> int:
         for w, s in ((1, s1), (2, s2)):
             cpu = s.maneuver_cpu or 0.0
             at_once = min(singles[w])
-            print(f"  {w}-worker run / single-run benchmark (bench_cosim, best of "
-                  f"{len(singles[1])}) alone {alone:.3f} s: {cpu / alone:.2f}x; with {w} "
-                  f"at once ({at_once:.3f} s, best of {len(singles[w])}): "
-                  f"{cpu / at_once:.2f}x (target <= {TARGET_RATIO:g}x)")
+            line = (f"  {w}-worker run / single-run benchmark (bench_cosim, best of "
+                    f"{len(singles[1])}) alone {alone:.3f} s: {cpu / alone:.2f}x")
+            if w > 1:
+                line += (f"; {w} at once ({at_once:.3f} s, best of {len(singles[w])}): "
+                         f"{cpu / at_once:.2f}x")
+            print(f"{line} (target <= {TARGET_RATIO:g}x)")
         ref = reference_maneuver_cpu(spec.engine, spec.engine_options)
         print(f"  the whole single run through the same runner (reset, run, metrics), alone: "
               f"{ref:.3f} s; 1-worker run / it: {(s1.maneuver_cpu or 0) / ref:.2f}x")

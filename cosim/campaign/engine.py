@@ -253,13 +253,16 @@ def _default_workers() -> int:
         return os.cpu_count() or 1
 
 
-#: A worker's own periodic work that a campaign pauses or slows while it runs (period in
-#: ms, ``None``: paused), restored when it ends: dask's statistical profiler samples the
-#: stack of the running task every 10 ms (for the dashboard), the tick measures the event
-#: loop's latency every 20 ms, the system monitor polls psutil every 500 ms. Measured in a
-#: one-thread worker of table4 (benchmarks/bench_campaign.py): 10-13 % of a maneuver's CPU
-#: beside the task's thread with dask's defaults, 1.5-2 % with this.
-QUIET_WORKER = {"profile": None, "profile-cycle": None, "tick": 1000.0, "monitor": 5000.0}
+#: A worker's own periodic work that a campaign slows while it runs (period in ms; a
+#: profiler period of :data:`PAUSED_MS` pauses it), restored when it ends: dask's
+#: statistical profiler samples the stack of the running task every 10 ms (for the
+#: dashboard), the tick measures the event loop's latency every 20 ms, the system monitor
+#: polls psutil every 500 ms. Measured in a one-thread worker on table4 samples: the
+#: worker process spent 10-13 % of a maneuver's CPU beside the task's thread with dask's
+#: defaults, 1.5-2 % with these.
+PAUSED_MS = 1e9
+QUIET_WORKER = {"profile": PAUSED_MS, "profile-cycle": PAUSED_MS, "tick": 1000.0,
+                "monitor": 5000.0}
 
 
 def _worker_plugin() -> Any:
@@ -272,33 +275,34 @@ def _worker_plugin() -> Any:
         name = "zpm-campaign-runners"
 
         def __init__(self) -> None:
-            self.saved: dict[str, tuple[float, bool]] = {}
+            self.saved: dict[str, float] = {}
+
+        @staticmethod
+        def _period(pc: Any, ms: float) -> None:
+            # A worker that joins later starts its callbacks after this plugin's setup: a
+            # period (not stop()) is what start() keeps.
+            pc.callback_time = ms
+            if pc.is_running():  # reschedule at once, not after the old period
+                pc.stop()
+                pc.start()
 
         def setup(self, worker: Any) -> None:
             callbacks = getattr(worker, "periodic_callbacks", {})
-            for key, period in QUIET_WORKER.items():
+            for key, ms in QUIET_WORKER.items():
                 pc = callbacks.get(key)
-                if pc is None:
-                    continue
-                self.saved[key] = (pc.callback_time, pc.is_running())
-                if period is None:
-                    pc.stop()
-                else:
-                    pc.callback_time = max(pc.callback_time, period)
+                if pc is not None and pc.callback_time < ms:
+                    self.saved[key] = pc.callback_time
+                    self._period(pc, ms)
 
         def teardown(self, worker: Any) -> None:
             from cosim.campaign.runner import close_runners
 
             close_runners()
             callbacks = getattr(worker, "periodic_callbacks", {})
-            running = getattr(getattr(worker, "status", None), "name", "") == "running"
-            for key, (period, was_running) in self.saved.items():
+            for key, ms in self.saved.items():
                 pc = callbacks.get(key)
-                if pc is None:
-                    continue
-                pc.callback_time = period
-                if was_running and running and not pc.is_running():
-                    pc.start()
+                if pc is not None:
+                    self._period(pc, ms)
 
     return RunnerCachePlugin()
 
@@ -348,10 +352,15 @@ def _client(workers: int | None, scheduler: str | None, connect_timeout: float,
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise CampaignError(f"workers: must be an integer >= 1, got {workers!r}")
     prepare()
+    # The scheduler and the nannies, in this process, as quiet as the workers; no dashboard
+    # (its address was never shown, and its server costs start-up time).
+    quiet = {"distributed.worker.profile.enabled": QUIET_WORKER["profile"] < PAUSED_MS,
+             "distributed.admin.tick.interval": f"{QUIET_WORKER['tick']:g}ms",
+             "distributed.admin.system-monitor.interval": f"{QUIET_WORKER['monitor']:g}ms"}
     with dask.config.set({"distributed.scheduler.allowed-failures": 0,
-                          "distributed.worker.daemon": True}):
+                          "distributed.worker.daemon": True, **quiet}):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address="127.0.0.1:0", host="127.0.0.1",
+                               dashboard_address=None, host="127.0.0.1",
                                silence_logs=40)  # logging.ERROR: a killed worker is expected
         try:
             client = Client(cluster)

@@ -33,14 +33,16 @@ def burn(seconds: float) -> None:
 
 
 def worker_is_quiet() -> bool:
-    """Whether this process is a dask worker whose statistical profiler is paused."""
+    """Whether this process is a dask worker whose statistical profiler is off or paused."""
     try:
         from distributed import get_worker
 
-        pc = get_worker().periodic_callbacks["profile"]
-    except (ImportError, ValueError, KeyError):
+        pc = get_worker().periodic_callbacks.get("profile")
+    except (ImportError, ValueError):
         return False
-    return not pc.is_running()
+    from cosim.campaign.engine import PAUSED_MS
+
+    return pc is None or not pc.is_running() or pc.callback_time >= PAUSED_MS
 
 
 def closed_form(case: Case) -> TerminalMetrics:

@@ -78,9 +78,11 @@ def test_campaign_on_an_external_scheduler_and_worker(tmp_path, dask_cluster):
     sc = load_scenario("table4")
     h_x = float(sc.sample_case("ltac", 1)[0].h_cmg_error_B[0])
     marker = tmp_path / "crashed"
+    log = tmp_path / "runs"
+    log.mkdir()
     spec = CampaignSpec.from_scenario(
         "table4", samples=4, strategies=["ltac", "rtac"], engine=CLOSED_FORM,
-        engine_options={"crash_on": h_x, "marker": str(marker)})
+        engine_options={"crash_on": h_x, "marker": str(marker), "log": str(log)})
     with ResultStore(tmp_path / "r.db") as store:
         s = run_campaign(spec, store, scheduler=address, progress=False, connect_timeout=60)
         rows = store.samples(s.campaign.id)
@@ -102,14 +104,18 @@ def test_campaign_on_an_external_scheduler_and_worker(tmp_path, dask_cluster):
     # Clean shutdown: the client asks scheduler and worker to stop; both exit by themselves.
     from distributed import Client
 
-    def profiler(dask_worker) -> tuple[bool, float]:
+    def profiler(dask_worker) -> tuple[bool, float, float]:
         pcs = dask_worker.periodic_callbacks
-        return pcs["profile"].is_running(), pcs["tick"].callback_time
+        return pcs["profile"].is_running(), pcs["profile"].callback_time, \
+            pcs["tick"].callback_time
 
     with Client(address, timeout=30) as client:
-        # The campaign paused the worker's profiler and slowed its tick while it ran
-        # (the runs saw it paused: test_engine); it gave them back when it ended.
-        assert set(client.run(profiler).values()) == {(True, 20.0)}
+        # The campaign paused the worker's profiler (every run saw it paused) and slowed its
+        # tick while it ran; it gave them back when it ended.
+        runs = [line for f in log.iterdir() for line in f.read_text().splitlines()
+                if line.startswith("run")]
+        assert runs and set(runs) == {"run quiet"}, runs
+        assert set(client.run(profiler).values()) == {(True, 10.0, 20.0)}
         client.shutdown()
     assert sched.wait(timeout=30) == 0
     worker.wait(timeout=30)

@@ -229,7 +229,7 @@ def test_cpu_times_are_stored_exactly_and_a_schema_2_file_gains_them_empty(tmp_p
         assert [(r.cpu_time, r.setup_cpu_time) for r in store.samples(c.id)] == [(None, None)]
         store.record(c.id, {**_failed(1), "cpu_time": 0.5, "setup_cpu_time": 0.25}, "v")
         store.record(c.id, {**_ok(1), "cpu_time": cpu, "setup_cpu_time": 0.125}, "v")
-        row = [r for r in store.samples(c.id) if r.index == 1][0]
+        row = next(r for r in store.samples(c.id) if r.index == 1)
         assert (row.cpu_time, row.setup_cpu_time) == (cpu, 0.375)  # exactly
         for bad in (-1.0, math.nan, math.inf, "1"):
             with pytest.raises(StoreError, match=r"cpu_time: must be a finite number"):
