@@ -352,15 +352,14 @@ def _client(workers: int | None, scheduler: str | None, connect_timeout: float,
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise CampaignError(f"workers: must be an integer >= 1, got {workers!r}")
     prepare()
-    # The scheduler and the nannies, in this process, as quiet as the workers; no dashboard
-    # (its address was never shown, and its server costs start-up time).
+    # The scheduler and the nannies, in this process, as quiet as the workers.
     quiet = {"distributed.worker.profile.enabled": QUIET_WORKER["profile"] < PAUSED_MS,
              "distributed.admin.tick.interval": f"{QUIET_WORKER['tick']:g}ms",
              "distributed.admin.system-monitor.interval": f"{QUIET_WORKER['monitor']:g}ms"}
     with dask.config.set({"distributed.scheduler.allowed-failures": 0,
                           "distributed.worker.daemon": True, **quiet}):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                               dashboard_address=None, host="127.0.0.1",
+                               dashboard_address="127.0.0.1:0", host="127.0.0.1",
                                silence_logs=40)  # logging.ERROR: a killed worker is expected
         try:
             client = Client(cluster)

@@ -7,10 +7,11 @@ store (every ok sample, also of earlier calls); :class:`Breakdown` prints a tabl
 with each campaign's CPU per maneuver in its workers against :func:`reference_maneuver_cpu`,
 the same maneuver run alone in this process by the same runner (issue 16: within 1.15x).
 
-``zpm reproduce`` and ``benchmarks/bench_campaign.py --full`` print it::
+``benchmarks/bench_campaign.py --full`` prints it, and so can ``zpm reproduce`` after its
+campaigns, from the store::
 
-    rows = [CampaignCost.from_store(store, info, wall=wall) ...]
-    print(Breakdown(rows, reference_maneuver_cpu(engine, options)).format())
+    single = reference_maneuver_cpu(engine, engine_options)
+    print(breakdown_from_store(db, ["table3", "table4", "table5"], walls, single).format())
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from __future__ import annotations
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
@@ -25,7 +27,7 @@ if TYPE_CHECKING:
     from cosim.campaign.store import CampaignInfo, ResultStore
 
 __all__ = ["REFERENCE_CASE", "TARGET_RATIO", "Breakdown", "CampaignCost",
-           "reference_maneuver_cpu"]
+           "breakdown_from_store", "reference_maneuver_cpu"]
 
 #: Issue 16: a maneuver in a campaign worker costs at most this times the single run.
 TARGET_RATIO = 1.15
@@ -136,6 +138,26 @@ class Breakdown:
                      f"({' '.join(REFERENCE_CASE)}, the same runner in one process): {single}; "
                      f"target <= {TARGET_RATIO:g}x")
         return "\n".join(lines)
+
+
+def breakdown_from_store(db: str | Path, scenarios: Sequence[str],
+                         walls: Mapping[str, float] | None = None,
+                         single_cpu: float | None = None) -> Breakdown:
+    """The :class:`Breakdown` of the newest campaign of each of ``scenarios`` in the store
+    ``db`` (a scenario without a campaign there is left out), with the wall times measured
+    by the caller (``walls[scenario]`` [s]) and the single run's CPU."""
+    from cosim.campaign.store import ResultStore
+
+    rows = []
+    with ResultStore(db) as store:
+        campaigns = store.campaigns()
+        for name in scenarios:
+            mine = [c for c in campaigns if c.scenario == name]
+            if mine:
+                newest = max(mine, key=lambda c: c.updated)
+                rows.append(CampaignCost.from_store(store, newest,
+                                                    wall=(walls or {}).get(name)))
+    return Breakdown(rows, single_cpu)
 
 
 def reference_maneuver_cpu(engine: str = "cosim",

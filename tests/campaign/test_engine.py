@@ -76,7 +76,12 @@ def test_each_sample_carries_its_cpu_and_the_workers_setup_apart(tmp_path):
     """A runner whose setup burns 0.3 s of CPU and each run 0.05 s: the setup is charged to
     ``setup_cpu_time`` of one sample per worker, never to the maneuvers' ``cpu_time``; the
     store keeps both, and the summary and the store's breakdown agree."""
-    from cosim.campaign.timing import Breakdown, CampaignCost
+    from cosim.campaign.timing import (
+        Breakdown,
+        CampaignCost,
+        breakdown_from_store,
+        reference_maneuver_cpu,
+    )
 
     busy, setup_busy = 0.05, 0.3
     with ResultStore(tmp_path / "cpu.db") as store:
@@ -101,6 +106,11 @@ def test_each_sample_carries_its_cpu_and_the_workers_setup_apart(tmp_path):
     assert b.ratio(ours) == pytest.approx(ours.cpu_per_maneuver / busy)
     text = b.format()
     assert text.splitlines()[-2].split()[:1] == ["total"] and "18" in text.splitlines()[-2]
+    again = breakdown_from_store(tmp_path / "cpu.db", ["table4", "table5"], {"table5": 7.0})
+    assert [(r.label, r.maneuvers, r.wall) for r in again.rows] == [("table5", 9, 7.0)]
+    assert again.rows[0].cpu == pytest.approx(ours.cpu) and again.ratio(again.rows[0]) is None
+    # The single run through the same runner: its run's CPU, as a worker times a sample's.
+    assert busy <= reference_maneuver_cpu(CLOSED_FORM, {"busy": busy}) < busy + 0.05
 
 
 def test_same_seed_gives_bit_identical_results_and_another_seed_does_not(tmp_path):
