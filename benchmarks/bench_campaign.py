@@ -28,6 +28,7 @@ Usage::
     .venv/bin/python benchmarks/bench_campaign.py                  # cosim, table4, 4 samples
     .venv/bin/python benchmarks/bench_campaign.py --engine truth --samples 2
     .venv/bin/python benchmarks/bench_campaign.py --full
+    .venv/bin/python benchmarks/bench_campaign.py --quiet-ab 6     # what QUIET_WORKER saves
 """
 
 from __future__ import annotations
@@ -106,6 +107,53 @@ def _inertia_cost(spec: CampaignSpec, samples: int) -> str:
     return (f"Table 5 sample with its own inertia (rtac, best of {samples}): {a:.3f} s CPU, the "
             f"same draws with the planned inertia: {b:.3f} s = {100 * (a / b - 1):+.1f} % "
             f"(issue 12: <= 5 %)")
+
+
+def _periods(dask_worker: object, quiet: bool) -> None:
+    """Set a worker's periodic callbacks to QUIET_WORKER's periods or back to dask's."""
+    from cosim.campaign.engine import QUIET_WORKER
+
+    pcs = dask_worker.periodic_callbacks  # type: ignore[attr-defined]
+    saved = dask_worker.__dict__.setdefault(  # type: ignore[attr-defined]
+        "_bench_periods", {k: pcs[k].callback_time for k in QUIET_WORKER if k in pcs})
+    for key, ms in saved.items():
+        pcs[key].callback_time = QUIET_WORKER[key] if quiet else ms
+        pcs[key].stop()
+        pcs[key].start()
+
+
+def quiet_ab(args: argparse.Namespace) -> int:
+    """One worker of dask's defaults; the same samples, one task each, alternately with the
+    worker's callbacks at dask's periods and at QUIET_WORKER's (ABBA): process and thread
+    CPU per maneuver of each."""
+    import dask
+    from distributed import Client, LocalCluster
+
+    from cosim.campaign.runner import run_sample
+
+    spec = CampaignSpec.from_scenario(args.scenario, samples=args.quiet_ab,
+                                      engine=args.engine, strategies=args.strategy)
+    strategy = spec.strategies[-1]
+    res: dict[bool, list[tuple[float, float]]] = {False: [], True: []}
+    with dask.config.set({"distributed.worker.daemon": True}), \
+            LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                         dashboard_address="127.0.0.1:0", host="127.0.0.1",
+                         silence_logs=40) as cluster, Client(cluster) as client:
+        client.submit(run_sample, spec.task(strategy, 0), pure=False).result()  # setup
+        for i in range(args.quiet_ab):
+            for quiet in ((False, True) if i % 2 == 0 else (True, False)):
+                client.run(_periods, quiet=quiet)
+                r = client.submit(run_sample, spec.task(strategy, i), pure=False).result()
+                res[quiet].append((r["cpu_time"], r["thread_cpu_time"]))
+    print(f"{spec.scenario} {strategy}, {args.quiet_ab} samples, one worker, alternately:")
+    for quiet in (False, True):
+        p = sum(x for x, _ in res[quiet]) / len(res[quiet])
+        t = sum(y for _, y in res[quiet]) / len(res[quiet])
+        print(f"  {'QUIET_WORKER' if quiet else 'dask defaults':13s} CPU per maneuver: worker "
+              f"process {p:.3f} s, task thread {t:.3f} s ({100 * (p / t - 1):.1f} % beside it)")
+    ratio = sum(x for x, _ in res[True]) / sum(x for x, _ in res[False])
+    print(f"  quiet / defaults, worker process CPU: {ratio:.3f}")
+    return 0
 
 
 def scaling(args: argparse.Namespace) -> int:
@@ -225,11 +273,18 @@ def main(argv: list[str] | None = None) -> int:
                    help="samples per strategy of --full (the scenarios', 100)")
     p.add_argument("--t5-samples", type=int, default=3,
                    help="Table 5 draws of the own-inertia cost (3)")
+    p.add_argument("--quiet-ab", type=int, default=0, metavar="N",
+                   help="instead: N samples in one worker, alternately with dask's periodic "
+                   "callbacks and with QUIET_WORKER's, CPU per maneuver of each")
     args = p.parse_args(argv)
     if min(args.repeat, args.samples, args.workers, args.t5_samples,
            args.samples_full or 1) < 1:
         p.error("--repeat, --samples, --workers, --t5-samples and --samples-full must be "
                 ">= 1")
+    if args.quiet_ab < 0:
+        p.error("--quiet-ab must be >= 0")
+    if args.quiet_ab:
+        return quiet_ab(args)
     return full(args) if args.full else scaling(args)
 
 
