@@ -257,9 +257,9 @@ def _default_workers() -> int:
 #: profiler period of :data:`PAUSED_MS` pauses it), restored when it ends: dask's
 #: statistical profiler samples the stack of the running task every 10 ms (for the
 #: dashboard), the tick measures the event loop's latency every 20 ms, the system monitor
-#: polls psutil every 500 ms. Measured in a one-thread worker on table4 samples: the
-#: worker process spent 10-13 % of a maneuver's CPU beside the task's thread with dask's
-#: defaults, 1.5-2 % with these.
+#: polls psutil every 500 ms. In a one-thread worker on table4 samples the worker process
+#: spent 9-11 % of a maneuver's CPU beside the task's thread with dask's defaults, 2-3 %
+#: with these (``benchmarks/bench_campaign.py --quiet-ab``, docs/campaigns.md).
 PAUSED_MS = 1e9
 QUIET_WORKER = {"profile": PAUSED_MS, "profile-cycle": PAUSED_MS, "tick": 1000.0,
                 "monitor": 5000.0}

@@ -336,6 +336,6 @@ def run_sample(task: Mapping[str, Any]) -> dict[str, Any]:
         discard_runner(task["engine"], options)  # the next sample gets a fresh instance
     out["wall_time"] = time.perf_counter() - t0
     out["setup_cpu_time"] = setup
-    out["cpu_time"] = time.process_time() - p0 - setup
+    out["cpu_time"] = max(0.0, time.process_time() - p0 - setup)
     out["thread_cpu_time"] = time.thread_time() - c0
     return out
