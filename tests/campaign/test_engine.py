@@ -446,7 +446,7 @@ def test_a_campaign_whose_cluster_loses_every_worker_stops_instead_of_waiting(tm
     db = tmp_path / "r.db"
     outcome: list[BaseException | None] = []
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster:
+                      dashboard_address="127.0.0.1:0") as cluster:
 
         def scale_to_zero(result, status):
             if status == "ok":
