@@ -66,7 +66,7 @@ _WATCH_PERIOD = 5.0  # [s] between looks for workers while no sample finishes
 _IN_FLIGHT_PER_THREAD = 1
 
 __all__ = ["MAX_LOST_PER_CALL", "CampaignError", "CampaignSpec", "CampaignSummary",
-           "check_engine_options", "code_version", "run_campaign"]
+           "check_engine_options", "code_version", "run_campaign", "shared_cluster"]
 
 
 class CampaignError(ValueError):
@@ -320,9 +320,9 @@ def _client(workers: int | None, scheduler: str | None, connect_timeout: float,
     """A dask client on a fresh local cluster, or on the cluster at ``scheduler``.
 
     ``prepare`` runs once: before the local cluster starts, or once ``scheduler`` answers.
+    Inside :func:`shared_cluster` the local cluster is the shared one.
     """
-    import dask
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     _check_seconds("connect_timeout", connect_timeout)
     if scheduler is not None:
@@ -352,6 +352,26 @@ def _client(workers: int | None, scheduler: str | None, connect_timeout: float,
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise CampaignError(f"workers: must be an integer >= 1, got {workers!r}")
     prepare()
+    shared = _SHARED.get("stack")
+    if shared is not None:  # inside shared_cluster(): its cluster, started by the first
+        if "client" not in _SHARED:
+            _SHARED["client"] = shared.enter_context(_local_client(n))
+            _SHARED["workers"] = n
+        elif _SHARED["workers"] != n:
+            raise CampaignError(f"workers: the shared cluster has {_SHARED['workers']} "
+                                f"workers, this campaign asks for {n}")
+        yield _SHARED["client"]
+        return
+    with _local_client(n) as client:
+        yield client
+
+
+@contextlib.contextmanager
+def _local_client(n: int) -> Iterator[Any]:
+    """A client on a new local cluster of ``n`` one-thread worker processes."""
+    import dask
+    from distributed import Client, LocalCluster
+
     # The scheduler and the nannies, in this process, as quiet as the workers.
     quiet = {"distributed.worker.profile.enabled": QUIET_WORKER["profile"] < PAUSED_MS,
              "distributed.admin.tick.interval": f"{QUIET_WORKER['tick']:g}ms",
@@ -369,6 +389,30 @@ def _client(workers: int | None, scheduler: str | None, connect_timeout: float,
                 client.close()
         finally:
             cluster.close()
+
+
+_SHARED: dict[str, Any] = {}
+
+
+@contextlib.contextmanager
+def shared_cluster() -> Iterator[None]:
+    """Run every campaign inside on one local cluster, started by the first campaign (after
+    its runner's ``prepare``) and stopped at the exit, instead of one cluster each.
+
+    For several campaigns in one process (``zpm reproduce``'s three tables): the cluster's
+    start-up and the workers' imports are paid once. The workers' runners are still closed
+    and set up again per campaign (its worker plugin), and a campaign asking another
+    ``workers`` than the first is refused (``CampaignError``). A campaign with
+    ``scheduler`` uses that cluster, not this one. Not reentrant.
+    """
+    if _SHARED:
+        raise CampaignError("shared_cluster: already inside one")
+    with contextlib.ExitStack() as stack:
+        _SHARED["stack"] = stack
+        try:
+            yield
+        finally:
+            _SHARED.clear()
 
 
 def _lost(spec: CampaignSpec, strategy: str, index: int, exc: BaseException) -> dict[str, Any]:

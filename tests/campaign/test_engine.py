@@ -481,3 +481,40 @@ def test_a_scenario_without_dispersion_is_refused_naming_the_shipped_campaigns()
     with pytest.raises(CampaignError, match=r"4\.1.*no \[dispersion\].*shipped Monte-Carlo "
                                             r"scenarios are .*flyback_mc.*table5.*three_cmg"):
         CampaignSpec.from_scenario("4.1")
+
+
+def test_campaigns_inside_shared_cluster_run_on_one_cluster_and_set_their_runners_up_again(
+        tmp_path):
+    """``shared_cluster()`` (for ``zpm reproduce``'s three tables): the second campaign runs
+    on the first's worker processes without a start-up of its own, each campaign sets its
+    runners up and closes them again, both are complete and exact, and the cluster stops at
+    the exit; another worker count inside is refused."""
+    from cosim.campaign.engine import shared_cluster
+
+    log = tmp_path / "log"
+    log.mkdir()
+    summaries, pids = [], []
+    with shared_cluster():
+        for k, scenario in enumerate(("table3", "table4")):
+            spec = CampaignSpec.from_scenario(scenario, samples=3, engine=CLOSED_FORM,
+                                              engine_options={"log": str(log)})
+            with ResultStore(tmp_path / f"{k}.db") as store:
+                s = run_campaign(spec, store, workers=2, progress=False)
+                rows = store.samples(s.campaign.id)
+            summaries.append(s)
+            pids.append({r.worker.split()[-1] for r in rows})
+            sc = load_scenario(scenario)
+            assert [r.metrics for r in rows] == [
+                closed_form(sc.sample_case(r.strategy, r.index)[0]).as_dict() for r in rows]
+        with ResultStore(tmp_path / "x.db") as store, \
+                pytest.raises(CampaignError, match=r"workers: the shared cluster has 2"):
+            run_campaign(_spec(samples=1), store, workers=1, progress=False)
+    assert [s.ok for s in summaries] == [9, 9]
+    assert pids[1] <= pids[0]  # the same worker processes
+    assert summaries[1].startup_time < summaries[0].startup_time
+    events = {f.stem: f.read_text().split() for f in log.iterdir()}
+    assert set(events) <= pids[0] and all(
+        e.count("setup") == e.count("close") == 2 for e in events.values()), events
+    with ResultStore(tmp_path / "after.db") as store:  # outside: a cluster of its own again
+        s = run_campaign(_spec(samples=1), store, workers=1, progress=False)
+    assert s.ok == 3 and s.n_workers == 1
