@@ -6,8 +6,9 @@ the results of all runs must be bit-identical. Efficiency is
 ``T1 / (2 T2)`` over the time from the first submitted sample to the last result (cluster
 start-up excluded, and shown apart). From the 2-worker time per maneuver it projects the
 whole reproduction (Tables 3-5 of 100 samples x 3 strategies, plus the 9 single runs of
-Sections 4.1-4.3); ``--full`` runs that reproduction instead and prints its measured
-breakdown (:class:`cosim.campaign.timing.Breakdown`, as ``zpm reproduce`` can).
+Sections 4.1-4.3); ``--full`` runs that reproduction instead (its three campaigns on one
+:func:`~cosim.campaign.engine.shared_cluster`, or ``--separate-clusters``) and prints its
+measured breakdown (:class:`cosim.campaign.timing.Breakdown`, as ``zpm reproduce`` can).
 
 For the cosim engine it prints, side by side (issue 16):
 
@@ -34,6 +35,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import multiprocessing
 import struct
@@ -44,7 +46,7 @@ from pathlib import Path
 
 from bench_cosim import single_run_cpu
 
-from cosim.campaign.engine import CampaignSpec, CampaignSummary, run_campaign
+from cosim.campaign.engine import CampaignSpec, CampaignSummary, run_campaign, shared_cluster
 from cosim.campaign.store import ResultStore
 from cosim.campaign.timing import (
     TARGET_RATIO,
@@ -231,7 +233,8 @@ def full(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     problems = 0
     rows = []
-    with tempfile.TemporaryDirectory() as tmp:
+    shared = contextlib.nullcontext() if args.separate_clusters else shared_cluster()
+    with tempfile.TemporaryDirectory() as tmp, shared:
         for name in MC_SCENARIOS:
             spec = CampaignSpec.from_scenario(name, engine=args.engine,
                                               samples=args.samples_full)
@@ -269,6 +272,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="runs of each worker count, in ABBA order; the fastest counts (2)")
     p.add_argument("--full", action="store_true", help="run the whole reproduction")
     p.add_argument("--workers", type=int, default=2, help="workers for --full (2)")
+    p.add_argument("--separate-clusters", action="store_true",
+                   help="--full with a cluster per campaign, not one shared_cluster()")
     p.add_argument("--samples-full", type=int, default=None,
                    help="samples per strategy of --full (the scenarios', 100)")
     p.add_argument("--t5-samples", type=int, default=3,
