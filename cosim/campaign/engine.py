@@ -66,7 +66,7 @@ _WATCH_PERIOD = 5.0  # [s] between looks for workers while no sample finishes
 _IN_FLIGHT_PER_THREAD = 1
 
 __all__ = ["MAX_LOST_PER_CALL", "CampaignError", "CampaignSpec", "CampaignSummary",
-           "check_engine_options", "code_version", "run_campaign"]
+           "check_engine_options", "code_version", "run_campaign", "shared_cluster"]
 
 
 class CampaignError(ValueError):
@@ -233,7 +233,17 @@ class CampaignSummary:
     startup_time: float = 0.0  # [s] of wall_time until the cluster was ready
     n_workers: int = 0
     sample_time: float = 0.0  # [s] sum of the runners' wall times of ok samples
-    sample_cpu_time: float = 0.0  # [s] sum of their CPU times (the running thread's)
+    #: [s] sums over the ok samples of their CPU times (runner.CPU_TIMES): ``cpu_time`` is
+    #: the worker's CPU for the maneuver, ``setup_cpu_time`` the runners' setups
+    sample_cpu_time: float = 0.0
+    sample_thread_cpu_time: float = 0.0
+    setup_cpu_time: float = 0.0
+    driver_cpu_time: float = 0.0  # [s] of this process from the cluster's start to the end
+
+    @property
+    def maneuver_cpu(self) -> float | None:
+        """[s] CPU one ok maneuver cost its worker (setups apart), ``None`` without one."""
+        return self.sample_cpu_time / self.ok if self.ok else None
 
 
 def _default_workers() -> int:
@@ -243,18 +253,56 @@ def _default_workers() -> int:
         return os.cpu_count() or 1
 
 
+#: A worker's own periodic work that a campaign slows while it runs (period in ms; a
+#: profiler period of :data:`PAUSED_MS` pauses it), restored when it ends: dask's
+#: statistical profiler samples the stack of the running task every 10 ms (for the
+#: dashboard), the tick measures the event loop's latency every 20 ms, the system monitor
+#: polls psutil every 500 ms. In a one-thread worker on table4 samples the worker process
+#: spent 9-11 % of a maneuver's CPU beside the task's thread with dask's defaults, 2-3 %
+#: with these (``benchmarks/bench_campaign.py --quiet-ab``, docs/campaigns.md).
+PAUSED_MS = 1e9
+QUIET_WORKER = {"profile": PAUSED_MS, "profile-cycle": PAUSED_MS, "tick": 1000.0,
+                "monitor": 5000.0}
+
+
 def _worker_plugin() -> Any:
     from distributed import WorkerPlugin
 
     class RunnerCachePlugin(WorkerPlugin):
-        """Closes the worker's cached runners (FMU instances) when the plugin or worker ends."""
+        """Quiets the worker while the campaign runs (:data:`QUIET_WORKER`), and closes its
+        cached runners (FMU instances) when the plugin or the worker ends."""
 
         name = "zpm-campaign-runners"
+
+        def __init__(self) -> None:
+            self.saved: dict[str, float] = {}
+
+        @staticmethod
+        def _period(pc: Any, ms: float) -> None:
+            # A worker that joins later starts its callbacks after this plugin's setup: a
+            # period (not stop()) is what start() keeps.
+            pc.callback_time = ms
+            if pc.is_running():  # reschedule at once, not after the old period
+                pc.stop()
+                pc.start()
+
+        def setup(self, worker: Any) -> None:
+            callbacks = getattr(worker, "periodic_callbacks", {})
+            for key, ms in QUIET_WORKER.items():
+                pc = callbacks.get(key)
+                if pc is not None and pc.callback_time < ms:
+                    self.saved[key] = pc.callback_time
+                    self._period(pc, ms)
 
         def teardown(self, worker: Any) -> None:
             from cosim.campaign.runner import close_runners
 
             close_runners()
+            callbacks = getattr(worker, "periodic_callbacks", {})
+            for key, ms in self.saved.items():
+                pc = callbacks.get(key)
+                if pc is not None:
+                    self._period(pc, ms)
 
     return RunnerCachePlugin()
 
@@ -272,9 +320,9 @@ def _client(workers: int | None, scheduler: str | None, connect_timeout: float,
     """A dask client on a fresh local cluster, or on the cluster at ``scheduler``.
 
     ``prepare`` runs once: before the local cluster starts, or once ``scheduler`` answers.
+    Inside :func:`shared_cluster` the local cluster is the shared one.
     """
-    import dask
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     _check_seconds("connect_timeout", connect_timeout)
     if scheduler is not None:
@@ -304,8 +352,32 @@ def _client(workers: int | None, scheduler: str | None, connect_timeout: float,
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise CampaignError(f"workers: must be an integer >= 1, got {workers!r}")
     prepare()
+    shared = _SHARED.get("stack")
+    if shared is not None:  # inside shared_cluster(): its cluster, started by the first
+        if "client" not in _SHARED:
+            _SHARED["client"] = shared.enter_context(_local_client(n))
+            _SHARED["workers"] = n
+        elif _SHARED["workers"] != n:
+            raise CampaignError(f"workers: the shared cluster has {_SHARED['workers']} "
+                                f"workers, this campaign asks for {n}")
+        yield _SHARED["client"]
+        return
+    with _local_client(n) as client:
+        yield client
+
+
+@contextlib.contextmanager
+def _local_client(n: int) -> Iterator[Any]:
+    """A client on a new local cluster of ``n`` one-thread worker processes."""
+    import dask
+    from distributed import Client, LocalCluster
+
+    # The scheduler and the nannies, in this process, as quiet as the workers.
+    quiet = {"distributed.worker.profile.enabled": QUIET_WORKER["profile"] < PAUSED_MS,
+             "distributed.admin.tick.interval": f"{QUIET_WORKER['tick']:g}ms",
+             "distributed.admin.system-monitor.interval": f"{QUIET_WORKER['monitor']:g}ms"}
     with dask.config.set({"distributed.scheduler.allowed-failures": 0,
-                          "distributed.worker.daemon": True}):
+                          "distributed.worker.daemon": True, **quiet}):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                dashboard_address="127.0.0.1:0", host="127.0.0.1",
                                silence_logs=40)  # logging.ERROR: a killed worker is expected
@@ -317,6 +389,30 @@ def _client(workers: int | None, scheduler: str | None, connect_timeout: float,
                 client.close()
         finally:
             cluster.close()
+
+
+_SHARED: dict[str, Any] = {}
+
+
+@contextlib.contextmanager
+def shared_cluster() -> Iterator[None]:
+    """Run every campaign inside on one local cluster, started by the first campaign (after
+    its runner's ``prepare``) and stopped at the exit, instead of one cluster each.
+
+    For several campaigns in one process (``zpm reproduce``'s three tables): the cluster's
+    start-up and the workers' imports are paid once. The workers' runners are still closed
+    and set up again per campaign (its worker plugin), and a campaign asking another
+    ``workers`` than the first is refused (``CampaignError``). A campaign with
+    ``scheduler`` uses that cluster, not this one. Not reentrant.
+    """
+    if _SHARED:
+        raise CampaignError("shared_cluster: already inside one")
+    with contextlib.ExitStack() as stack:
+        _SHARED["stack"] = stack
+        try:
+            yield
+        finally:
+            _SHARED.clear()
 
 
 def _lost(spec: CampaignSpec, strategy: str, index: int, exc: BaseException) -> dict[str, Any]:
@@ -422,7 +518,7 @@ def _run(spec: CampaignSpec, store: ResultStore, info: CampaignInfo, token: str,
          no_worker_timeout: float) -> None:
     """The body of :func:`run_campaign` once the campaign and its lease are held: start the
     cluster, keep a window of samples in flight, commit each result as it comes."""
-    t_start = time.perf_counter()
+    t_start, c_start = time.perf_counter(), time.process_time()
     prepare = functools.partial(prepare_runner, spec.engine, spec.engine_options)
     with _client(workers, scheduler, connect_timeout, prepare) as client, \
             _progress(progress, f"{spec.scenario} [{spec.engine}]", summary.submitted) as bar:
@@ -454,6 +550,7 @@ def _run(spec: CampaignSpec, store: ResultStore, info: CampaignInfo, token: str,
                 with contextlib.suppress(Exception):
                     client.unregister_worker_plugin(shipped.name)
             summary.wall_time = time.perf_counter() - t_start
+            summary.driver_cpu_time = time.process_time() - c_start
 
 
 def _finished(d: _Dispatch, client: Any, no_worker_timeout: float) -> Iterator[Any]:
@@ -535,6 +632,7 @@ class _Dispatch:
                                 f"{store.lease_ttl:g} s); stopped")
         _check_nominal(result, self.nominals, spec, store)
         status, attempts = store.record(info.id, result, self.version, lease_token=self.token)
+        self.summary.setup_cpu_time += float(result.get("setup_cpu_time") or 0.0)
         if status == "lost":
             self._lost(strategy, index, result)
             return result, status
@@ -545,6 +643,7 @@ class _Dispatch:
                 summary.ok += 1
                 summary.sample_time += float(result.get("wall_time") or 0.0)
                 summary.sample_cpu_time += float(result.get("cpu_time") or 0.0)
+                summary.sample_thread_cpu_time += float(result.get("thread_cpu_time") or 0.0)
             bar.advance(ok=True)
         elif attempts < MAX_ATTEMPTS:
             summary.retried += 1

@@ -68,6 +68,49 @@ def test_campaign_commits_every_sample_once_with_the_runner_result(tmp_path):
     assert sum(e.count("run") for e in events) == 3 * N
     assert all(e.count("setup") == 1 for e in events), events
     assert all(e[-1] == "close" for e in events), events  # plugin teardown closed them
+    # ... and ran every sample with the worker's statistical profiler paused.
+    assert sum(e.count("quiet") for e in events) == 3 * N, events
+
+
+def test_each_sample_carries_its_cpu_and_the_workers_setup_apart(tmp_path):
+    """A runner whose setup burns 0.3 s of CPU and each run 0.05 s: the setup is charged to
+    ``setup_cpu_time`` of one sample per worker, never to the maneuvers' ``cpu_time``; the
+    store keeps both, and the summary and the store's breakdown agree."""
+    from cosim.campaign.timing import (
+        Breakdown,
+        CampaignCost,
+        breakdown_from_store,
+        reference_maneuver_cpu,
+    )
+
+    busy, setup_busy = 0.05, 0.3
+    with ResultStore(tmp_path / "cpu.db") as store:
+        s = run_campaign(_spec(samples=3, busy=busy, setup_busy=setup_busy), store,
+                         workers=2, progress=False)
+        rows = store.samples(s.campaign.id)
+        from_store = CampaignCost.from_store(store, s.campaign)
+    assert s.ok == 9 and all(r.status == "ok" for r in rows)
+    assert all(busy <= r.cpu_time < busy + 0.1 for r in rows), [r.cpu_time for r in rows]
+    setups = sorted(r.setup_cpu_time for r in rows)
+    assert setups[:-s.n_workers] == [0.0] * (9 - s.n_workers)  # one setup per worker
+    assert all(x >= setup_busy for x in setups[-s.n_workers:]), setups
+    assert s.sample_cpu_time == pytest.approx(sum(r.cpu_time for r in rows), rel=1e-12)
+    assert s.setup_cpu_time == pytest.approx(sum(setups), rel=1e-12)
+    assert busy <= s.maneuver_cpu < busy + 0.1
+    assert s.sample_thread_cpu_time >= s.setup_cpu_time + 9 * busy  # the thread's: setups in
+    assert s.driver_cpu_time > 0
+    ours = CampaignCost.from_summary("table5", s)
+    assert (from_store.maneuvers, from_store.cpu) == (ours.maneuvers, pytest.approx(ours.cpu))
+    assert from_store.setup_cpu == pytest.approx(ours.setup_cpu)
+    b = Breakdown([ours, from_store], single_cpu=busy)
+    assert b.ratio(ours) == pytest.approx(ours.cpu_per_maneuver / busy)
+    text = b.format()
+    assert text.splitlines()[-2].split()[:1] == ["total"] and "18" in text.splitlines()[-2]
+    again = breakdown_from_store(tmp_path / "cpu.db", ["table4", "table5"], {"table5": 7.0})
+    assert [(r.label, r.maneuvers, r.wall) for r in again.rows] == [("table5", 9, 7.0)]
+    assert again.rows[0].cpu == pytest.approx(ours.cpu) and again.ratio(again.rows[0]) is None
+    # The single run through the same runner: its run's CPU, as a worker times a sample's.
+    assert busy <= reference_maneuver_cpu(CLOSED_FORM, {"busy": busy}) < busy + 0.05
 
 
 def test_same_seed_gives_bit_identical_results_and_another_seed_does_not(tmp_path):
@@ -403,7 +446,7 @@ def test_a_campaign_whose_cluster_loses_every_worker_stops_instead_of_waiting(tm
     db = tmp_path / "r.db"
     outcome: list[BaseException | None] = []
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster:
+                      dashboard_address="127.0.0.1:0") as cluster:
 
         def scale_to_zero(result, status):
             if status == "ok":
@@ -438,3 +481,40 @@ def test_a_scenario_without_dispersion_is_refused_naming_the_shipped_campaigns()
     with pytest.raises(CampaignError, match=r"4\.1.*no \[dispersion\].*shipped Monte-Carlo "
                                             r"scenarios are .*flyback_mc.*table5.*three_cmg"):
         CampaignSpec.from_scenario("4.1")
+
+
+def test_campaigns_inside_shared_cluster_run_on_one_cluster_and_set_their_runners_up_again(
+        tmp_path):
+    """``shared_cluster()`` (for ``zpm reproduce``'s three tables): the second campaign runs
+    on the first's worker processes without a start-up of its own, each campaign sets its
+    runners up and closes them again, both are complete and exact, and the cluster stops at
+    the exit; another worker count inside is refused."""
+    from cosim.campaign.engine import shared_cluster
+
+    log = tmp_path / "log"
+    log.mkdir()
+    summaries, pids = [], []
+    with shared_cluster():
+        for k, scenario in enumerate(("table3", "table4")):
+            spec = CampaignSpec.from_scenario(scenario, samples=3, engine=CLOSED_FORM,
+                                              engine_options={"log": str(log)})
+            with ResultStore(tmp_path / f"{k}.db") as store:
+                s = run_campaign(spec, store, workers=2, progress=False)
+                rows = store.samples(s.campaign.id)
+            summaries.append(s)
+            pids.append({r.worker.split()[-1] for r in rows})
+            sc = load_scenario(scenario)
+            assert [r.metrics for r in rows] == [
+                closed_form(sc.sample_case(r.strategy, r.index)[0]).as_dict() for r in rows]
+        with ResultStore(tmp_path / "x.db") as store, \
+                pytest.raises(CampaignError, match=r"workers: the shared cluster has 2"):
+            run_campaign(_spec(samples=1), store, workers=1, progress=False)
+    assert [s.ok for s in summaries] == [9, 9]
+    assert pids[1] <= pids[0]  # the same worker processes
+    assert summaries[1].startup_time < summaries[0].startup_time
+    events = {f.stem: f.read_text().split() for f in log.iterdir()}
+    assert set(events) <= pids[0] and all(
+        e.count("setup") == e.count("close") == 2 for e in events.values()), events
+    with ResultStore(tmp_path / "after.db") as store:  # outside: a cluster of its own again
+        s = run_campaign(_spec(samples=1), store, workers=1, progress=False)
+    assert s.ok == 3 and s.n_workers == 1
