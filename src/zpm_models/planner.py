@@ -17,7 +17,9 @@ momentum rate ``hdot = dh_c/dt`` of Eq. 4 (body frame), so that the torque of Eq
 * objective ``min_peak`` (default): minimise an auxiliary bound ``p >= |h_c|^2`` (plus a
   small multiple of the integral so that the solution is unique): the largest CMG momentum
   margin, "the largest CMGs angular momentum redundancy" the paper asks of the
-  momentum-optimal trajectory (Section 1); or ``integral``: ``int h_c^T h_c dt``.
+  momentum-optimal trajectory (Section 1); or ``integral``: ``int h_c^T h_c dt``; or
+  ``effort``: ``int |hdot|^2 dt`` (minimum control effort, no momentum term);
+* optionally a tighter momentum bound ``|h_c| <= h_limit_factor * h_max`` (a margin).
 
 A small control regularisation ``control_weight * int |hdot|^2 dt`` (scaled units) removes
 singular arcs; it is recorded in the metadata.
@@ -91,7 +93,11 @@ __all__ = [
 FORMAT_VERSION = 1
 DEFAULT_FILE_NAME = f"nominal_v{FORMAT_VERSION}.npz"
 
-OBJECTIVES = ("integral", "min_peak")
+OBJECTIVES = ("integral", "min_peak", "effort")
+
+# Settings added after format version 1, with their defaults: recorded in the metadata only
+# when set, so that a default plan's metadata stays that of the shipped files.
+_LATER_SETTINGS = {"h_limit_factor": 1.0}
 
 
 class PlannerError(RuntimeError):
@@ -119,7 +125,8 @@ class PlannerSettings:
     Parameters
     ----------
     objective:
-        ``"min_peak"`` (min max |h_c|, default) or ``"integral"`` (int h_c^T h_c dt).
+        ``"min_peak"`` (min max |h_c|, default), ``"integral"`` (int h_c^T h_c dt) or
+        ``"effort"`` (int |hdot|^2 dt; ``control_weight`` then has no role).
     n_intervals, degree:
         Collocation mesh: number of intervals between the end windows, and Radau degree.
     end_window, end_interval:
@@ -142,6 +149,9 @@ class PlannerSettings:
     warm_start_intervals:
         If set, solve first on a uniform-degree mesh with this many intervals and use the
         result as the initial guess (0 or None: slerp initial guess only).
+    h_limit_factor:
+        Path constraint ``|h_c| <= h_limit_factor * h_max`` (Eq. 5 with a margin), in
+        (0, 1]; 1 is Eq. 5 as printed.
     """
 
     objective: str = "min_peak"
@@ -158,6 +168,7 @@ class PlannerSettings:
     dense_dt: float = 4.0
     dense_dt_end: float = 0.5
     warm_start_intervals: int | None = None
+    h_limit_factor: float = 1.0
 
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:
@@ -184,14 +195,20 @@ class PlannerSettings:
         for name in ("dense_dt", "dense_dt_end"):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"{name}: must be > 0 s, got {getattr(self, name)!r}")
+        if not 0.0 < self.h_limit_factor <= 1.0:
+            raise ValueError(f"h_limit_factor: must be in (0, 1], got {self.h_limit_factor!r}")
 
     def replace(self, **changes: Any) -> PlannerSettings:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain dict for the metadata."""
-        return dataclasses.asdict(self)
+        """Plain dict for the metadata (settings added after version 1 only when set)."""
+        d = dataclasses.asdict(self)
+        for name, default in _LATER_SETTINGS.items():
+            if d[name] == default:
+                del d[name]
+        return d
 
 
 def _ipopt_options(settings: PlannerSettings, verbose: bool,
@@ -536,7 +553,7 @@ def solve_ocp(mission: MissionData, settings: PlannerSettings | None = None, *,
 
     g = [*g_col, g_h.T, g_v.T]
     lbg = [np.zeros(9 * (K - 1)), -np.inf * np.ones(K), -np.inf * np.ones(K - 1)]
-    ubg = [np.zeros(9 * (K - 1)), np.ones(K), np.ones(K - 1)]
+    ubg = [np.zeros(9 * (K - 1)), np.full(K, settings.h_limit_factor**2), np.ones(K - 1)]
     xs = [ca.vec(Z), ca.vec(V)]
     if peak is not None:
         g.append((g_h - peak).T)
@@ -544,6 +561,8 @@ def solve_ocp(mission: MissionData, settings: PlannerSettings | None = None, *,
         ubg.append(np.zeros(K))
         xs.append(peak)
         obj = peak + settings.peak_integral_weight * J_int + J_ctl
+    elif settings.objective == "effort":
+        obj = ca.dot(ca.DM(w_q), g_v.T)
     else:
         obj = J_int + J_ctl
 
@@ -743,6 +762,13 @@ def build_nominal_data(mission: MissionData, sol: OCPSolution, settings: Planner
 
 
 # ---------------------------------------------------------------------------- driver
+_OBJECTIVE_DEFINITIONS = {
+    "integral": "int |h_c/h_max|^2 dtau",
+    "min_peak": "p >= |h_c/h_max|^2 + w int |h_c/h_max|^2 dtau",
+    "effort": "int |hdot/hdot_plan|^2 dtau",
+}
+
+
 @dataclass
 class PlanResult:
     """What :func:`plan` returns: the dense arrays, their metadata and the raw solution."""
@@ -862,8 +888,7 @@ def plan(mission: MissionData | None = None, settings: PlannerSettings | None = 
             "mesh": "uniform end windows + tau = s - a sin(2 pi s) / (2 pi) in between",
             "n_mesh_intervals": len(sol.mesh) - 1,
             "casadi_version": ca.__version__,
-            "objective_definition": ("int |h_c/h_max|^2 dtau" if settings.objective == "integral"
-                                     else "p >= |h_c/h_max|^2 + w int |h_c/h_max|^2 dtau"),
+            "objective_definition": _OBJECTIVE_DEFINITIONS[settings.objective],
         },
         "mission": mission.to_dict(),
         "mission_fingerprint": mission.fingerprint(),
