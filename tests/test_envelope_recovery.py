@@ -20,14 +20,14 @@ from zpm_models.guidance import GuidanceController
 from zpm_models.truth import simulate_truth
 
 
-def _run(index: int, h_max: float | None = None):
+def _run(index: int, h_max: float | None = None, nominal=None):
     sc = load_scenario("table5")
     if h_max is not None:
         m = sc.mission
         sc = dataclasses.replace(sc, mission=dataclasses.replace(
             m, cmg=dataclasses.replace(m.cmg, h_max=h_max)))
     case, _ = sc.sample_case("rtac", index)
-    return sc, simulate_truth(case, sc.nominal())
+    return sc, simulate_truth(case, sc.nominal() if nominal is None else nominal)
 
 
 @pytest.mark.slow
@@ -71,13 +71,13 @@ def test_a_lost_sample_is_lost_to_the_envelope_alone():
     assert free.metrics.attitude_error_deg < 0.1
 
 
-def _initial_step_deg(table: str) -> np.ndarray:
+def _initial_step_deg(table: str, nominal=None, indices=None) -> np.ndarray:
     """Principal angle of the first adjustment delta_sigma(t0) = -k_a C^T R delta_H^o(t0)
-    (Eq. 18) of every draw of a campaign, under RTAC."""
+    (Eq. 18) of every draw of a campaign (or of ``indices``), under RTAC."""
     sc = load_scenario(table)
-    nom, m = sc.nominal(), sc.mission
+    nom, m = sc.nominal() if nominal is None else nominal, sc.mission
     out = []
-    for i in range(sc.dispersion.samples):
+    for i in range(sc.dispersion.samples) if indices is None else indices:
         case, _ = sc.sample_case("rtac", i)
         x = case.initial_state(nom)
         g = GuidanceController.from_mission(m, nom, "rtac", J_ctrl=case.J_ctrl)
@@ -95,3 +95,31 @@ def test_the_inertia_draw_puts_table5_initial_steps_where_losses_start():
     assert steps["table3"].max() < 30.0 and steps["table4"].max() < 30.0
     assert int(np.argmax(steps["table5"])) == 43
     assert steps["table5"].max() > 33.0
+
+
+@pytest.mark.slow
+def test_which_draws_are_lost_hinges_on_the_nominal_path_not_on_the_first_step(tmp_path):
+    """Another nominal of the same mission (the ``integral`` objective, min int |h_c|^2,
+    peak 15 952 Nms against the shipped 11 335): the first RTAC steps are the same within
+    3 % (Table 1 fixes C(t0); the nominal enters only through the inertia offset of the
+    target), yet sample 50, lost with the shipped nominal, leaves the envelope and ends
+    within the paper's maximum (measured 36 Nms), and sample 32, kept by the shipped
+    nominal (141 Nms), is lost (measured 15 438 Nms, 3 deg and more): on the envelope the
+    outcome follows the path flown after t0 (docs/conventions.md, "Other nominals")."""
+    pytest.importorskip("casadi")
+    from zpm_models.nominal import NominalTrajectory
+    from zpm_models.planner import PlannerSettings, plan, write_nominal_file
+
+    shipped = load_scenario("table5").nominal()
+    other = NominalTrajectory.load(write_nominal_file(
+        plan(shipped.mission, PlannerSettings(objective="integral")), tmp_path / "int.npz"))
+    steps = {k: _initial_step_deg("table5", n, (32, 43, 50))
+             for k, n in (("shipped", shipped), ("other", other))}
+    np.testing.assert_allclose(steps["other"], steps["shipped"], rtol=0.03)
+    _, kept = _run(50, nominal=other)
+    assert kept.metrics.h_cmg_error < 383.0 and kept.metrics.attitude_error_deg < 0.86
+    assert not kept.series["envelope_active"][-100:].any()  # off the envelope at the end
+    _, before = _run(32)
+    _, lost = _run(32, nominal=other)
+    assert before.metrics.h_cmg_error < 383.0
+    assert lost.metrics.h_cmg_error > 1000.0 and lost.metrics.attitude_error_deg > 2.0

@@ -9,8 +9,8 @@ import pytest
 
 pytest.importorskip("casadi")
 
-from zpm_models.mission import paper_mission  # noqa: E402
-from zpm_models.planner import PlannerSettings, plan  # noqa: E402
+from zpm_models.mission import paper_mission
+from zpm_models.planner import PlannerSettings, plan
 
 M = paper_mission()
 COARSE = PlannerSettings(n_intervals=24, end_interval=5.0, dense_dt_end=2.5, dense_dt=10.0)

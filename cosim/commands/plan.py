@@ -18,7 +18,7 @@ if TYPE_CHECKING:
     from zpm_models.mission import MissionData
     from zpm_models.planner import PlanResult
 
-from zpm_models.planner import PlannerSettings
+from zpm_models.planner import OBJECTIVES, PlannerSettings
 
 NAME = "plan"
 PLAN_DEFAULTS = PlannerSettings()
@@ -29,8 +29,9 @@ HELP = "plan the momentum-optimal nominal trajectory (CasADi/IPOPT) and write it
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mission", metavar="FILE",
                    help="mission file (.json or .toml); default: the paper's (Section 4)")
-    p.add_argument("--objective", choices=("integral", "min_peak"), default="min_peak",
-                   help="minimum peak |h_c| or integral of |h_c|^2")
+    p.add_argument("--objective", choices=OBJECTIVES, default=PLAN_DEFAULTS.objective,
+                   help="minimum peak |h_c|, integral of |h_c|^2 or control effort "
+                   "(integral of |hdot|^2)")
     p.add_argument("--intervals", type=int, default=None,
                    help="collocation intervals between the end windows (default "
                    f"{PLAN_DEFAULTS.n_intervals})")

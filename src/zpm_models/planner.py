@@ -77,6 +77,7 @@ from .nominal import content_hash
 
 __all__ = [
     "FORMAT_VERSION",
+    "OBJECTIVES",
     "InfeasibleMissionError",
     "PlanResult",
     "PlannerError",
