@@ -164,8 +164,9 @@ def table(names: list[str], out: Path = OUT) -> str:
     """Markdown table of the variants run so far."""
     head = ("| nominal | peak `\\|h̃_c\\|` (first 500 s) [Nms] | RTAC step 43 / 50 / max "
             "[deg] | RTAC 43 / 50 [Nms] | RTAC 0-19 avg / max [Nms] | lost of 24 RTAC / LTAC "
-            "/ trad. | 4.1 trad. / LTAC / RTAC [Nms] | 4.2 RTAC | 4.3 trad. / LTAC / RTAC |")
-    lines = [head, "|" + "---|" * 9]
+            "/ trad. | avg of the 24 RTAC / LTAC / trad. [Nms] | 4.1 trad. / LTAC / RTAC "
+            "[Nms] | 4.2 RTAC | 4.3 trad. / LTAC / RTAC |")
+    lines = [head, "|" + "---|" * 10]
     for name in names:
         p = out / f"{name}.json"
         if not p.exists():
@@ -181,6 +182,11 @@ def table(names: list[str], out: Path = OUT) -> str:
             rs = [r for r in runs if r["scenario"] == "table5" and r["strategy"] == s]
             return f"{sum(r['attitude_error_deg'] > LOST_DEG for r in rs)}/{len(rs)}"
 
+        def mean(s: str, runs: list = runs) -> str:
+            rs = [r["h_cmg_error"] for r in runs if r["scenario"] == "table5"
+                  and r["strategy"] == s]
+            return _fmt(float(np.mean(rs))) if rs else "-"
+
         first = [r["h_cmg_error"] for r in runs if r["scenario"] == "table5"
                  and r["strategy"] == "rtac" and r["index"] in range(20)]
         avg = f"{_fmt(np.mean(first))} / {_fmt(np.max(first))}" if first else "-"
@@ -188,9 +194,50 @@ def table(names: list[str], out: Path = OUT) -> str:
             f"| {name} | {nm['peak_h']:.0f} ({nm['peak_h_early']:.0f}) | {st[43]:.1f} / "
             f"{st[50]:.1f} / {max(st):.1f} | {h('table5', 'rtac', 43)} / "
             f"{h('table5', 'rtac', 50)} | {avg} | {lost('rtac')} / {lost('ltac')} / "
-            f"{lost('traditional')} | {h('4.1', 'traditional')} / {h('4.1', 'ltac')} / "
+            f"{lost('traditional')} | {mean('rtac')} / {mean('ltac')} / "
+            f"{mean('traditional')} | {h('4.1', 'traditional')} / {h('4.1', 'ltac')} / "
             f"{h('4.1', 'rtac')} | {h('4.2', 'rtac')} | {h('4.3', 'traditional')} / "
             f"{h('4.3', 'ltac')} / {h('4.3', 'rtac')} |")
+    return "\n".join(lines)
+
+
+def campaigns(names: list[str], out: Path = OUT) -> str:
+    """Full Table 5 campaigns of the variants (``zpm mc table5 --engine truth --db
+    build/nominals/NAME.db``, see the module doc), per strategy, against the paper."""
+    import sqlite3
+
+    from cosim.scenario import load_scenario
+
+    sc = load_scenario("table5")
+    lines = ["| nominal | strategy | n | avg / max `\\|h_c error\\|` [Nms] | avg / max "
+             "attitude [deg] | avg `\\|H^o error\\|` [Nms] | lost (> 2 deg) |",
+             "|" + "---|" * 7]
+    for name in [*names, "paper"]:
+        if name == "paper":
+            for st in STRATEGIES:
+                a, m = (sc.paper.get(st, {}).get(k, {}) for k in ("average", "maximum"))
+                if a:
+                    lines.append(
+                        f"| paper | {st} | 100 | {_fmt(a['h_cmg_error'])} / "
+                        f"{_fmt(m['h_cmg_error'])} | {a['attitude_error_deg']:.3g} / "
+                        f"{m['attitude_error_deg']:.3g} | {_fmt(a['H_error'])} | |")
+            continue
+        db = out / f"{name}.db"
+        if not db.exists():
+            continue
+        with sqlite3.connect(db) as con:
+            rows = con.execute("SELECT strategy, sample_index, h_cmg_error, "
+                               "attitude_error_deg, H_error FROM sample WHERE status = 'ok' "
+                               "ORDER BY strategy, sample_index").fetchall()
+        for st in STRATEGIES:
+            r = [x for x in rows if x[0] == st]
+            if not r:
+                continue
+            h, att, H = (np.array([x[k] for x in r]) for k in (2, 3, 4))
+            lost = [x[1] for x in r if x[3] > LOST_DEG]
+            lines.append(f"| {name} | {st} | {len(r)} | {_fmt(h.mean())} / {_fmt(h.max())} | "
+                         f"{att.mean():.3g} / {att.max():.3g} | {_fmt(H.mean())} | "
+                         f"{len(lost)}: {', '.join(map(str, lost))} |")
     return "\n".join(lines)
 
 
@@ -216,6 +263,8 @@ def main(argv: list[str] | None = None) -> int:
             run(n, args.dir, tuple(args.samples), tuple(args.strategies))
     else:
         print(table(names, args.dir))
+        print()
+        print(campaigns(names, args.dir))
     return 0
 
 
