@@ -110,8 +110,10 @@ def nominal_info(nom: Any) -> dict[str, Any]:
 
 
 def run(name: str, out: Path = OUT, samples: tuple[int, ...] = TABLE5_SAMPLES,
-        strategies: tuple[str, ...] = ("rtac", "ltac", "traditional")) -> Path:
-    """Truth runs of one nominal; results written after every run (a partial file is usable)."""
+        strategies: tuple[str, ...] = ("rtac", "ltac", "traditional"),
+        sections: bool = True, tag: str = "") -> Path:
+    """Truth runs of one nominal; results written after every run (a partial file is
+    usable) to ``NAME.json``, or ``NAME+TAG.json`` (more runs, merged by :func:`table`)."""
     from cosim.scenario import load_scenario
     from zpm_models.truth import simulate_truth
 
@@ -122,7 +124,7 @@ def run(name: str, out: Path = OUT, samples: tuple[int, ...] = TABLE5_SAMPLES,
     for strat in ("ltac", "rtac"):
         st = [first_step_deg(sc5, nom, strat, i) for i in range(sc5.dispersion.samples)]
         res["steps"][strat] = {"deg": [s[0] for s in st], "dH0": [s[1] for s in st]}
-    path = out / f"{name}.json"
+    path = out / f"{name}{'+' + tag if tag else ''}.json"
     out.mkdir(parents=True, exist_ok=True)
 
     def record(scenario: str, strategy: str, index: int | None, case: Any) -> None:
@@ -138,7 +140,7 @@ def run(name: str, out: Path = OUT, samples: tuple[int, ...] = TABLE5_SAMPLES,
         print(f"{name} {scenario} {strategy} {index}: {m.h_cmg_error:.2f} Nms, "
               f"{m.attitude_error_deg:.4g} deg, envelope {env.mean():.2f}", flush=True)
 
-    for sec in SECTIONS:
+    for sec in SECTIONS if sections else ():
         sc = load_scenario(sec)
         for strat in STRATEGIES:
             record(sec, strat, None, sc.case(strat))
@@ -163,7 +165,7 @@ def _fmt(x: float) -> str:
 def table(names: list[str], out: Path = OUT) -> str:
     """Markdown table of the variants run so far."""
     head = ("| nominal | peak `\\|h̃_c\\|` (first 500 s) [Nms] | RTAC step 43 / 50 / max "
-            "[deg] | RTAC 43 / 50 [Nms] | RTAC 0-19 avg / max [Nms] | lost of 24 RTAC / LTAC "
+            "[deg] | RTAC 43 / 50 [Nms] | RTAC 0-19 avg / max [Nms] | lost / run RTAC / LTAC "
             "/ trad. | avg of the 24 RTAC / LTAC / trad. [Nms] | 4.1 trad. / LTAC / RTAC "
             "[Nms] | 4.2 RTAC | 4.3 trad. / LTAC / RTAC |")
     lines = [head, "|" + "---|" * 10]
@@ -173,18 +175,22 @@ def table(names: list[str], out: Path = OUT) -> str:
             continue
         d = json.loads(p.read_text())
         runs, nm, st = d["runs"], d["nominal"], d["steps"]["rtac"]["deg"]
+        for more in sorted(out.glob(f"{name}+*.json")):
+            runs = runs + [r for r in json.loads(more.read_text())["runs"]
+                           if _get(runs, r["scenario"], r["strategy"], r["index"]) is None]
 
         def h(scn: str, s: str, i: int | None = None, runs: list = runs) -> str:
             r = _get(runs, scn, s, i)
             return "-" if r is None else _fmt(r["h_cmg_error"])
 
-        def lost(s: str, runs: list = runs) -> str:
+        def lost(s: str, runs: list = runs) -> str:  # over every Table 5 run
             rs = [r for r in runs if r["scenario"] == "table5" and r["strategy"] == s]
-            return f"{sum(r['attitude_error_deg'] > LOST_DEG for r in rs)}/{len(rs)}"
+            bad = [str(r["index"]) for r in rs if r["attitude_error_deg"] > LOST_DEG]
+            return f"{len(bad)}/{len(rs)}" + (f" ({', '.join(bad)})" if bad else "")
 
-        def mean(s: str, runs: list = runs) -> str:
+        def mean(s: str, runs: list = runs) -> str:  # over the 24 of TABLE5_SAMPLES
             rs = [r["h_cmg_error"] for r in runs if r["scenario"] == "table5"
-                  and r["strategy"] == s]
+                  and r["strategy"] == s and r["index"] in TABLE5_SAMPLES]
             return _fmt(float(np.mean(rs))) if rs else "-"
 
         first = [r["h_cmg_error"] for r in runs if r["scenario"] == "table5"
@@ -248,6 +254,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--dir", type=Path, default=OUT, help="where nominals and results go")
     ap.add_argument("--samples", type=int, nargs="+", default=list(TABLE5_SAMPLES),
                     help="Table 5 sample indices (run)")
+    ap.add_argument("--no-sections", action="store_true",
+                    help="skip Sections 4.1-4.3 (run)")
+    ap.add_argument("--tag", default="", help="write NAME+TAG.json (run; more runs, merged "
+                    "by table)")
     ap.add_argument("--strategies", nargs="+", choices=STRATEGIES,
                     default=["rtac", "ltac", "traditional"],
                     help="strategies of the Table 5 runs (run; Sections 4.1-4.3: all three)")
@@ -260,7 +270,8 @@ def main(argv: list[str] | None = None) -> int:
         plan_variants(names, args.dir)
     elif args.command == "run":
         for n in names:
-            run(n, args.dir, tuple(args.samples), tuple(args.strategies))
+            run(n, args.dir, tuple(args.samples), tuple(args.strategies),
+                not args.no_sections, args.tag)
     else:
         print(table(names, args.dir))
         print()
