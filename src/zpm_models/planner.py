@@ -94,7 +94,13 @@ __all__ = [
 FORMAT_VERSION = 1
 DEFAULT_FILE_NAME = f"nominal_v{FORMAT_VERSION}.npz"
 
-OBJECTIVES = ("integral", "min_peak", "effort")
+# Objective -> its definition as recorded in the metadata (scaled units, tau in [0, 1]).
+_OBJECTIVE_DEFINITIONS = {
+    "integral": "int |h_c/h_max|^2 dtau",
+    "min_peak": "p >= |h_c/h_max|^2 + w int |h_c/h_max|^2 dtau",
+    "effort": "int |hdot/hdot_plan|^2 dtau",
+}
+OBJECTIVES = tuple(_OBJECTIVE_DEFINITIONS)
 
 # Settings added after format version 1, with their defaults: recorded in the metadata only
 # when set, so that a default plan's metadata stays that of the shipped files.
@@ -763,13 +769,6 @@ def build_nominal_data(mission: MissionData, sol: OCPSolution, settings: Planner
 
 
 # ---------------------------------------------------------------------------- driver
-_OBJECTIVE_DEFINITIONS = {
-    "integral": "int |h_c/h_max|^2 dtau",
-    "min_peak": "p >= |h_c/h_max|^2 + w int |h_c/h_max|^2 dtau",
-    "effort": "int |hdot/hdot_plan|^2 dtau",
-}
-
-
 @dataclass
 class PlanResult:
     """What :func:`plan` returns: the dense arrays, their metadata and the raw solution."""
