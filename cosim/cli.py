@@ -56,6 +56,16 @@ def fmu_argument(p: argparse.ArgumentParser) -> None:
                    "renames and parameters; the interface is checked before anything runs")
 
 
+def backend_argument(p: argparse.ArgumentParser) -> None:
+    """``--backend {python,c}`` of the commands that run the four FMUs."""
+    from cosim.c_fmu import BACKENDS
+
+    p.add_argument("--backend", choices=BACKENDS, default=BACKENDS[0],
+                   help="the four FMUs: python (PythonFMU, 'zpm build') or c (generated C, "
+                   "'zpm build --backend c', built into build/fmus if missing or stale, the "
+                   "guidance for the scenario's nominal); --fmu replaces any of them")
+
+
 def seconds(text: str) -> float:
     """argparse type of a duration option: a positive finite number of seconds.
 

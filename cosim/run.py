@@ -111,13 +111,24 @@ class CosimRunner:
     components:
         Replaced components (:class:`cosim.components.ComponentSwap`, checked before with
         :func:`cosim.components.check_swaps`).
+    backend:
+        ``"python"`` (the PythonFMU FMUs of ``fmu_dir``) or ``"c"``: every component not in
+        ``components`` is its C FMU, built into ``fmu_dir`` if missing or stale, the guidance
+        for ``nominal`` (default: the shipped one); :func:`cosim.c_fmu.with_backend`.
+
+    A guidance FMU that carries its nominals (the C one) is given the one of ``nominal``'s
+    file by its carried name, and refused if it carries no table of that file.
     """
 
     def __init__(self, fmu_dir: str | Path | None = None, step_size: float = DEFAULT_STEP,
                  nominal: NominalLike | None = None,
-                 components: Mapping[str, ComponentSwap] | None = None) -> None:
+                 components: Mapping[str, ComponentSwap] | None = None,
+                 backend: str = "python") -> None:
+        from .c_fmu import carried_nominal_file, with_backend
+
         self.fmu_dir = Path(fmu_dir) if fmu_dir is not None else ensure_fmus()
         self.step_size = float(step_size)
+        nominal, components = with_backend(backend, nominal, components, self.fmu_dir)
         carried = fmu_nominal(self.fmu_dir / f"{COMPONENT_FMUS['guidance']}.fmu")
         given = getattr(nominal, "metadata", {}).get("content_hash")
         if nominal is not None and getattr(nominal, "path", None) is None and \
@@ -128,6 +139,10 @@ class CosimRunner:
                 f"({carried.metadata['content_hash'][:12]}...); load it from its file")
         self.nominal: NominalLike = nominal or carried
         self.components = dict(components or {})
+        guidance = self.components.get("guidance")
+        path = getattr(self.nominal, "path", None)
+        self._nominal_file = carried_nominal_file(guidance.fmu, path) \
+            if guidance is not None and path is not None else None
         self._master: Master | None = None
 
     def setup(self) -> None:
@@ -146,6 +161,8 @@ class CosimRunner:
         self.setup()
         assert self._master is not None
         params = case_parameters(case, self.nominal, max_internal_step=self.step_size)
+        if self._nominal_file is not None:  # the table the guidance carries, by its name
+            params["guidance"]["nominal_file"] = self._nominal_file
         m = self._master
         m.initialize(start_time=case.mission.t0, parameters=params)
         every = max(1, round(record_every_s / self.step_size))

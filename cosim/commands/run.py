@@ -9,7 +9,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from cosim.cli import fmu_argument, scenario_arguments, seconds
+from cosim.cli import backend_argument, fmu_argument, scenario_arguments, seconds
 from cosim.signals import exits_on_signals
 from cosim.step_check import DEFAULT_STEP
 
@@ -22,6 +22,8 @@ examples:
   zpm run 4.1
   zpm run 4.1 --fmu cmg=build/fmus/ZpmDgcmg.fmu        # the double-gimbal CMG array
   zpm run 4.1 --fmu environment=build/fmus/ZpmEnvironmentC.fmu
+  zpm run 4.1 --backend c                              # all four as C FMUs (built if needed)
+  zpm run flyback --backend c --fmu cmg=build/fmus/ZpmDgcmg.fmu   # --fmu wins
   zpm run my_scenario.toml      # with a [components] table (renames, extra parameters)
   zpm run rtac.ssp              # an SSP (ours, edited, or another tool's) with our master
 """
@@ -33,6 +35,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.epilog = EPILOG
     scenario_arguments(p)
     fmu_argument(p)
+    backend_argument(p)
     p.add_argument("--step", type=seconds, default=None,
                    help=f"communication step [s] (default {DEFAULT_STEP:g} s, within 1 Nms "
                    "of the truth model; an .ssp's own step if it has one); "
@@ -106,8 +109,10 @@ def run(args: argparse.Namespace) -> int:
         fmu_dir = ensure_fmus(rebuild=args.rebuild)
     ours, paper, runs, problems = {}, {}, {}, 0
     nominal = sc.nominal() if sc.nominal_file is not None else None  # None: the FMU's own
-    swaps = merge_swaps(sc.components, args.fmu)
-    runner = CosimRunner(fmu_dir, step, nominal=nominal, components=swaps)
+    with console.status(f"preparing the {args.backend} FMUs ..."):
+        runner = CosimRunner(fmu_dir, step, nominal=nominal, backend=args.backend,
+                             components=merge_swaps(sc.components, args.fmu))
+    swaps = runner.components  # with --backend c: the C FMUs under the explicit ones
     if swaps:  # every problem listed before anything runs
         require_swaps(swaps, fmu_dir, lambda: zpm_system(
             sc.case(strategies[0]), runner.nominal, fmu_dir, step, components=swaps))
@@ -135,6 +140,7 @@ def run(args: argparse.Namespace) -> int:
             paper[s] = {k: sc.paper_value(s, k) for k in ours[s]}
             runs[s] = res
     _write_json(out / "metrics.json", {"scenario": sc.name, "step_size": step,
+                                       "backend": args.backend,
                                        "mission": sc.mission.fingerprint(),
                                        "nominal": runner.nominal.metadata["content_hash"],
                                        "components": swap_record(swaps),
