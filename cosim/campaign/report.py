@@ -112,7 +112,7 @@ def truth_series(scenario: str, strategy: Strategy) -> SingleRun:
 
 
 def cosim_series(scenario: str, strategy: Strategy, fmu_dir: str | None = None,
-                 step_size: float | None = None) -> SingleRun:
+                 step_size: float | None = None, backend: str = "python") -> SingleRun:
     """A single run through the co-simulation of the four FMUs (:class:`cosim.run.CosimRunner`),
     the guidance FMU given the scenario's ``nominal_file`` if it names one.
 
@@ -125,6 +125,8 @@ def cosim_series(scenario: str, strategy: Strategy, fmu_dir: str | None = None,
         :func:`cosim.run.ensure_fmus` before running several of these in parallel).
     step_size:
         Communication step [s] (default: :data:`cosim.run.DEFAULT_STEP`).
+    backend:
+        ``python`` or ``c``, the FMUs (:class:`cosim.run.CosimRunner`).
     """
     from cosim.run import DEFAULT_STEP, CosimRunner
     from cosim.scenario import load_scenario
@@ -132,7 +134,7 @@ def cosim_series(scenario: str, strategy: Strategy, fmu_dir: str | None = None,
     sc = load_scenario(scenario)
     nominal = sc.nominal() if sc.nominal_file is not None else None  # None: the FMU's own
     with CosimRunner(fmu_dir, DEFAULT_STEP if step_size is None else step_size,
-                     nominal=nominal) as runner:
+                     nominal=nominal, backend=backend) as runner:
         r = runner.run(sc.case(strategy))
     res = r.result
     return SingleRun(t=np.asarray(res.time), sigma_BO=res.vector("plant", "sigma_BO"),

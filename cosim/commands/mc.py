@@ -10,7 +10,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from cosim.cli import fmu_argument, seconds, strategy_argument
+from cosim.cli import backend_argument, fmu_argument, seconds, strategy_argument
 
 NAME = "mc"
 HELP = "run a Monte-Carlo campaign (Tables 3-5) on a dask cluster into a results store"
@@ -23,6 +23,7 @@ examples:
   zpm mc table5 --scheduler tcp://127.0.0.1:8786
   zpm mc table3 --engine truth --db truth.db   # the monolithic reference instead
   zpm mc table3 --fmu cmg=build/fmus/ZpmDgcmg.fmu --db dgcmg.db   # a swapped component
+  zpm mc table5 --backend c                    # the four C FMUs (built if needed)
   zpm report --db campaigns.db --out report/
 
 engines: 'cosim' (default) co-simulates the four FMUs; 'truth' is the monolithic
@@ -31,7 +32,9 @@ with setup()/run(case)/close().
 
 A replaced component (--fmu, or the scenario's [components]) and the scenario's nominal go
 to the workers by content, also to a remote --scheduler; the campaign's identity holds
-their content hashes, not their paths (a moved checkout resumes).
+their content hashes, not their paths (a moved checkout resumes). --backend c replaces the
+four by their C FMUs the same way (built here first; --fmu and [components] win), so a
+campaign with the C FMUs never resumes one with the Python FMUs.
 """
 
 
@@ -78,6 +81,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="SQLite results store")
     strategy_argument(p)
     fmu_argument(p)
+    backend_argument(p)
     p.add_argument("--resume", action="store_true",
                    help="continue the campaign of the same scenario, seed and engine in --db")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -85,19 +89,31 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="seconds to reach --scheduler and see a worker")
 
 
-def _shipped_options(sc: Any, options: dict[str, Any], fmu: list[Any], engine: str
-                     ) -> dict[str, Any]:
-    """The engine options with the scenario's nominal and replaced components as content
-    references (shipped to the workers; checked against our interfaces first)."""
+def _shipped_options(sc: Any, options: dict[str, Any], fmu: list[Any], engine: str,
+                     backend: str = "python") -> dict[str, Any]:
+    """The engine options with the scenario's nominal and replaced components (with
+    ``backend`` c: the C FMUs under them) as content references (shipped to the workers;
+    checked against our interfaces first)."""
     from cosim.campaign import shipping
     from cosim.components import merge_swaps, require_swaps, swaps_to_options
+    from zpm_models.nominal import NominalTrajectory
 
+    if backend != "python" and engine != "cosim":
+        raise ValueError(f"--backend {backend}: engine {engine!r} runs no FMUs; use the "
+                         "cosim engine")
     if sc.nominal_file is not None:  # the scenario's nominal, recorded with the campaign
         options.setdefault("nominal_file", str(sc.nominal_file))
+    elif backend != "python":  # explicit: the C guidance is checked to carry it
+        options.setdefault("nominal_file", str(sc.nominal().path))
+    swaps = merge_swaps(sc.components, fmu)
+    if backend != "python":
+        from cosim.c_fmu import with_backend
+
+        flown = NominalTrajectory.load(shipping.local_path(options["nominal_file"]))
+        swaps = with_backend(backend, flown, swaps)[1]
     if isinstance(options.get("nominal_file"), str) and \
             not shipping.is_ref(options["nominal_file"]):
         options["nominal_file"] = shipping.ship(options["nominal_file"])
-    swaps = merge_swaps(sc.components, fmu)
     if not swaps:
         return options
     if engine != "cosim":
@@ -107,7 +123,8 @@ def _shipped_options(sc: Any, options: dict[str, Any], fmu: list[Any], engine: s
     from cosim.zpm_system import COMPONENT_FMUS, zpm_system
 
     fmu_dir = ensure_fmus()
-    nominal = sc.nominal() if sc.nominal_file is not None else \
+    nominal = NominalTrajectory.load(shipping.local_path(options["nominal_file"])) \
+        if "nominal_file" in options else \
         fmu_nominal(fmu_dir / f"{COMPONENT_FMUS['guidance']}.fmu")
     case = sc.sample_case(sc.strategies[0], 0)[0]
     step = float(options.get("step_size", DEFAULT_STEP))
@@ -134,7 +151,7 @@ def run(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise CampaignError(f"workers: --workers must be >= 1, got {args.workers}")
     options = _shipped_options(load_scenario(args.scenario), dict(args.engine_option),
-                               args.fmu, args.engine)
+                               args.fmu, args.engine, args.backend)
     spec = CampaignSpec.from_scenario(
         args.scenario, samples=args.samples, seed=args.seed, strategies=args.strategy,
         engine=args.engine, engine_options=options)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from cosim.cli import seconds
+from cosim.cli import backend_argument, seconds
 from cosim.step_check import DEFAULT_STEP
 
 NAME = "report"
@@ -29,6 +29,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    f"{DEFAULT_STEP}; checked only when given)")
     p.add_argument("--processes", type=int, default=0,
                    help="processes for the single runs (0: one per core)")
+    backend_argument(p)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -74,12 +75,18 @@ def run(args: argparse.Namespace) -> int:
 
         with console.status("building the FMUs (if needed) ..."):
             fmu_dir = str(ensure_fmus())  # once here, not raced for by the processes
+            if args.backend != "python":
+                from cosim.c_fmu import with_backend
+
+                for sc in scenarios.values():
+                    with_backend(args.backend, sc.nominal())
         step = DEFAULT_STEP if args.step is None else args.step
         with console.status(f"single runs {names} through the FMUs ..."):
             runs, errors = single_runs(functools.partial(cosim_series, fmu_dir=fmu_dir,
-                                                         step_size=step), list(scenarios),
-                                       processes=n)
-        note = f"Single runs: co-simulation of the four FMUs, communication step {step:g} s."
+                                                         step_size=step, backend=args.backend),
+                                       list(scenarios), processes=n)
+        note = (f"Single runs: co-simulation of the four FMUs ({args.backend} backend), "
+                f"communication step {step:g} s.")
     with ResultStore(args.db) as store:
         path = write_report(args.out, store, single_runs=runs, engine_note=note,
                             single_run_errors=errors)

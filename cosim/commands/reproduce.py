@@ -16,6 +16,8 @@ import os
 import time
 from pathlib import Path
 
+from cosim.cli import backend_argument
+
 NAME = "reproduce"
 HELP = ("run the whole reproduction (zpm mc table3, table4, table5, then zpm report "
         "--single-runs cosim) and print the time each part took")
@@ -26,6 +28,7 @@ examples:
   zpm reproduce --workers 2 --out /tmp/repro
   zpm reproduce --samples 4 --out /tmp/quick    # a quick look, not the paper's 100
   zpm reproduce --out /tmp/repro --resume       # continue an interrupted reproduction
+  zpm reproduce --backend c --out /tmp/repro_c  # all of it with the C FMUs
 """
 
 #: The Monte-Carlo scenarios of the reproduction, in order.
@@ -48,6 +51,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--resume", action="store_true",
                    help="continue the campaigns already in --out/campaigns.db")
     p.add_argument("--progress", action="store_true", help="show the campaigns' progress bars")
+    backend_argument(p)
 
 
 def _cpu() -> float:
@@ -87,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     db = args.out / "campaigns.db"
     parser = build_parser()
-    mc_opts = ["--db", str(db)]
+    mc_opts = ["--db", str(db), "--backend", args.backend]
     if args.workers is not None:
         mc_opts += ["--workers", str(args.workers)]
     if args.samples is not None:
@@ -105,7 +109,8 @@ def run(args: argparse.Namespace) -> int:
         problems += code
         rows.append((f"zpm mc {name}", wall, cpu, _ok_samples(db, name)))
     report = ["report", "--db", str(db), "--out", str(args.out / "report"),
-              "--single-runs", "cosim", "--processes", str(args.workers or 0)]
+              "--single-runs", "cosim", "--processes", str(args.workers or 0),
+              "--backend", args.backend]
     code, wall, cpu = _zpm(parser, report)
     problems += code
     rows.append(("zpm report --single-runs cosim", wall, cpu,
@@ -113,7 +118,8 @@ def run(args: argparse.Namespace) -> int:
     total, total_cpu = time.perf_counter() - t_start, _cpu() - c_start
     load1 = os.getloadavg()
     workers = args.workers or len(os.sched_getaffinity(0))
-    print(f"\nreproduction on {workers} worker(s), {os.cpu_count()} core(s); load average "
+    print(f"\nreproduction ({args.backend} FMUs) on {workers} worker(s), {os.cpu_count()} "
+          f"core(s); load average "
           f"(1, 5, 15 min) at the start {load0[0]:.1f}, {load0[1]:.1f}, {load0[2]:.1f}, at the "
           f"end {load1[0]:.1f}, {load1[1]:.1f}, {load1[2]:.1f}")
     print(f"{'part':34s} {'wall [s]':>9s} {'CPU [s]':>9s} {'maneuvers':>10s} "
