@@ -7,6 +7,13 @@ modelDescription.xml of the Python FMU it replaces (units, variables, value refe
 values, ranges, model structure and default experiment unchanged; name, GUID, generation
 tool and CoSimulation capabilities its own), so that ``check_interface`` finds no
 difference.
+
+``--backend c`` of ``zpm run``, ``zpm mc``, ``zpm report`` and ``zpm reproduce``
+(:func:`with_backend`): the four components are these C FMUs, built into ``build/fmus`` by
+:func:`build_backend_c` unless the ones there were built from the same sources (a content
+digest, :func:`sources_digest`), the guidance for the nominal flown (its segment table
+carried in ``resources/``; :func:`carried_nominal_file` refuses a C guidance that carries
+no table of that nominal).
 """
 
 from __future__ import annotations

@@ -60,3 +60,12 @@ def test_bad_workers_is_refused_naming_the_option(recorded, tmp_path, capsys):
     calls, _ = recorded
     assert main(["reproduce", "--workers", "0", "--out", str(tmp_path / "r")]) == 2
     assert "workers" in capsys.readouterr().err and calls == []
+
+
+@pytest.mark.parametrize("backend", ["python", "c"])
+def test_the_backend_goes_to_every_part(recorded, tmp_path, capsys, backend):
+    calls, _ = recorded
+    argv = ["reproduce", "--out", str(tmp_path / "r")]
+    assert main(argv + (["--backend", backend] if backend == "c" else [])) == 0
+    assert [c[1]["backend"] for c in calls] == [backend] * 4
+    assert f"reproduction ({backend} FMUs)" in capsys.readouterr().out
