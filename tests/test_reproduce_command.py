@@ -69,3 +69,22 @@ def test_the_backend_goes_to_every_part(recorded, tmp_path, capsys, backend):
     assert main(argv + (["--backend", backend] if backend == "c" else [])) == 0
     assert [c[1]["backend"] for c in calls] == [backend] * 4
     assert f"reproduction ({backend} FMUs)" in capsys.readouterr().out
+
+
+def test_the_cpu_of_a_maneuver_in_the_workers_comes_from_each_campaigns_summary(
+        monkeypatch, tmp_path, capsys):
+    from types import SimpleNamespace
+
+    cpu = iter([3.0, 6.0, 9.0])
+
+    def mc(args):
+        args.summary = SimpleNamespace(sample_cpu_time=next(cpu), ok=6)
+        return 0
+
+    monkeypatch.setattr("cosim.commands.mc.run", mc)
+    monkeypatch.setattr("cosim.commands.report.run", lambda a: 0)
+    assert main(["reproduce", "--out", str(tmp_path / "r")]) == 0
+    lines = {ln.split("  ")[0]: ln.split() for ln in capsys.readouterr().out.splitlines()}
+    assert [lines[f"zpm mc {t}"][-1] for t in ("table3", "table4", "table5")] == \
+        ["0.50", "1.00", "1.50"]
+    assert lines["zpm report --single-runs cosim"][-1] == "-"

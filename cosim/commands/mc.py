@@ -175,11 +175,14 @@ def run(args: argparse.Namespace) -> int:
             if previous is not None:
                 signal.signal(signal.SIGTERM, previous)
         info = summary.campaign
+        args.summary = summary  # for zpm reproduce's breakdown
+        per = f", {summary.sample_cpu_time / summary.ok:.2f} s CPU a maneuver in the " \
+            "workers" if summary.ok else ""
         console.print(f"{summary.submitted} to run ({summary.lost_before} lost with their "
                       f"worker before): {summary.ok} ok, {summary.failed} failed twice with "
                       f"their own error, {summary.retried} retried, {summary.rerun} rerun "
                       f"after a lost worker, {summary.lost} still lost; "
-                      f"{summary.wall_time:.1f} s on {summary.n_workers} worker(s)")
+                      f"{summary.wall_time:.1f} s on {summary.n_workers} worker(s){per}")
         if summary.lost:
             console.print(f"[red]{summary.lost} sample(s) lost their worker "
                           f"{MAX_LOST_PER_CALL} times: rerun them with --resume")

@@ -60,13 +60,15 @@ def _cpu() -> float:
     return t.user + t.system + t.children_user + t.children_system
 
 
-def _zpm(parser: argparse.ArgumentParser, argv: list[str]) -> tuple[int, float, float]:
-    """Exit code, wall and CPU time [s] of ``zpm argv`` run in this process."""
+def _zpm(parser: argparse.ArgumentParser, argv: list[str]
+         ) -> tuple[int, float, float, argparse.Namespace]:
+    """Exit code, wall and CPU time [s] of ``zpm argv`` run in this process, and its
+    arguments (``zpm mc`` leaves its campaign summary there)."""
     print(f"$ zpm {' '.join(argv)}", flush=True)
     args = parser.parse_args(argv)
     t0, c0 = time.perf_counter(), _cpu()
     code = int(args._run(args))
-    return code, time.perf_counter() - t0, _cpu() - c0
+    return code, time.perf_counter() - t0, _cpu() - c0, args
 
 
 def _ok_samples(db: Path, scenario: str) -> int:
@@ -103,15 +105,19 @@ def run(args: argparse.Namespace) -> int:
     load0 = os.getloadavg()
     t_start, c_start = time.perf_counter(), _cpu()
     rows: list[tuple[str, float, float, int]] = []
+    runner_cpu: dict[str, tuple[float, int]] = {}  # part -> CPU of the maneuvers, how many
     problems = 0
     for name in MC_SCENARIOS:
-        code, wall, cpu = _zpm(parser, ["mc", name, *mc_opts])
+        code, wall, cpu, done = _zpm(parser, ["mc", name, *mc_opts])
         problems += code
         rows.append((f"zpm mc {name}", wall, cpu, _ok_samples(db, name)))
+        summary = getattr(done, "summary", None)
+        if summary is not None and summary.ok:
+            runner_cpu[rows[-1][0]] = (summary.sample_cpu_time, summary.ok)
     report = ["report", "--db", str(db), "--out", str(args.out / "report"),
               "--single-runs", "cosim", "--processes", str(args.workers or 0),
               "--backend", args.backend]
-    code, wall, cpu = _zpm(parser, report)
+    code, wall, cpu, _ = _zpm(parser, report)
     problems += code
     rows.append(("zpm report --single-runs cosim", wall, cpu,
                  N_SINGLE_RUNS if code == 0 else 0))
@@ -123,11 +129,15 @@ def run(args: argparse.Namespace) -> int:
           f"(1, 5, 15 min) at the start {load0[0]:.1f}, {load0[1]:.1f}, {load0[2]:.1f}, at the "
           f"end {load1[0]:.1f}, {load1[1]:.1f}, {load1[2]:.1f}")
     print(f"{'part':34s} {'wall [s]':>9s} {'CPU [s]':>9s} {'maneuvers':>10s} "
-          f"{'wall/maneuver':>14s} {'CPU/maneuver':>13s}")
+          f"{'wall/maneuver':>14s} {'CPU/maneuver':>13s} {'in worker':>10s}")
     for label, wall, cpu, n in [*rows, ("total", total, total_cpu,
                                         sum(r[3] for r in rows))]:
         per = f"{wall / n:14.2f} {cpu / n:13.2f}" if n else f"{'-':>14s} {'-':>13s}"
-        print(f"{label:34s} {wall:9.1f} {cpu:9.1f} {n:10d} {per}")
+        mine = runner_cpu.get(label)
+        inner = f"{mine[0] / mine[1]:10.2f}" if mine else f"{'-':>10s}"
+        print(f"{label:34s} {wall:9.1f} {cpu:9.1f} {n:10d} {per} {inner}")
+    print("CPU: this process and its finished children (the campaigns' workers, the single "
+          "runs' processes); in worker: CPU of one maneuver in the thread that ran it")
     print(f"whole reproduction: {total / 60:.1f} min (target <= {TARGET_MIN:g} min); "
           f"{problems} problem(s)")
     return min(problems, 100)
