@@ -194,15 +194,48 @@ def test_zpm_mc_table5_with_the_c_fmus_equals_the_python_fmus_per_sample(tmp_pat
 
 
 def test_the_c_guidance_flies_each_samples_own_inertia(c_default):
-    """The Table 5 per-sample J_ctrl_B reaches the C guidance: with the mission's inertia
-    instead the terminal CMG momentum moves far beyond the C-vs-Python tolerance."""
+    """The Table 5 per-sample J_ctrl_B reaches the C guidance (the test above finds it equal
+    to the Python one per sample): with the mission's inertia instead, the terminal CMG
+    momentum moves far beyond the C-vs-Python tolerance."""
     sc = load_scenario("table5")
     case = sc.sample_case("rtac", 0)[0]
     nominal_case = dataclasses.replace(case, inertia_ctrl_B=np.asarray(sc.mission.inertia_B))
-    with CosimRunner(backend="c") as run_c, CosimRunner() as run_py:
+    with CosimRunner(backend="c") as run_c:
         own_c = run_c.run(case, record=[]).metrics.as_dict()
-        own_py = run_py.run(case, record=[]).metrics.as_dict()
         mission_c = run_c.run(nominal_case, record=[]).metrics.as_dict()
-    _close(own_c, own_py, "sample 0 rtac")
     assert abs(mission_c["h_cmg_error"] - own_c["h_cmg_error"]) > \
         1e3 * REL * own_c["h_cmg_error"]
+
+
+@pytest.mark.slow
+def test_the_whole_reproduction_with_the_c_fmus_gives_the_example_report(tmp_path, capsys):
+    """``zpm reproduce --backend c`` (909 maneuvers) against docs/example-report, written
+    with the Python FMUs: every row of Tables 2-5 the same, and every sample of
+    samples.csv within 1e-6 relative, 99 % of them within 1e-9. Measured 2026-12-16: 899 of
+    900 within 4.4e-10; table4 rtac sample 38 within 5.8e-8 (its CMG momentum rides the
+    envelope 2e-8 Nms inside h_max and one step's envelope flag at t = 741 s flips on
+    round-off between the two)."""
+    import csv
+
+    out = tmp_path / "repro"
+    assert main(["reproduce", "--backend", "c", "--out", str(out)]) == 0
+    assert "whole reproduction" in capsys.readouterr().out
+    example = Path(__file__).resolve().parents[1] / "docs" / "example-report"
+
+    def rows(path: Path) -> list[str]:
+        return [ln for ln in path.read_text().splitlines()
+                if ln.startswith(("| Traditional", "| Robust"))]
+
+    assert rows(out / "report" / "report.md") == rows(example / "report.md")
+    with (example / "samples.csv").open() as f:
+        ref = {(r["scenario"], r["strategy"], int(r["sample_index"])): r
+               for r in csv.DictReader(f)}
+    worst = []
+    with ResultStore(out / "campaigns.db") as store:
+        for camp in store.campaigns():
+            for r in store.samples(camp.id, "ok"):
+                want = ref.pop((camp.scenario, r.strategy, r.index))
+                worst.append(max(abs(r.metrics[k] / float(want[k]) - 1) for k in METRICS))
+    assert not ref, f"samples missing: {sorted(ref)[:5]}"
+    assert max(worst) < 1e-6, max(worst)
+    assert sum(w < REL for w in worst) >= 0.99 * len(worst)
