@@ -85,8 +85,8 @@ def run(args: argparse.Namespace) -> int:
             runs, errors = single_runs(functools.partial(cosim_series, fmu_dir=fmu_dir,
                                                          step_size=step, backend=args.backend),
                                        list(scenarios), processes=n)
-        note = (f"Single runs: co-simulation of the four FMUs ({args.backend} backend), "
-                f"communication step {step:g} s.")
+        note = f"Single runs: co-simulation of the four FMUs, communication step {step:g} s" \
+            + (", the generated C FMUs (`--backend c`)." if args.backend == "c" else ".")
     with ResultStore(args.db) as store:
         path = write_report(args.out, store, single_runs=runs, engine_note=note,
                             single_run_errors=errors)
