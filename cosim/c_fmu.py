@@ -262,12 +262,15 @@ def build_backend_c(nominal_file: str | Path | None = None, dest: Path | str | N
 def carried_nominals(fmu: str | Path) -> dict[str, int]:
     """The nominals a C guidance FMU carries: the ``nominal_file`` name that selects one
     (``resources/<name>.seg``) -> the hash of the ``.npz`` its table was exported from
-    (:func:`cosim.cgen.nominal.file_hash`). Empty for an FMU without tables (PythonFMU)."""
+    (:func:`cosim.cgen.nominal.file_hash`). Empty for an FMU without tables (PythonFMU) and
+    for a file that is no FMU."""
     import struct
 
     from .cgen.nominal import MAGIC
 
-    out = {}
+    out: dict[str, int] = {}
+    if not zipfile.is_zipfile(fmu):  # not an FMU at all: check_swaps says so, by name
+        return out
     size = len(MAGIC) + struct.calcsize(_SEG_HEADER)
     with zipfile.ZipFile(fmu) as z:
         for n in z.namelist():

@@ -219,7 +219,9 @@ def test_the_whole_reproduction_with_the_c_fmus_gives_the_example_report(tmp_pat
 
     out = tmp_path / "repro"
     assert main(["reproduce", "--backend", "c", "--out", str(out)]) == 0
-    assert "whole reproduction" in capsys.readouterr().out
+    text = capsys.readouterr().out
+    with capsys.disabled():  # the measured breakdown, with -s
+        print(text[text.index("\nreproduction ("):])
     example = Path(__file__).resolve().parents[1] / "docs" / "example-report"
 
     def rows(path: Path) -> list[str]:
@@ -239,3 +241,10 @@ def test_the_whole_reproduction_with_the_c_fmus_gives_the_example_report(tmp_pat
     assert not ref, f"samples missing: {sorted(ref)[:5]}"
     assert max(worst) < 1e-6, max(worst)
     assert sum(w < REL for w in worst) >= 0.99 * len(worst)
+
+
+def test_a_missing_explicit_fmu_with_backend_c_is_refused_by_name(c_default, tmp_path,
+                                                                 capsys):
+    assert main(["run", "4.1", "--backend", "c", "--fmu",
+                 f"guidance={tmp_path / 'none.fmu'}", "--out", str(tmp_path / "o")]) == 2
+    assert "guidance (" in (err := capsys.readouterr().err) and "no such FMU file" in err
