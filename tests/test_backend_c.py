@@ -161,10 +161,12 @@ def test_campaign_options_hold_the_c_fmus_by_content_and_an_explicit_fmu_wins(c_
         _shipped_options(sc, {}, [], "truth", "c")
 
 
-def test_zpm_mc_table5_with_the_c_fmus_equals_the_python_fmus_per_sample(tmp_path, capsys):
+def test_zpm_mc_table5_with_the_c_fmus_equals_the_python_fmus_per_sample(tmp_path, capsys,
+                                                                         c_default):
     """Two Table 5 samples x 3 strategies through the CLI, each with its own inertia known
-    to the controller (J_ctrl_B = J_true): the C campaign is a campaign of its own in the
-    same store (the Python one does not resume it) and equals it per sample within 1e-9."""
+    to the controller (J_ctrl_B = J_true): the campaign records the C FMUs' content, is not
+    the Python FMUs' campaign (which does not resume it) and equals the Python FMUs per
+    sample within 1e-9 (measured 2026-12-16 on all 300 Table 5 runs: within 8e-11)."""
     sc = load_scenario("table5")
     cases = [sc.sample_case("rtac", i)[0] for i in range(2)]
     J0 = np.asarray(sc.mission.inertia_B)
@@ -177,20 +179,17 @@ def test_zpm_mc_table5_with_the_c_fmus_equals_the_python_fmus_per_sample(tmp_pat
     capsys.readouterr()
     assert main(["mc", "table5", *common, "--resume"]) == 2  # not the C campaign's
     assert "holds no campaign 'table5'" in capsys.readouterr().err
-    assert main(["mc", "table5", *common]) == 0
     with ResultStore(db) as store:
-        camps = store.campaigns()
-        assert len(camps) == 2
-        by = {("c" if "components" in k.engine_options else "python"):
-              {(r.strategy, r.index): r for r in store.samples(k.id, "ok")} for k in camps}
-    assert set(by["c"]) == set(by["python"]) == {(s, i) for s in ("traditional", "ltac", "rtac")
-                                                 for i in range(2)}
-    for key, r in by["python"].items():
-        rc = by["c"][key]
-        assert rc.params == r.params
-        assert "ZpmGuidanceC" not in r.nominal_version and rc.nominal_version != \
-            r.nominal_version
-        _close(rc.metrics, r.metrics, str(key))
+        (camp,) = store.campaigns()
+        rows = {(r.strategy, r.index): r for r in store.samples(camp.id, "ok")}
+    assert set(rows) == {(s, i) for s in ("traditional", "ltac", "rtac") for i in range(2)}
+    with CosimRunner() as python_fmus:
+        for (strategy, i), r in sorted(rows.items()):
+            assert all(f"/{c}=sha256:{file_sha256(p)}" in r.nominal_version
+                       for c, p in c_default.items())
+            case = sc.sample_case(strategy, i)[0]
+            _close(r.metrics, python_fmus.run(case, record=[]).metrics.as_dict(),
+                   f"{strategy} {i}")
 
 
 def test_the_c_guidance_flies_each_samples_own_inertia(c_default):
