@@ -192,8 +192,8 @@ def _with_table(base: Any, nominal_file: Path) -> Any:
 
 
 def build_backend_c(nominal_file: str | Path | None = None, dest: Path | str | None = None,
-                    components: Sequence[str] = ("plant", "environment", "cmg", "guidance")
-                    ) -> dict[str, Path]:
+                    components: Sequence[str] = ("plant", "environment", "cmg", "guidance"),
+                    rebuild: bool = False) -> dict[str, Path]:
     """The C FMUs of ``components``, built into ``dest`` (default ``build/fmus``) unless
     the ones there were built from the current sources.
 
@@ -208,6 +208,8 @@ def build_backend_c(nominal_file: str | Path | None = None, dest: Path | str | N
         Folder of the FMUs.
     components:
         Which of the four to build.
+    rebuild:
+        Build them even if they are up to date.
 
     Returns
     -------
@@ -250,7 +252,7 @@ def build_backend_c(nominal_file: str | Path | None = None, dest: Path | str | N
                 key = f"{digest}/nominal=sha256:{nom_sha}"
                 model = dataclasses.replace(model, resources=_with_table(model.resources, nom))
             fmu = where / f"{model.model_name}.fmu"
-            if not _fresh(fmu, key):
+            if rebuild or not _fresh(fmu, key):
                 build_model(model, where)
                 _stamp(fmu).parent.mkdir(parents=True, exist_ok=True)
                 atomic_write_text(_stamp(fmu), json.dumps(

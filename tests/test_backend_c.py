@@ -91,6 +91,9 @@ def test_c_fmus_are_reused_while_their_sources_are_unchanged_and_rebuilt_when_no
     build_backend_c(dest=tmp_path, components=["environment"])
     assert file_sha256(fmu) == sha  # rebuilt (the build is reproducible)
     stamp = fmu.stat().st_mtime_ns
+    build_backend_c(dest=tmp_path, components=["environment"], rebuild=True)
+    assert fmu.stat().st_mtime_ns != stamp  # zpm run --rebuild --backend c
+    stamp = fmu.stat().st_mtime_ns
     real = c_fmu.sources_digest()
     monkeypatch.setattr(c_fmu, "sources_digest", lambda: real[::-1])  # a source changed
     build_backend_c(dest=tmp_path, components=["environment"])

@@ -45,7 +45,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--record-every", type=seconds, default=10.0, metavar="SECONDS",
                    help="recording interval of the time series [s]")
     p.add_argument("--plot", action="store_true", help="write the paper's figures as PNGs")
-    p.add_argument("--rebuild", action="store_true", help="rebuild the FMUs first")
+    p.add_argument("--rebuild", action="store_true",
+                   help="rebuild the FMUs first (with --backend c also the C FMUs)")
 
 
 def _finite_or_none(metrics: dict[str, float]) -> dict[str, float | None]:
@@ -110,6 +111,11 @@ def run(args: argparse.Namespace) -> int:
     ours, paper, runs, problems = {}, {}, {}, 0
     nominal = sc.nominal() if sc.nominal_file is not None else None  # None: the FMU's own
     with console.status(f"preparing the {args.backend} FMUs ..."):
+        if args.rebuild and args.backend == "c":
+            from cosim.c_fmu import build_backend_c
+
+            build_backend_c(nominal.path if nominal is not None else None, fmu_dir,
+                            rebuild=True)
         runner = CosimRunner(fmu_dir, step, nominal=nominal, backend=args.backend,
                              components=merge_swaps(sc.components, args.fmu))
     swaps = runner.components  # with --backend c: the C FMUs under the explicit ones
