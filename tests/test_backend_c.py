@@ -105,7 +105,7 @@ def _metrics(out: Path) -> dict:
 
 
 def test_zpm_run_4_1_with_the_c_fmus_equals_the_python_fmus(tmp_path, c_default):
-    """Measured 2026-12-16: within 1.6e-11 relative (omega_error of traditional tracking)."""
+    """Measured 2026-12-16: within 1.3e-11 relative (omega_error of traditional tracking)."""
     assert main(["run", "4.1", "--out", str(tmp_path / "py")]) == 0
     assert main(["run", "4.1", "--backend", "c", "--out", str(tmp_path / "c")]) == 0
     py, c = _metrics(tmp_path / "py"), _metrics(tmp_path / "c")
