@@ -154,7 +154,10 @@ class CosimRunner:
             system = zpm_system(template, self.nominal, fmu_dir=self.fmu_dir.resolve(),
                                 step_size=self.step_size, components=self.components)
             self._master = Master(system)
-            self._master.initialize()  # instantiate: the setup loads the FMUs, not case 1
+            # instantiate: the setup loads the FMUs, not case 1 (a C guidance by the name
+            # of the table it carries, as in run)
+            self._master.initialize(parameters=None if self._nominal_file is None else
+                                    {"guidance": {"nominal_file": self._nominal_file}})
 
     def run(self, case: Case, record: list[str] | None = None, record_every_s: float = 10.0,
             progress: Callable[[float], None] | None = None) -> CosimRun:

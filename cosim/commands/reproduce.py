@@ -84,6 +84,7 @@ def _ok_samples(db: Path, scenario: str) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    from cosim.campaign.engine import shared_cluster
     from cosim.cli import build_parser
 
     if args.workers is not None and args.workers < 1:
@@ -107,13 +108,14 @@ def run(args: argparse.Namespace) -> int:
     rows: list[tuple[str, float, float, int]] = []
     runner_cpu: dict[str, tuple[float, int]] = {}  # part -> CPU of the maneuvers, how many
     problems = 0
-    for name in MC_SCENARIOS:
-        code, wall, cpu, done = _zpm(parser, ["mc", name, *mc_opts])
-        problems += code
-        rows.append((f"zpm mc {name}", wall, cpu, _ok_samples(db, name)))
-        summary = getattr(done, "summary", None)
-        if summary is not None and summary.ok:
-            runner_cpu[rows[-1][0]] = (summary.sample_cpu_time, summary.ok)
+    with shared_cluster():  # one local cluster for the three campaigns: one start-up
+        for name in MC_SCENARIOS:
+            code, wall, cpu, done = _zpm(parser, ["mc", name, *mc_opts])
+            problems += code
+            rows.append((f"zpm mc {name}", wall, cpu, _ok_samples(db, name)))
+            summary = getattr(done, "summary", None)
+            if summary is not None and summary.ok:
+                runner_cpu[rows[-1][0]] = (summary.sample_cpu_time, summary.ok)
     report = ["report", "--db", str(db), "--out", str(args.out / "report"),
               "--single-runs", "cosim", "--processes", str(args.workers or 0),
               "--backend", args.backend]
@@ -137,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
         inner = f"{mine[0] / mine[1]:10.2f}" if mine else f"{'-':>10s}"
         print(f"{label:34s} {wall:9.1f} {cpu:9.1f} {n:10d} {per} {inner}")
     print("CPU: this process and its finished children (the campaigns' workers, the single "
-          "runs' processes); in worker: CPU of one maneuver in the thread that ran it")
+          "runs' processes); in worker: CPU of the worker process per maneuver, its setup excluded")
     print(f"whole reproduction: {total / 60:.1f} min (target <= {TARGET_MIN:g} min); "
           f"{problems} problem(s)")
     return min(problems, 100)
