@@ -78,7 +78,7 @@ def test_the_cpu_of_a_maneuver_in_the_workers_comes_from_each_campaigns_summary(
     cpu = iter([3.0, 6.0, 9.0])
 
     def mc(args):
-        args.summary = SimpleNamespace(sample_cpu_time=next(cpu), ok=6)
+        args.summary = SimpleNamespace(sample_cpu_time=next(cpu), setup_cpu_time=1.0, ok=6)
         return 0
 
     monkeypatch.setattr("cosim.commands.mc.run", mc)
@@ -87,4 +87,8 @@ def test_the_cpu_of_a_maneuver_in_the_workers_comes_from_each_campaigns_summary(
     lines = {ln.split("  ")[0]: ln.split() for ln in capsys.readouterr().out.splitlines()}
     assert [lines[f"zpm mc {t}"][-1] for t in ("table3", "table4", "table5")] == \
         ["0.50", "1.00", "1.50"]
+    # a part's CPU holds its workers' (maneuvers and setups): the shared cluster's workers
+    # are no finished children of this process until the last campaign ends
+    for t, worker in (("table3", 4.0), ("table4", 7.0), ("table5", 10.0)):
+        assert worker <= float(lines[f"zpm mc {t}"][4]) < worker + 0.5
     assert lines["zpm report --single-runs cosim"][-1] == "-"

@@ -112,8 +112,10 @@ def run(args: argparse.Namespace) -> int:
         for name in MC_SCENARIOS:
             code, wall, cpu, done = _zpm(parser, ["mc", name, *mc_opts])
             problems += code
-            rows.append((f"zpm mc {name}", wall, cpu, _ok_samples(db, name)))
             summary = getattr(done, "summary", None)
+            if summary is not None:  # the shared cluster's workers are no finished children
+                cpu += summary.sample_cpu_time + summary.setup_cpu_time
+            rows.append((f"zpm mc {name}", wall, cpu, _ok_samples(db, name)))
             if summary is not None and summary.ok:
                 runner_cpu[rows[-1][0]] = (summary.sample_cpu_time, summary.ok)
     report = ["report", "--db", str(db), "--out", str(args.out / "report"),
@@ -138,8 +140,10 @@ def run(args: argparse.Namespace) -> int:
         mine = runner_cpu.get(label)
         inner = f"{mine[0] / mine[1]:10.2f}" if mine else f"{'-':>10s}"
         print(f"{label:34s} {wall:9.1f} {cpu:9.1f} {n:10d} {per} {inner}")
-    print("CPU: this process and its finished children (the campaigns' workers, the single "
-          "runs' processes); in worker: CPU of the worker process per maneuver, its setup excluded")
+    print("CPU: this process, the campaigns' workers (their maneuvers and setups, as they "
+          "report them) and the single runs' processes; total: this process and all its "
+          "finished children; in worker: CPU of the worker process per maneuver, its setup "
+          "excluded")
     print(f"whole reproduction: {total / 60:.1f} min (target <= {TARGET_MIN:g} min); "
           f"{problems} problem(s)")
     return min(problems, 100)
