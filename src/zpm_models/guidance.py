@@ -37,6 +37,7 @@ __all__ = [
     "AdjustedTrajectory",
     "GuidanceController",
     "GuidanceOutput",
+    "LawConstants",
     "NominalLike",
     "RateProgram",
     "Strategy",
@@ -201,11 +202,28 @@ def tracking_command(sigma_BO: np.ndarray, omega_BI_B: np.ndarray, J: np.ndarray
         xyz(sigma_hat_dot), xyz(sigma_hat_ddot), k_p, k_d, C))
 
 
-def _law(nominal: Any, constants: tuple[Any, ...], env: EnvParams, t: Any, s: Vec, w: Vec,
+class LawConstants(NamedTuple):
+    """What the guidance law reads at every call (:meth:`GuidanceController.command_kernel`),
+    as Python numbers or symbols: orbit rate ``n`` [rad/s], the controller's inertia ``J``
+    and the coupling ``R`` of Eq. 18 (rows), the gains ``k_a`` (Eq. 17-18), ``k_p``, ``k_d``
+    (Eq. 32), whether the trajectory is adjusted at all (not traditional tracking), and the
+    target offset ``D(t)`` of :mod:`zpm_models.target` (None: none)."""
+
+    n: Any
+    J: Mat
+    R: Mat
+    k_a: Any
+    k_p: Any
+    k_d: Any
+    adjusting: bool
+    offset: Any
+
+
+def _law(nominal: Any, constants: LawConstants, env: EnvParams, t: Any, s: Vec, w: Vec,
          h: Vec) -> tuple[Vec, Vec, tuple[Vec, ...], Any]:
     """:meth:`GuidanceController.command_kernel` along ``nominal`` with the controller's
-    ``constants`` (``GuidanceController._constants``) and environment model ``env``, without
-    the finiteness check (a trace has no truth values)."""
+    ``constants`` and environment model ``env``, without the finiteness check (a trace has
+    no truth values)."""
     n, Jm, Rm, k_a, k_p, k_d, active, D = constants
     nom = nominal.sample(t)
     C = dcm_rows(s)
@@ -289,11 +307,12 @@ class GuidanceController:
         return momentum_target_basis(self.nominal).offset(self.J_ctrl)
 
     @cached_property
-    def _constants(self) -> tuple[Any, ...]:
+    def _constants(self) -> LawConstants:
         """What :meth:`command_kernel` reads at every call, as Python numbers."""
         g = self.gains
-        return (self.env_model.n, rows(self.J_ctrl), rows(self.R), g.k_a, g.k_p, g.k_d,
-                self.strategy is not Strategy.TRADITIONAL, self.target_offset)
+        return LawConstants(self.env_model.n, rows(self.J_ctrl), rows(self.R), g.k_a, g.k_p,
+                            g.k_d, self.strategy is not Strategy.TRADITIONAL,
+                            self.target_offset)
 
     def command_kernel(self, t: Any, s: Vec, w: Vec, h: Vec
                        ) -> tuple[Vec, Vec, tuple[Vec, ...], Any]:
@@ -311,7 +330,6 @@ class GuidanceController:
             raise FloatingPointError(
                 f"guidance: non-finite command at t = {t} s (sigma_BO = {list(s)})")
         return u, dH, adj, nom
-
 
     def command(self, t: float, sigma_BO: np.ndarray, omega_BI_B: np.ndarray,
                 h_cmg_B: np.ndarray) -> GuidanceOutput:
@@ -388,9 +406,9 @@ class GuidanceController:
                             ("J_nominal", None)):
             object.__setattr__(ctrl, name, value)
         g = SimpleNamespace(omega_n=omega_n, zeta=zeta)
-        ctrl.__dict__["_constants"] = (env_model.n, rows(J_ctrl), rows(R), k_a,
-                                       GuidanceGains.k_p.fget(g), GuidanceGains.k_d.fget(g),
-                                       True, offset)
+        ctrl.__dict__["_constants"] = LawConstants(
+            env_model.n, rows(J_ctrl), rows(R), k_a, GuidanceGains.k_p.fget(g),
+            GuidanceGains.k_d.fget(g), True, offset)
         return ctrl
 
 
@@ -446,10 +464,10 @@ class RateProgram:
             raise TypeError(f"rate_program: needs a NominalTrajectory, got {type(nom).__name__}")
         self._ctrl = ctrl
         self._nom = nom
-        D = ctrl._constants[7]
+        D = ctrl._constants.offset
         self._coef = nom._coef  # (M-1, 4, 39)
         self._D = None if D is None else D._coef  # (M-1, 4, 3) lists
-        self._J = [x for row in ctrl._constants[1] for x in row]
+        self._J = [x for row in ctrl._constants.J for x in row]
         self._t0, self._tf = nom.t0, nom.tf
         self._locate = nom.locate
         self._seg: tuple[int, list[float]] = (-1, [])  # the last interval and its block
@@ -458,9 +476,10 @@ class RateProgram:
 
     def _key(self, held: bool) -> str:
         """What a trace bakes in (``repr``: -0.0 is not 0.0)."""
-        n, _, Rm, k_a, k_p, k_d, active, D = self._ctrl._constants
+        c = self._ctrl._constants
         nom = self._nom
-        return repr((n, [list(r) for r in Rm], k_a, k_p, k_d, active, D is None,
+        return repr((c.n, [list(r) for r in c.R], c.k_a, c.k_p, c.k_d, c.adjusting,
+                     c.offset is None,
                      self._ctrl.env_model.params._replace(J_B=None), nom._n, nom._Jl, held))
 
     def _program(self, held: bool) -> Any:
@@ -486,8 +505,9 @@ class RateProgram:
         seg = _SegmentTrace(self._nom, np.array(B[:156], dtype=object).reshape(4, 39),
                             Dual(rec.var("so"), 0.0 if held else 1.0))
         J = tuple(var3(f"j{i}") for i in range(3))  # J_ctrl, rows
-        n, _, Rm, k_a, k_p, k_d, active, D = self._ctrl._constants
-        constants = (n, J, Rm, k_a, k_p, k_d, active, None if D is None else MomentumOffset(
+        c = self._ctrl._constants
+        n = c.n
+        constants = c._replace(J=J, offset=None if c.offset is None else MomentumOffset(
             np.array(B[156:], dtype=object).reshape(1, 4, 3), seg.locate))
         env = self._ctrl.env_model.params._replace(J_B=J)  # its gravity gradient: J_ctrl
         sv, wv = var3("s"), var3("w")
