@@ -10,12 +10,9 @@ HELP = "alias of `zpm build --backend c`: the C FMUs generated from the kernels 
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("names", nargs="*", metavar="FMU",
-                   help="FMU folder names under fmus/ (default: all with a C backend)")
-    p.add_argument("--dest", default=None,
-                   help="output folder (default: build/fmus in the repository)")
-    p.add_argument("--no-validate", action="store_true", help="skip fmpy validate")
-    p.add_argument("--list", action="store_true", help="list the C FMUs and exit")
+    from cosim.commands.build import target_arguments
+
+    target_arguments(p, "FMU folder names under fmus/ (default: all with a C backend)")
     p.epilog = "Example: zpm build-c zpm_environment --dest /tmp/fmus"
 
 
