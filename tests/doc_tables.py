@@ -843,6 +843,111 @@ def table5_coupling(opts: dict[str, Any]) -> Rows:
     return rows
 
 
+# ---- conventions.md, "Table 5: which dispersion" (issue 19)
+#: Table 5's draws (seed 5) that every reading is flown on: 0-17 and the two RTAC loses.
+_READING_DRAWS = (*range(18), 43, 50)
+#: The readings of "Table 5: which dispersion": the scenario's two draws, the diagonal
+#: variant built here (no scenario option) and the independent draw not known to the
+#: controller.
+_READINGS = ("independent", "diagonal", "common", "unknown")
+_LOST_DEG = 1.0  # a terminal attitude error above this is a lost run (kept ones: < 0.7 deg)
+
+
+def diagonal_inertia(J_B: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """The diagonal reading of Table 5's draw (Sec. 4.3, Eq. 31): ``J11, J22, J33`` of the
+    inertia matrix each times its own factor, the products of inertia kept (the principal
+    axes move). Not an option of cosim.scenario: docs/conventions.md, "which dispersion"."""
+    J = np.array(J_B, dtype=float)
+    J[np.diag_indices(3)] *= np.asarray(scale, dtype=float)
+    return J
+
+
+def diagonal_case(case: Any, params: dict[str, Any]) -> Any:
+    """``case`` (a draw of Table 5's scenario, ``params`` its parameters) with the diagonal
+    reading's inertia (:func:`diagonal_inertia` of the draw's three factors), known to the
+    controller."""
+    J = diagonal_inertia(case.mission.inertia_B, params["principal_moment_scale"])
+    return dataclasses.replace(case, inertia_true_B=J, inertia_ctrl_B=J)
+
+
+def table5_reading_case(reading: str, strategy: str, index: int) -> Any:
+    """Table 5's draw ``index`` under one reading of its inertia dispersion: "independent"
+    (the scenario's), "common" (``principal_moment_draw = "common"``), "diagonal" (the
+    three independent factors on the diagonal entries, :func:`diagonal_inertia`, known to
+    the controller) or "unknown" (independent, ``controller_knows_inertia = False``). The
+    state errors are the same draws in every reading."""
+    from cosim.scenario import load_scenario
+
+    sc = load_scenario("table5")
+    if reading == "common":
+        sc = dataclasses.replace(sc, dispersion=dataclasses.replace(
+            sc.dispersion, principal_moment_draw="common"))
+    elif reading == "unknown":
+        sc = dataclasses.replace(sc, controller_knows_inertia=False)
+    elif reading not in ("independent", "diagonal"):
+        raise ValueError(f"reading: one of {_READINGS}, got {reading!r}")
+    case, params = sc.sample_case(strategy, index)
+    return diagonal_case(case, params) if reading == "diagonal" else case
+
+
+def _reading_end(job: tuple[str, str, int]) -> tuple[float, float]:
+    """(|h_c error| [Nms], attitude error [deg]) at t_f of one truth run."""
+    from zpm_models.nominal import load_default_nominal
+    from zpm_models.truth import simulate_truth
+
+    m = simulate_truth(table5_reading_case(*job), load_default_nominal()).metrics
+    return m.h_cmg_error, m.attitude_error_deg
+
+
+def _reading_cells(h: np.ndarray, att: np.ndarray, ltac: np.ndarray) -> list[list[float]]:
+    """RTAC avg / median / max, att. max; RTAC lost; LTAC avg; traditional avg / max, att.
+    max; traditional lost (``h``, ``att``: rows traditional, LTAC, RTAC)."""
+    tr, _, rt = 0, 1, 2
+    return [[float(h[rt].mean()), float(np.median(h[rt])), float(h[rt].max()),
+             float(att[rt].max())], [float((att[rt] > _LOST_DEG).sum())],
+            [float(ltac.mean())],
+            [float(h[tr].mean()), float(h[tr].max()), float(att[tr].max())],
+            [float((att[tr] > _LOST_DEG).sum())]]
+
+
+@table("docs/conventions.md", "| reading of the inertia draw | samples | RTAC `\\|h_c error\\|` "
+       "avg / median / max [Nms], attitude max [deg] | RTAC lost | LTAC avg [Nms] | "
+       "traditional avg / max [Nms], attitude max [deg] | traditional lost |",
+       rtol=(1e-4, 1e-4, 0.5, 0.5, 0.5, 0.5), atol=1e-6, slow=True)
+def table5_dispersion_readings(opts: dict[str, Any]) -> Rows:
+    """The readings of Table 5's inertia dispersion (:func:`table5_reading_case`) flown on
+    the truth model over the draws ``_READING_DRAWS``, every strategy: the terminal |h_c
+    error| and attitude error, and how many runs end more than ``_LOST_DEG`` off. The first
+    rows are the paper's and the independent draw's 100 FMU samples of the example report
+    (docs/example-report/samples.csv, `zpm mc table5`). 240 runs, two processes; the
+    runs that ride the envelope move with round-off: their rows within 50 %."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from test_doc_report_figures import samples
+
+    from cosim.scenario import load_scenario
+
+    paper = load_scenario("table5").paper
+    p = {s: (paper[s]["average"], paper[s]["maximum"]) for s in STRATEGIES}
+    rows: Rows = [[[], [], [p["rtac"][0]["h_cmg_error"], p["rtac"][1]["h_cmg_error"],
+                           p["rtac"][1]["attitude_error_deg"]], [], [p["ltac"][0]["h_cmg_error"]],
+                   [p["traditional"][0]["h_cmg_error"], p["traditional"][1]["h_cmg_error"],
+                    p["traditional"][1]["attitude_error_deg"]], []]]
+    fmu = [samples()[("table5", s)] for s in STRATEGIES]
+    rows.append([[], [float(len(fmu[2]["index"]))],
+                 *_reading_cells(np.array([f["h_cmg_error"] for f in fmu]),
+                                 np.array([f["attitude_error_deg"] for f in fmu]),
+                                 fmu[1]["h_cmg_error"])])
+    jobs = [(r, s, i) for r in _READINGS for s in STRATEGIES for i in _READING_DRAWS]
+    with ProcessPoolExecutor(2) as pool:
+        ends = np.array(list(pool.map(_reading_end, jobs))).reshape(
+            len(_READINGS), len(STRATEGIES), len(_READING_DRAWS), 2)
+    for e in ends:
+        rows.append([[], [float(len(_READING_DRAWS))],
+                     *_reading_cells(e[..., 0], e[..., 1], e[1, :, 0])])
+    return rows
+
+
 # ------------------------------------------------------------------ files and Markdown
 def measure(name: str, **opts: Any) -> Rows:
     """Fresh rows of one table, as plain floats."""

@@ -151,14 +151,25 @@ def test_table5_first_step_figures(table5_steps):
     assert within_last_digit(median, float(np.median(steps)))
 
 
-def test_inertia_part_of_the_dispersion_readings():
+def test_inertia_part_of_the_dispersion_readings(monkeypatch):
     """"Table 5: which dispersion": the inertia part of |delta_H^o(t0)| of the independent
-    and the common draw (the diagonal reading is no option of the code: no figure of it)."""
-    ind_avg, ind_max, com_avg, com_max = _find(
-        r"100 draws\): independent ([\d.]+) avg / ([\d.]+) max, common ([\d.]+) / ([\d.]+) Nms")
+    and the common draw, and of the diagonal reading (built in tests/doc_tables.py from
+    the independent draw's factors, no option of the code)."""
+    from doc_tables import diagonal_case
+
+    from cosim.scenario import Scenario
+
+    ind_avg, ind_max, com_avg, com_max, dia_avg, dia_max = _find(
+        r"100 draws\): independent ([\d.]+) avg / ([\d.]+) max, common ([\d.]+) / ([\d.]+) "
+        r"Nms, diagonal \(a\) ([\d.]+) / ([\d.]+) Nms")
     for (avg, mx), draw in (((ind_avg, ind_max), "independent"), ((com_avg, com_max), "common")):
         dH = _inertia_part_dH0(draw)
         assert within_last_digit(avg, dH.mean()) and within_last_digit(mx, dH.max()), draw
+    independent = Scenario.sample_case
+    monkeypatch.setattr(Scenario, "sample_case", lambda self, strategy, index: (
+        diagonal_case(*independent(self, strategy, index)), {}))
+    dH = _inertia_part_dH0("independent")
+    assert within_last_digit(dia_avg, dH.mean()) and within_last_digit(dia_max, dH.max())
 
 
 def test_coupling_matrix_norm():
@@ -295,3 +306,20 @@ def test_how_rare_other_seeds():
          for seed in range(int(first), int(last) + 1)]
     assert within_last_digit(losses, float(np.mean([x.sum() for x in f])))
     assert within_last_digit(none, float(np.mean([np.prod(1.0 - x) for x in f])))
+
+
+def test_table5_traditional_lost_samples_are_the_example_reports():
+    """"Table 5: which dispersion": the example report's traditional samples of Table 5
+    that end more than 1 deg off are draws 43 (lost, at the printed angle) and 84 (just
+    over), from samples.csv."""
+    from test_doc_report_figures import samples
+
+    lost, at, second, second_at = _find(
+        r"The traditional row loses draw (\d+) at ([\d.]+) deg, as the paper loses one; a "
+        r"second draw, (\d+), ends ([\d.]+) deg off")
+    s = samples()[("table5", "traditional")]
+    over = s["attitude_error_deg"] > 1.0
+    assert s["index"][over].tolist() == sorted([int(lost), int(second)])
+    by_index = dict(zip(s["index"].tolist(), s["attitude_error_deg"].tolist(), strict=True))
+    assert within_last_digit(at, by_index[int(lost)])
+    assert within_last_digit(second_at, by_index[int(second)])
