@@ -308,6 +308,36 @@ def test_how_rare_other_seeds():
     assert within_last_digit(none, float(np.mean([np.prod(1.0 - x) for x in f])))
 
 
+def test_previous_target_figures():
+    """"Why the previous target failed": the target before commit bd65fc7,
+    ``H~^o + R(s~)^T (J_ctrl - J) w~``, against today's (``H~^o + D``, Eq. 8 with J_ctrl
+    backward from t_f) under Section 4.3's inertia. Along s~ the station's momentum obeys
+    Eq. 8 as today's target does, and Eq. 8's transport is a rotation, so a start on the
+    old target at t ends |R(s~)^T dJ w~ - D|(t) off at t_f: from t0 (the |delta_H^o(t0)| of
+    today's target) and from the final arc. (The LTAC / RTAC ends of the old code are
+    measured in its tree, by the commands the doc names.)"""
+    from cosim.scenario import load_scenario
+    from zpm_models.guidance import GuidanceController
+    from zpm_models.mrp import dcm
+
+    scale, t0_gap, t_arc, arc_gap = _find(
+        r"under ([\d.]+) J a start on it at t_0 ends ([\d.]+) Nms off .*? and a start at "
+        r"t = ([\d.]+) s, ([\d.]+) Nms")
+    sc = load_scenario("4.3")
+    m, nom, case = sc.mission, sc.nominal(), sc.case("rtac")
+    assert float(scale) == sc.inertia_scale and sc.controller_knows_inertia
+    D = GuidanceController.from_mission(m, nom, "rtac", J_ctrl=case.J_ctrl).target_offset
+
+    def gap(t: float) -> float:
+        s = nom.sample(t)
+        return float(np.linalg.norm(
+            dcm(s.sigma_BO).T @ ((case.J_ctrl - m.inertia_B) @ s.omega_BI_B) - D(t)))
+
+    assert gap(m.tf) < 1e-6  # the old target's terminal value was right
+    assert within_last_digit(t0_gap, gap(m.t0))
+    assert within_last_digit(arc_gap, gap(float(t_arc)))
+
+
 def test_table5_traditional_lost_samples_are_the_example_reports():
     """"Table 5: which dispersion": the example report's traditional samples of Table 5
     that end more than 1 deg off are draws 43 (lost, at the printed angle) and 84 (just
@@ -323,3 +353,15 @@ def test_table5_traditional_lost_samples_are_the_example_reports():
     by_index = dict(zip(s["index"].tolist(), s["attitude_error_deg"].tolist(), strict=True))
     assert within_last_digit(at, by_index[int(lost)])
     assert within_last_digit(second_at, by_index[int(second)])
+
+
+def test_dispersion_readings_draws_are_the_tables():
+    """"Table 5: which dispersion" names the draws its table flies (and the runs it
+    counts): tests/doc_tables.py's ``_READING_DRAWS`` and ``_READINGS``, three strategies."""
+    from doc_tables import _READING_DRAWS, _READINGS, STRATEGIES
+
+    listed, lost_a, lost_b, runs = _find(
+        r"of a sample\): draws ([\d\-, ]+) and the two RTAC loses (\d+) and (\d+), each with "
+        r"the three strategies .*?table5_dispersion_readings` \((\d+) truth runs")
+    assert _ints(listed) | {int(lost_a), int(lost_b)} == set(_READING_DRAWS)
+    assert int(runs) == len(_READING_DRAWS) * len(_READINGS) * len(STRATEGIES)
