@@ -843,6 +843,122 @@ def table5_coupling(opts: dict[str, Any]) -> Rows:
     return rows
 
 
+# ---- conventions.md "How rare" and "The step, not the draw, saturates": seed 5's 1000 draws
+_RARITY_DRAWS = 1000  # seed 5's draws 0-999 (the first 100 are Table 5's)
+_RARITY_STEP_DEG = 20.0  # every draw with a first step this large is simulated
+_RARITY_BANDS = (33.0, 31.0, 29.0, 27.0, 25.0, 23.0, 20.0)  # lower ends [deg], then < 20
+_LOST_NMS = 1000.0  # a draw is lost when its end |h_c error| exceeds this
+_KEPT_TRADITIONAL = 6  # the kept RTAC draws with the largest first steps, flown traditional
+_RTAC_LOST = 17  # the losses table5_rarity counts (2026-12-24): the rows of table5_traditional
+
+
+@functools.cache
+def _table5_draws() -> Any:
+    """Table 5's scenario with seed 5's draws 0 to _RARITY_DRAWS - 1."""
+    from cosim.scenario import load_scenario
+
+    sc = load_scenario("table5")
+    return dataclasses.replace(sc, dispersion=dataclasses.replace(sc.dispersion,
+                                                                  samples=_RARITY_DRAWS))
+
+
+@functools.cache
+def _rarity_steps() -> np.ndarray:
+    """RTAC's first step delta_sigma(t0) [deg] (Eq. 18) of every draw of :func:`_table5_draws`."""
+    sc = _table5_draws()
+    nom, step = sc.nominal(), _table5_nominals().first_step_deg
+    return np.array([step(sc, nom, "rtac", i)[0] for i in range(_RARITY_DRAWS)])
+
+
+def _rarity_end(job: tuple[str, int]) -> tuple[float, float, float | None, float]:
+    """(end |h_c error| [Nms], end attitude error [deg], first time on h_max [s] or None,
+    share of the 10 s samples on it [%]) of one truth run: ``job`` = (strategy, draw)."""
+    from zpm_models.truth import simulate_truth
+
+    sc = _table5_draws()
+    r = simulate_truth(sc.sample_case(job[0], job[1])[0], sc.nominal())
+    env = r.series["envelope_active"]
+    return (r.metrics.h_cmg_error, r.metrics.attitude_error_deg,
+            float(r.t[np.argmax(env)]) if env.any() else None, 100 * float(env.mean()))
+
+
+@functools.cache
+def _rarity_ends(strategy: str, draws: tuple[int, ...]
+                 ) -> dict[int, tuple[float, float, float | None, float]]:
+    """:func:`_rarity_end` of each draw; two processes when the machine is idle enough."""
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    jobs = [(strategy, i) for i in draws]
+    if os.getloadavg()[0] > 1.0:
+        return dict(zip(draws, map(_rarity_end, jobs), strict=True))
+    with ProcessPoolExecutor(2) as pool:
+        return dict(zip(draws, pool.map(_rarity_end, jobs), strict=True))
+
+
+def _rarity_simulated() -> tuple[int, ...]:
+    """The draws the How rare table simulates: every draw of 0-999 whose first step is
+    _RARITY_STEP_DEG or more, and those of table5_envelope_rides (0 to _RIDE_FIRST - 1 and
+    every first-100 draw of _RIDE_STEP_DEG or more)."""
+    steps = _rarity_steps()
+    return tuple(sorted({int(i) for i in np.flatnonzero(steps >= _RARITY_STEP_DEG)}
+                        | set(range(_RIDE_FIRST))
+                        | {int(i) for i in np.flatnonzero(steps[:100] >= _RIDE_STEP_DEG)}))
+
+
+def _rtac_rarity() -> dict[int, tuple[float, float, float | None, float]]:
+    return _rarity_ends("rtac", _rarity_simulated())
+
+
+@table("docs/conventions.md", "| `δσ(t_0)` [deg] | draws of 1000 | simulated | lost (> 1000 "
+       "Nms) | kept: largest end `\\|h_c error\\|` [Nms] / attitude [deg] |", rtol=1e-4,
+       atol=1e-6, slow=True)
+def table5_rarity(opts: dict[str, Any]) -> Rows:
+    """How often a draw of Table 5's dispersion (seed 5, draws 0-999) is lost under RTAC,
+    by band of its first step delta_sigma(t0) (Eq. 18): the draws of the band, those
+    simulated (truth model, :func:`_rarity_simulated`), those lost (end |h_c error| >
+    _LOST_NMS) and the largest end errors of the others. About 170 truth runs."""
+    import itertools
+
+    steps, ends = _rarity_steps(), _rtac_rarity()
+    rows: Rows = []
+    for hi, lo in itertools.pairwise((np.inf, *_RARITY_BANDS, -np.inf)):
+        band = [i for i in range(_RARITY_DRAWS) if lo <= steps[i] < hi]
+        sim = [ends[i] for i in band if i in ends]
+        kept = [e for e in sim if e[0] <= _LOST_NMS]
+        label = [x for x in (lo, hi) if np.isfinite(x)]
+        rows.append([label, [float(len(band))], [float(len(sim))],
+                     [float(len(sim) - len(kept))],
+                     [max(e[0] for e in kept), max(e[1] for e in kept)] if kept else []])
+    return rows
+
+
+def _traditional_draws() -> tuple[list[int], list[int]]:
+    """(the RTAC losses of :func:`table5_rarity`, the _KEPT_TRADITIONAL kept draws with the
+    largest first steps), each by decreasing first step."""
+    steps, ends = _rarity_steps(), _rtac_rarity()
+    by_step = sorted(ends, key=lambda i: -steps[i])
+    lost = [i for i in by_step if ends[i][0] > _LOST_NMS]
+    return lost, [i for i in by_step if ends[i][0] <= _LOST_NMS][:_KEPT_TRADITIONAL]
+
+
+@table("docs/conventions.md", "| seed 5 draw | RTAC first step `δσ(t_0)` [deg] | RTAC end "
+       "`\\|h_c error\\|` [Nms] / attitude [deg] | traditional end `\\|h_c error\\|` [Nms] / "
+       "attitude [deg] | traditional on `h_max`: first [s] / share [% of the 10 s samples] |",
+       rtol=(0.5,) * _RTAC_LOST + (1e-4,) * _KEPT_TRADITIONAL, atol=1e-6, slow=True)
+def table5_traditional(opts: dict[str, Any]) -> Rows:
+    """Traditional tracking (truth model) on the draws of :func:`table5_rarity` that RTAC
+    loses and on the kept ones with the largest first steps: the RTAC first step and end,
+    the traditional end, when its |h_c| first reaches h_max and how long it stays there.
+    Rows of lost RTAC runs move with round-off: within 50 %."""
+    steps, rtac = _rarity_steps(), _rtac_rarity()
+    lost, kept = _traditional_draws()
+    trad = _rarity_ends("traditional", tuple(lost + kept))
+    return [[[float(i)], [float(steps[i])], [rtac[i][0], rtac[i][1]],
+             [trad[i][0], trad[i][1]], [] if trad[i][2] is None else [trad[i][2], trad[i][3]]]
+            for i in lost + kept]
+
+
 # ------------------------------------------------------------------ files and Markdown
 def measure(name: str, **opts: Any) -> Rows:
     """Fresh rows of one table, as plain floats."""

@@ -192,21 +192,24 @@ def test_other_nominals_paper_row_is_the_scenarios():
 
 
 def _how_rare() -> tuple[list[tuple[float, float]], np.ndarray]:
-    """The "How rare" table: its bands [lo, hi) of delta_sigma(t0) [deg] and its columns
-    (draws of 1000, simulated, lost) as an (8, 3) array."""
+    """The "How rare" table (tests/doc_tables.py table5_rarity): its bands [lo, hi) of
+    delta_sigma(t0) [deg] and its columns (draws of 1000, simulated, lost) as an (8, 3)
+    array."""
+    from doc_tables import TABLES
+
     text = (ROOT / DOC).read_text()
-    start = text.index("| `δσ(t_0)` [deg] | draws of 1000 | simulated | lost (> 1000 Nms) |")
+    start = text.index(TABLES["table5_rarity"].header)
     bands, cols = [], []
     for line in text[start:].splitlines()[2:]:
-        cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if len(cells) != 4:
+        cells = [c.strip() for c in line.strip()[1:-1].split("|")]
+        if len(cells) != 5:
             break
         band = cells[0]
         lo, hi = ((float(band[1:]), np.inf) if band.startswith("≥") else
                   (-np.inf, float(band[1:])) if band.startswith("<") else
                   tuple(float(x) for x in band.split("-")))
         bands.append((lo, hi))
-        cols.append([int(c) for c in cells[1:]])
+        cols.append([int(c) for c in cells[1:4]])
     assert len(bands) == 8, "the How rare table changed: update this test"
     return bands, np.array(cols)
 
@@ -250,6 +253,113 @@ def test_how_rare_tables_3_and_4_largest_first_steps():
         assert within_last_digit(printed, steps.max()), table
 
 
+def test_how_rare_selection_and_nearest_loss():
+    """"172 of them: every draw with δσ(t_0) ≥ 20 deg and those of the rides table above
+    (draws up to 29, and every first-100 draw of 12 deg or more); lost means more than 1000
+    Nms ... the nearest to the line, 832, ends 1087 Nms and 3.4 deg off": the selection and
+    the criterion of tests/doc_tables.py table5_rarity, its simulated column's sum, and the
+    RTAC loss of docs/measured/table5_traditional.json closest to the criterion."""
+    import doc_tables as t
+
+    n, step, first, ride, lost_nms, draw, h, att = _find(
+        r"Truth runs of seed 5's draws 0-999 \(the first 100 are Table 5's\), (\d+) of them: "
+        r"every draw with `δσ\(t_0\)` ≥ ([\d.]+) deg and those of the rides table above "
+        r"\(draws up to (\d+), and every first-100 draw of ([\d.]+) deg or more\); lost means "
+        r"more than (\d+) Nms at t_f .*?the nearest to the line, (\d+), ends (\d+) Nms and "
+        r"([\d.]+) deg off")
+    _, cols = _how_rare()
+    assert int(n) == cols[:, 1].sum()
+    assert (float(step), int(first), float(ride), float(lost_nms)) == (
+        t._RARITY_STEP_DEG, t._RIDE_FIRST - 1, t._RIDE_STEP_DEG, t._LOST_NMS)
+    lost = [r for r in t.load("table5_traditional")["rows"] if r[2][0] > t._LOST_NMS]
+    assert len(lost) == cols[:, 2].sum() == t._RTAC_LOST
+    nearest = min(lost, key=lambda r: r[2][0])
+    assert int(draw) == nearest[0][0]
+    assert within_last_digit(h, nearest[2][0]) and within_last_digit(att, nearest[2][1])
+
+
+def _traditional_rows() -> tuple[list[list[list[float]]], list[list[list[float]]], float]:
+    """docs/measured/table5_traditional.json: (rows of the RTAC losses, rows of the RTAC
+    recoveries, h_max [Nms])."""
+    from doc_tables import _LOST_NMS, _table5_h_max, load
+
+    rows = load("table5_traditional")["rows"]
+    return ([r for r in rows if r[2][0] > _LOST_NMS], [r for r in rows if r[2][0] <= _LOST_NMS],
+            _table5_h_max())
+
+
+def _draws(rows: list[list[list[float]]]) -> set[int]:
+    return {int(r[0][0]) for r in rows}
+
+
+def _spaced(printed: str) -> str:
+    """"17 823" -> "17823"."""
+    return printed.replace(" ", "")
+
+
+def test_traditional_tracking_on_the_rtac_losses():
+    """"The step, not the draw, saturates": the counts, draws and ranges its prose quotes
+    from docs/measured/table5_traditional.json (traditional tracking on the draws RTAC loses
+    and on its six recoveries with the largest first steps). Lost attitude: an end attitude
+    error above the stated bound; near h_max: an end |h_c error| above h_max / 2."""
+    lost, kept, h_max = _traditional_rows()
+    (n, n_keep, bound, n_usual, lo, hi, near, near_h, n_lose, losers, att_lo, att_hi,
+     t_lo, t_hi) = _find(
+        r"On the (\d+) draws RTAC loses it keeps the attitude in (\d+) \(end attitude error "
+        r"below (\d+) deg\): (\d+) end ([\d ]+)-([\d ]+) Nms off .*? and one near `h_max` "
+        r"\((\d+): ([\d ]+) Nms\); it loses (\d+) \(([\d, ]+): (\d+)-(\d+) deg\), which reach "
+        r"`h_max` only at t = (\d+)-(\d+) s")
+    trad_lost = [r for r in lost if r[3][1] > float(bound)]
+    trad_kept = [r for r in lost if r[3][1] <= float(bound)]
+    usual = [r for r in trad_kept if r[3][0] < h_max / 2]
+    high = [r for r in trad_kept if r[3][0] >= h_max / 2]
+    assert (int(n), int(n_keep), int(n_usual), int(n_lose)) == (
+        len(lost), len(trad_kept), len(usual), len(trad_lost))
+    assert within_last_digit(_spaced(lo), min(r[3][0] for r in usual))
+    assert within_last_digit(_spaced(hi), max(r[3][0] for r in usual))
+    assert len(high) == 1 and int(near) == high[0][0][0]
+    assert within_last_digit(_spaced(near_h), high[0][3][0])
+    assert _ints(losers) == _draws(trad_lost)
+    assert within_last_digit(att_lo, min(r[3][1] for r in trad_lost))
+    assert within_last_digit(att_hi, max(r[3][1] for r in trad_lost))
+    touch = [r[4] for r in trad_lost]
+    assert all(touch)  # each reaches h_max
+    assert within_last_digit(t_lo, min(e[0] for e in touch))
+    assert within_last_digit(t_hi, max(e[0] for e in touch))
+    s_lo, s_hi = _find(r"`h_max` only at t = \d+-\d+ s and stay on it for (\d+)-(\d+) % of the "
+                       r"10 s samples")
+    assert within_last_digit(s_lo, min(e[1] for e in touch))
+    assert within_last_digit(s_hi, max(e[1] for e in touch))
+    # the usual ones that touch the envelope: early, and briefly
+    n_early, of, e_lo, e_hi, share = _find(
+        r"(\d+) of the (\d+) usual ones touch `h_max` early too \(t = (\d+)-(\d+) s\) and "
+        r"stay on it for at most ([\d.]+) % of the 10 s samples")
+    early = [r[4] for r in usual if r[4]]
+    assert (int(n_early), int(of)) == (len(early), len(usual))
+    assert within_last_digit(e_lo, min(e[0] for e in early))
+    assert within_last_digit(e_hi, max(e[0] for e in early))
+    assert within_last_digit(share, max(e[1] for e in early))
+    n_rec, rec, rec_h = _find(r"On the (\d+) RTAC recoveries with the largest first steps it "
+                              r"loses none \((\d+) ends near `h_max`: ([\d ]+) Nms\)")
+    assert int(n_rec) == len(kept) and all(r[3][1] <= float(bound) for r in kept)
+    rec_high = [r for r in kept if r[3][0] >= h_max / 2]
+    assert len(rec_high) == 1 and int(rec) == rec_high[0][0][0]
+    assert within_last_digit(_spaced(rec_h), rec_high[0][3][0])
+
+
+def test_every_traditional_loss_is_an_rtac_loss():
+    """"every draw our traditional tracking loses (5 of the 23 we flew it on ...) our RTAC
+    loses too": in docs/measured/table5_traditional.json, with the bound of "The step, not
+    the draw, saturates"."""
+    lost, kept, _ = _traditional_rows()
+    (bound,) = _find(r"end attitude error below (\d+) deg")
+    n, flown = _find(r"every draw our traditional tracking loses \((\d+) of the (\d+) we flew "
+                     r"it on")
+    trad_lost = [r for r in lost + kept if r[3][1] > float(bound)]
+    assert (int(n), int(flown)) == (len(trad_lost), len(lost + kept))
+    assert _draws(trad_lost) <= _draws(lost)
+
+
 def _table5_steps(seed: int, samples: int) -> np.ndarray:
     """The first RTAC steps delta_sigma(t0) [deg] (Eq. 18) of Table 5's draws 0 to
     ``samples - 1`` of another dispersion seed."""
@@ -270,8 +380,8 @@ def _table5_steps(seed: int, samples: int) -> np.ndarray:
 @pytest.mark.slow
 def test_how_rare_draws_of_1000_are_the_first_steps():
     """The "draws of 1000" column: the first RTAC steps of seed 5's draws 0-999 counted in
-    each band (about 8 s under load; the simulated and lost columns are truth runs nothing
-    re-runs)."""
+    each band (about 8 s under load; the slow re-measurement of tests/doc_tables.py
+    table5_rarity checks it too, with the truth runs of the simulated and lost columns)."""
     from cosim.scenario import load_scenario
 
     steps = _table5_steps(load_scenario("table5").dispersion.seed, 1000)
