@@ -30,6 +30,12 @@ Usage::
     .venv/bin/python benchmarks/bench_campaign.py --engine truth --samples 2
     .venv/bin/python benchmarks/bench_campaign.py --full
     .venv/bin/python benchmarks/bench_campaign.py --quiet-ab 6     # what QUIET_WORKER saves
+    .venv/bin/python benchmarks/bench_campaign.py --initialize 3 --scenario table3
+
+``--initialize N`` times ``Master.initialize`` of N samples per strategy in this process
+(the guidance FMU's per-process caches cleared before every controller build, as before
+they existed; cleared once before the initialise; in place) and counts the guidance
+previews per initialise. Every mode prints the load average at its start and its end.
 """
 
 from __future__ import annotations
@@ -38,6 +44,7 @@ import argparse
 import contextlib
 import dataclasses
 import multiprocessing
+import os
 import struct
 import sys
 import tempfile
@@ -66,6 +73,11 @@ MC_SCENARIOS = ("table3", "table4", "table5")
 N_SINGLE_RUNS = 9  # Sections 4.1, 4.2, 4.3 x 3 strategies
 
 
+def _load() -> str:
+    """The load average now (1, 5, 15 min), as the benchmark prints it."""
+    return ", ".join(f"{x:.1f}" for x in os.getloadavg())
+
+
 def _campaign(spec: CampaignSpec, db: Path, workers: int) -> tuple[CampaignSummary, list]:
     with ResultStore(db) as store:
         s = run_campaign(spec, store, workers=workers, progress=False)
@@ -82,6 +94,14 @@ def _line(label: str, s: CampaignSummary) -> str:
     return (f"{label}: {s.n_workers} worker(s), {n} maneuvers ({s.ok} ok, {s.failed} failed "
             f"twice, {s.retried} retried), start-up {s.startup_time:.1f} s, run {run:.1f} s "
             f"= {run / max(n, 1):.2f} s per maneuver")
+
+
+def _idle_per_sample(s: CampaignSummary) -> float:
+    """[s] per ok sample, of the workers' time from the first submission to the last result,
+    what was not spent in the runner (``wall_time`` of the results, setups included): the
+    round trip of a sample between the driver and its worker, the commit, the submission."""
+    run = s.wall_time - s.startup_time
+    return (s.n_workers * run - s.sample_time) / max(s.ok, 1)
 
 
 def _singles_at_once(step: float, n: int) -> list[float]:
@@ -162,6 +182,99 @@ def quiet_ab(args: argparse.Namespace) -> int:
     return 0
 
 
+def _guidance_module() -> dict:
+    """The globals of the guidance FMU's module loaded in this process (PythonFMU imports it
+    without registering it in ``sys.modules``): its class and its two caches."""
+    import gc
+
+    found = {id(g): g for c in gc.get_objects()
+             if isinstance(c, type) and c.__name__ == "ZpmGuidance"
+             and "_controller" in (g := c.__init__.__globals__)}
+    if len(found) != 1:
+        raise RuntimeError(f"expected one ZpmGuidance module in this process, found "
+                           f"{len(found)} (the Python FMUs only)")
+    return next(iter(found.values()))
+
+
+def initialize_cost(args: argparse.Namespace) -> int:
+    """``Master.initialize`` of the campaign runner's master, per sample, in this process:
+    with the guidance FMU's caches (the nominal, the controller) cleared before each of its
+    controller builds (what every preview cost before the caches), cleared once before the
+    initialise (a worker's first sample of a parameter set), and in place; alternately, the
+    CPU of each, and the guidance previews per initialise (``initialize`` calls of the slave
+    in Initialization Mode beside the one of ``exitInitializationMode``)."""
+    from cosim.run import CampaignRunner
+    from cosim.scenario import load_scenario
+    from cosim.zpm_system import case_parameters
+
+    print(f"load average at the start: {_load()}")
+    sc = load_scenario(args.scenario)
+    runner = CampaignRunner(**CampaignSpec.from_scenario(args.scenario).engine_options)
+    runner.setup()
+    assert runner._runner is not None and runner._runner._master is not None
+    cosim, m = runner._runner, runner._runner._master
+    g = _guidance_module()
+    cls, caches = g["ZpmGuidance"], (g["_controller"], g["_load_nominal"])
+    calls = {"init": 0, "final": 0}
+    mode = {"clear_each": False}
+    init, final = cls.initialize, cls.exit_initialization_mode
+
+    def counted_init(self: object) -> None:
+        calls["init"] += 1
+        if mode["clear_each"]:
+            for c in caches:
+                c.cache_clear()
+        init(self)
+
+    def counted_final(self: object) -> None:
+        calls["final"] += 1
+        final(self)
+
+    cls.initialize, cls.exit_initialization_mode = counted_init, counted_final
+    modes = ("uncached", "cold", "warm")
+    cpu: dict[str, list[float]] = {k: [] for k in modes}
+    previews: list[int] = []
+    run_cpu: list[float] = []
+    strategies = [x.value for x in sc.strategies] if not args.strategy else args.strategy
+    try:
+        for i in range(args.initialize):
+            for strategy in strategies:
+                case = sc.sample_case(strategy, i)[0]
+                params = case_parameters(case, cosim.nominal, max_internal_step=runner.step_size)
+                order = modes if i % 2 == 0 else modes[::-1]
+                for k in order:
+                    mode["clear_each"] = k == "uncached"
+                    if k != "warm":
+                        for c in caches:
+                            c.cache_clear()
+                    else:  # the caches hold this sample's parameters
+                        m.initialize(start_time=case.mission.t0, parameters=params)
+                    calls.update(init=0, final=0)
+                    t = time.process_time()
+                    m.initialize(start_time=case.mission.t0, parameters=params)
+                    cpu[k].append(time.process_time() - t)
+                    previews.append(calls["init"] - calls["final"])
+                mode["clear_each"] = False
+                t = time.process_time()
+                runner.run(case)  # initialise (warm) and fly: the whole sample
+                run_cpu.append(time.process_time() - t)
+    finally:
+        cls.initialize, cls.exit_initialization_mode = init, final
+        runner.close()
+    n = len(run_cpu)
+    print(f"{sc.name}, {args.initialize} samples x {len(strategies)} strategies = {n} "
+          f"samples, in this process (CPU, mean over the samples):")
+    for k, label in zip(modes, ("caches cleared before every controller build",
+                                "caches cleared before the initialise", "caches in place"),
+                        strict=True):
+        print(f"  Master.initialize, {label:45s}: {sum(cpu[k]) / n:.3f} s")
+    print(f"  guidance previews per initialise: {min(previews)}-{max(previews)} (besides "
+          f"its exitInitializationMode)")
+    print(f"  the whole sample (runner.run: initialise, fly, metrics): {sum(run_cpu) / n:.3f} s")
+    print(f"load average at the end: {_load()}")
+    return 0
+
+
 def scaling(args: argparse.Namespace) -> int:
     spec = CampaignSpec.from_scenario(args.scenario, samples=args.samples, engine=args.engine,
                                       strategies=args.strategy)
@@ -200,6 +313,10 @@ def scaling(args: argparse.Namespace) -> int:
     print(f"runner time per ok maneuver (inside the worker): 1-worker run "
           f"{s1.sample_time / max(s1.ok, 1):.2f} s, 2-worker run "
           f"{s2.sample_time / max(s2.ok, 1):.2f} s")
+    for label, s in (("1-worker", s1), ("2-worker", s2)):
+        print(f"worker time per sample outside its runner ({label} run: workers x run time "
+              f"- the samples' wall times, per sample; the dask round trip of one sample in "
+              f"flight per worker, the store's commit): {1e3 * _idle_per_sample(s):.0f} ms")
     for label, s in (("1-worker", s1), ("2-worker", s2)):
         print(f"CPU per maneuver in its worker ({label} run): {s.maneuver_cpu or 0:.3f} s "
               f"(its thread {s.sample_thread_cpu_time / max(s.ok, 1):.3f} s with the setups; "
@@ -285,6 +402,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--quiet-ab", type=int, default=0, metavar="N",
                    help="instead: N samples in one worker, alternately with dask's periodic "
                    "callbacks and with QUIET_WORKER's, CPU per maneuver of each")
+    p.add_argument("--initialize", type=int, default=0, metavar="N",
+                   help="instead: Master.initialize of N samples per strategy of --scenario "
+                   "in this process, the guidance FMU's caches cleared or in place, and its "
+                   "previews per initialise")
     args = p.parse_args(argv)
     if min(args.repeat, args.samples, args.workers, args.t5_samples,
            args.samples_full or 1) < 1:
@@ -292,8 +413,12 @@ def main(argv: list[str] | None = None) -> int:
                 ">= 1")
     if args.quiet_ab < 0:
         p.error("--quiet-ab must be >= 0")
+    if args.initialize < 0:
+        p.error("--initialize must be >= 0")
     if args.quiet_ab:
         return quiet_ab(args)
+    if args.initialize:
+        return initialize_cost(args)
     return full(args) if args.full else scaling(args)
 
 
