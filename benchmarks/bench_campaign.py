@@ -207,7 +207,6 @@ def initialize_cost(args: argparse.Namespace) -> int:
     from cosim.scenario import load_scenario
     from cosim.zpm_system import case_parameters
 
-    print(f"load average at the start: {_load()}")
     sc = load_scenario(args.scenario)
     runner = CampaignRunner(**CampaignSpec.from_scenario(args.scenario).engine_options)
     runner.setup()
@@ -271,7 +270,6 @@ def initialize_cost(args: argparse.Namespace) -> int:
     print(f"  guidance previews per initialise: {min(previews)}-{max(previews)} (besides "
           f"its exitInitializationMode)")
     print(f"  the whole sample (runner.run: initialise, fly, metrics): {sum(run_cpu) / n:.3f} s")
-    print(f"load average at the end: {_load()}")
     return 0
 
 
@@ -415,11 +413,13 @@ def main(argv: list[str] | None = None) -> int:
         p.error("--quiet-ab must be >= 0")
     if args.initialize < 0:
         p.error("--initialize must be >= 0")
-    if args.quiet_ab:
-        return quiet_ab(args)
-    if args.initialize:
-        return initialize_cost(args)
-    return full(args) if args.full else scaling(args)
+    mode = quiet_ab if args.quiet_ab else initialize_cost if args.initialize else \
+        full if args.full else scaling
+    print(f"load average (1, 5, 15 min) at the start: {_load()}", flush=True)
+    try:
+        return mode(args)
+    finally:
+        print(f"load average (1, 5, 15 min) at the end: {_load()}")
 
 
 if __name__ == "__main__":
