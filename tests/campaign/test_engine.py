@@ -75,7 +75,13 @@ def test_campaign_commits_every_sample_once_with_the_runner_result(tmp_path):
 def test_each_sample_carries_its_cpu_and_the_workers_setup_apart(tmp_path):
     """A runner whose setup burns 0.3 s of CPU and each run 0.05 s: the setup is charged to
     ``setup_cpu_time`` of one sample per worker, never to the maneuvers' ``cpu_time``; the
-    store keeps both, and the summary and the store's breakdown agree."""
+    store keeps both, and the summary and the store's breakdown agree.
+
+    The upper bounds hold under any load: what a worker's own threads add to a sample
+    (dask's event loop, heartbeats: more on a loaded machine, where a sample lasts longer)
+    is taken from the samples that made no setup, in the same run, so a sample that made
+    its worker's runner must stay within that plus half a setup (with the setup it would
+    be a whole one above)."""
     from cosim.campaign.timing import (
         Breakdown,
         CampaignCost,
@@ -90,13 +96,18 @@ def test_each_sample_carries_its_cpu_and_the_workers_setup_apart(tmp_path):
         rows = store.samples(s.campaign.id)
         from_store = CampaignCost.from_store(store, s.campaign)
     assert s.ok == 9 and all(r.status == "ok" for r in rows)
-    assert all(busy <= r.cpu_time < busy + 0.1 for r in rows), [r.cpu_time for r in rows]
+    assert all(r.cpu_time >= busy for r in rows), [r.cpu_time for r in rows]
     setups = sorted(r.setup_cpu_time for r in rows)
     assert setups[:-s.n_workers] == [0.0] * (9 - s.n_workers)  # one setup per worker
     assert all(x >= setup_busy for x in setups[-s.n_workers:]), setups
+    plain = sorted(r.cpu_time for r in rows if r.setup_cpu_time == 0.0)
+    beside = plain[len(plain) // 2] - busy  # the median sample's CPU beside its run
+    for r in rows:  # no sample's cpu_time holds a setup
+        assert r.cpu_time < busy + beside + setup_busy / 2, \
+            ([x.cpu_time for x in rows], [x.setup_cpu_time for x in rows])
     assert s.sample_cpu_time == pytest.approx(sum(r.cpu_time for r in rows), rel=1e-12)
     assert s.setup_cpu_time == pytest.approx(sum(setups), rel=1e-12)
-    assert busy <= s.maneuver_cpu < busy + 0.1
+    assert s.maneuver_cpu == pytest.approx(s.sample_cpu_time / 9, rel=1e-12)
     assert s.sample_thread_cpu_time >= s.setup_cpu_time + 9 * busy  # the thread's: setups in
     assert s.driver_cpu_time > 0
     ours = CampaignCost.from_summary("table5", s)
@@ -109,8 +120,10 @@ def test_each_sample_carries_its_cpu_and_the_workers_setup_apart(tmp_path):
     again = breakdown_from_store(tmp_path / "cpu.db", ["table4", "table5"], {"table5": 7.0})
     assert [(r.label, r.maneuvers, r.wall) for r in again.rows] == [("table5", 9, 7.0)]
     assert again.rows[0].cpu == pytest.approx(ours.cpu) and again.ratio(again.rows[0]) is None
-    # The single run through the same runner: its run's CPU, as a worker times a sample's.
-    assert busy <= reference_maneuver_cpu(CLOSED_FORM, {"busy": busy}) < busy + 0.05
+    # The single run through the same runner: its run's CPU, as a worker times a sample's,
+    # its setup apart (with it, it would be setup_busy above).
+    ref = reference_maneuver_cpu(CLOSED_FORM, {"busy": busy, "setup_busy": setup_busy})
+    assert busy <= ref < busy + setup_busy / 2
 
 
 def test_same_seed_gives_bit_identical_results_and_another_seed_does_not(tmp_path):
