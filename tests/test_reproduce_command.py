@@ -92,3 +92,22 @@ def test_the_cpu_of_a_maneuver_in_the_workers_comes_from_each_campaigns_summary(
     for t, worker in (("table3", 4.0), ("table4", 7.0), ("table5", 10.0)):
         assert worker <= float(lines[f"zpm mc {t}"][4]) < worker + 0.5
     assert lines["zpm report --single-runs cosim"][-1] == "-"
+
+
+@pytest.mark.slow
+def test_a_small_real_reproduction_ends_without_an_error_on_stderr(tmp_path):
+    """``zpm reproduce`` once ended a good run with a worker's ``Failed to communicate with
+    scheduler during heartbeat`` traceback (its heartbeat still running while the shared
+    cluster closed). The whole command, for real on one sample per strategy: exit 0, and
+    nothing on stderr but the campaigns' summaries and the report's line (~40 s idle)."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "repro"
+    done = subprocess.run([sys.executable, "-m", "cosim.cli", "reproduce", "--samples", "1",
+                           "--workers", "2", "--out", str(out)],
+                          capture_output=True, text=True, timeout=900, check=False)
+    assert done.returncode == 0, done.stderr[-3000:]
+    for bad in ("Traceback", "heartbeat", "ERROR", "WARNING"):
+        assert bad not in done.stderr, done.stderr[-3000:]
+    assert done.stderr.count("campaign table") == 3 and (out / "report" / "report.md").is_file()

@@ -259,8 +259,9 @@ def _default_workers() -> int:
 #: statistical profiler samples the stack of the running task every 10 ms (for the
 #: dashboard), the tick measures the event loop's latency every 20 ms, the system monitor
 #: polls psutil every 500 ms. In a one-thread worker on table4 samples the worker process
-#: spent 9-11 % of a maneuver's CPU beside the task's thread with dask's defaults, 2-3 %
-#: with these (``benchmarks/bench_campaign.py --quiet-ab``, docs/campaigns.md).
+#: spent several per cent of a maneuver's CPU beside the task's thread with dask's
+#: defaults, about 1-2 % with these (``benchmarks/bench_campaign.py --quiet-ab``, whose
+#: figures docs/campaigns.md quotes).
 PAUSED_MS = 1e9
 QUIET_WORKER = {"profile": PAUSED_MS, "profile-cycle": PAUSED_MS, "tick": 1000.0,
                 "monitor": 5000.0}
@@ -395,9 +396,37 @@ def _local_client(n: int) -> Iterator[Any]:
             try:
                 yield client
             finally:
+                _stop_heartbeats(client)
                 client.close()
         finally:
             cluster.close()
+
+
+def _stop_worker_heartbeat(dask_worker: Any) -> None:
+    """On a worker: stop its heartbeat to the scheduler (and the stream's keep-alive)."""
+    for key in ("heartbeat", "keep-alive"):
+        pc = dask_worker.periodic_callbacks.get(key)
+        if pc is not None:
+            pc.stop()
+
+
+def _stop_heartbeats(client: Any) -> None:
+    """Before a local cluster closes: no worker heartbeats any more.
+
+    A worker keeps its heartbeat running until late in its own close (after its plugins'
+    teardown), and a heartbeat that meets the closing scheduler is logged by the worker
+    process as ``ERROR - Failed to communicate with scheduler during heartbeat`` with a
+    traceback, on the terminal of ``zpm mc`` / ``zpm reproduce`` after a run that went
+    well. Stopped here, while the scheduler still answers, none is left to fail; the
+    scheduler does not miss them in the seconds the close takes (its worker TTL is
+    minutes). A worker that does not answer within ``_STOP_HEARTBEAT_TIMEOUT`` is left to
+    its nanny, which closes (at worst kills) it before the scheduler closes."""
+    with contextlib.suppress(Exception):  # callback_timeout: Client.sync's, not the function's
+        client.run(_stop_worker_heartbeat, on_error="ignore",
+                   callback_timeout=_STOP_HEARTBEAT_TIMEOUT)
+
+
+_STOP_HEARTBEAT_TIMEOUT = 10.0  # [s]
 
 
 _SHARED: dict[str, Any] = {}

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
+from distributed import WorkerPlugin
 
 from zpm_models.case import Case
 from zpm_models.metrics import TerminalMetrics
@@ -114,3 +115,24 @@ class ClosedFormRunner:
 
     def close(self) -> None:
         self._log("close")
+
+
+class HeartbeatAfterTheScheduler(WorkerPlugin):
+    """A worker plugin whose teardown, in the
+    worker's close, makes the scheduler unreachable and lasts ``seconds``: what a worker
+    sees when its close is slow (a loaded machine) and the scheduler goes first. A worker
+    whose heartbeat still runs then logs ``Failed to communicate with scheduler during
+    heartbeat`` with a traceback; one whose heartbeat was stopped logs nothing."""
+
+    name = "zpm-test-heartbeat-after-the-scheduler"
+
+    def __init__(self, seconds: float = 1.5) -> None:
+        self.seconds = seconds
+
+    async def teardown(self, worker: object) -> None:
+        import asyncio
+
+        worker.scheduler = worker.rpc("tcp://127.0.0.1:9")  # type: ignore[attr-defined]
+        pc = worker.periodic_callbacks["heartbeat"]  # type: ignore[attr-defined]
+        pc.callback_time = 100  # [ms] from its next call on
+        await asyncio.sleep(self.seconds)

@@ -126,6 +126,24 @@ def test_each_sample_carries_its_cpu_and_the_workers_setup_apart(tmp_path):
     assert busy <= ref < busy + setup_busy / 2
 
 
+def test_the_local_cluster_closes_without_a_heartbeat_error(tmp_path, capfd):
+    """``zpm reproduce`` ended with a worker's ``Failed to communicate with scheduler during
+    heartbeat`` traceback: a worker heartbeats until late in its close. The workers' output
+    reaches this process's stderr; a worker whose close is slow and whose scheduler is gone
+    (``HeartbeatAfterTheScheduler``) must log nothing, as the local cluster stops the
+    workers' heartbeats before it closes (in ``shared_cluster()`` too)."""
+    from _campaign_runners import HeartbeatAfterTheScheduler
+
+    from cosim.campaign import engine
+
+    with engine.shared_cluster(), ResultStore(tmp_path / "hb.db") as store:
+        s = run_campaign(_spec(samples=1), store, workers=2, progress=False)
+        engine._SHARED["client"].register_plugin(HeartbeatAfterTheScheduler())
+    err = capfd.readouterr().err
+    assert s.ok == 3
+    assert "heartbeat" not in err and "Traceback" not in err, err[-3000:]
+
+
 def test_same_seed_gives_bit_identical_results_and_another_seed_does_not(tmp_path):
     bits = []
     for name, workers in (("a", 2), ("b", 1)):
