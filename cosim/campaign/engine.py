@@ -595,8 +595,9 @@ def _finished(d: _Dispatch, client: Any, no_worker_timeout: float) -> Iterator[A
     """The samples in flight of ``d`` as they finish (it may submit more meanwhile).
 
     Raises ``CampaignError`` once the cluster has had no worker for ``no_worker_timeout``
-    seconds while samples wait: a local nanny that failed to restart its worker, or a remote
-    cluster scaled to zero, would otherwise leave the campaign waiting for ever."""
+    seconds while samples wait: a remote cluster scaled to zero would otherwise leave the
+    campaign waiting for ever. On our local cluster a nanny that gave up (it failed to
+    restart its worker) is replaced first (:func:`_replace_dead_local_workers`)."""
     from distributed import wait
 
     alone_since: float | None = None
@@ -608,6 +609,7 @@ def _finished(d: _Dispatch, client: Any, no_worker_timeout: float) -> Iterator[A
             if client.scheduler_info(n_workers=-1)["workers"]:
                 alone_since = None
                 continue
+            _replace_dead_local_workers(client)
             now = time.monotonic()
             alone_since = now if alone_since is None else alone_since
             if now - alone_since >= no_worker_timeout:
@@ -620,6 +622,32 @@ def _finished(d: _Dispatch, client: Any, no_worker_timeout: float) -> Iterator[A
         for fut in done:
             if fut in d.meta:
                 yield fut
+
+
+def _replace_dead_local_workers(client: Any) -> int:
+    """On a local cluster of ours: replace each nanny that gave up with a new one.
+
+    A nanny restarts its worker after the worker's death, but if that new worker fails to
+    start (on a loaded machine, after a run that killed its worker three times) the nanny
+    stays closed, and the cluster has a worker less for good; with every nanny gone the
+    campaign would wait for ``no_worker_timeout`` and stop. Its spec is given a new name,
+    so that the cluster closes the dead nanny and starts a new one (``SpecCluster`` opens
+    and closes workers by the names of ``worker_spec``). Returns how many were replaced;
+    0 on a ``--scheduler`` cluster, which is not ours to mend."""
+    from distributed.core import Status
+
+    cluster = getattr(client, "cluster", None)
+    specs = getattr(cluster, "worker_spec", None)
+    if cluster is None or specs is None or cluster.status != Status.running:
+        return 0
+    dead = [name for name, w in list(cluster.workers.items())
+            if name in specs and getattr(w, "status", None) in (
+                Status.closing, Status.closed, Status.failed)]
+    for name in dead:
+        specs[f"{name}+"] = specs.pop(name)
+    if dead:
+        cluster.scale(len(specs))  # closes the dead, starts their replacements
+    return len(dead)
 
 
 class _Dispatch:

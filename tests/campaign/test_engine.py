@@ -144,6 +144,34 @@ def test_the_local_cluster_closes_without_a_heartbeat_error(tmp_path, capfd):
     assert "heartbeat" not in err and "Traceback" not in err, err[-3000:]
 
 
+def test_a_nanny_that_gave_up_is_replaced_and_the_campaign_goes_on(tmp_path, monkeypatch):
+    """On a loaded machine a nanny whose worker died may fail to start a new one and stay
+    closed: the one-worker campaign of the test below then had no worker for
+    ``no_worker_timeout`` and stopped. Here the nanny is closed by hand after the first
+    result; the engine replaces it (a new nanny, a new worker) and every sample ends ok.
+    Without the replacement the campaign stops after ``no_worker_timeout``."""
+    from cosim.campaign import engine
+
+    monkeypatch.setattr(engine, "_WATCH_PERIOD", 0.5)  # the look for workers, not 5 s
+    closed = []
+
+    def close_the_nanny(result, status):
+        if not closed:
+            cluster = engine._SHARED["client"].cluster
+            (nanny,) = cluster.workers.values()
+            cluster.sync(nanny.close)
+            closed.append(nanny)
+
+    with engine.shared_cluster(), ResultStore(tmp_path / "n.db") as store:
+        s = run_campaign(_spec(samples=2), store, workers=1, progress=False,
+                         on_result=close_the_nanny, no_worker_timeout=20.0)
+        now = dict(engine._SHARED["client"].cluster.workers)
+        rows = store.samples(s.campaign.id)
+    assert closed and s.ok == 6 and {r.status for r in rows} == {"ok"}, (s, rows)
+    (name, nanny), = now.items()  # one worker, under the replacement's name
+    assert name == "0+" and nanny is not closed[0]
+
+
 def test_same_seed_gives_bit_identical_results_and_another_seed_does_not(tmp_path):
     bits = []
     for name, workers in (("a", 2), ("b", 1)):
