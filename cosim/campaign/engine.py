@@ -259,8 +259,9 @@ def _default_workers() -> int:
 #: statistical profiler samples the stack of the running task every 10 ms (for the
 #: dashboard), the tick measures the event loop's latency every 20 ms, the system monitor
 #: polls psutil every 500 ms. In a one-thread worker on table4 samples the worker process
-#: spent 9-11 % of a maneuver's CPU beside the task's thread with dask's defaults, 2-3 %
-#: with these (``benchmarks/bench_campaign.py --quiet-ab``, docs/campaigns.md).
+#: spent several per cent of a maneuver's CPU beside the task's thread with dask's
+#: defaults, about 1-2 % with these (``benchmarks/bench_campaign.py --quiet-ab``, whose
+#: figures docs/campaigns.md quotes).
 PAUSED_MS = 1e9
 QUIET_WORKER = {"profile": PAUSED_MS, "profile-cycle": PAUSED_MS, "tick": 1000.0,
                 "monitor": 5000.0}
@@ -395,9 +396,37 @@ def _local_client(n: int) -> Iterator[Any]:
             try:
                 yield client
             finally:
+                _stop_heartbeats(client)
                 client.close()
         finally:
             cluster.close()
+
+
+def _stop_worker_heartbeat(dask_worker: Any) -> None:
+    """On a worker: stop its heartbeat to the scheduler (and the stream's keep-alive)."""
+    for key in ("heartbeat", "keep-alive"):
+        pc = dask_worker.periodic_callbacks.get(key)
+        if pc is not None:
+            pc.stop()
+
+
+def _stop_heartbeats(client: Any) -> None:
+    """Before a local cluster closes: no worker heartbeats any more.
+
+    A worker keeps its heartbeat running until late in its own close (after its plugins'
+    teardown), and a heartbeat that meets the closing scheduler is logged by the worker
+    process as ``ERROR - Failed to communicate with scheduler during heartbeat`` with a
+    traceback, on the terminal of ``zpm mc`` / ``zpm reproduce`` after a run that went
+    well. Stopped here, while the scheduler still answers, none is left to fail; the
+    scheduler does not miss them in the seconds the close takes (its worker TTL is
+    minutes). A worker that does not answer within ``_STOP_HEARTBEAT_TIMEOUT`` is left to
+    its nanny, which closes (at worst kills) it before the scheduler closes."""
+    with contextlib.suppress(Exception):  # callback_timeout: Client.sync's, not the function's
+        client.run(_stop_worker_heartbeat, on_error="ignore",
+                   callback_timeout=_STOP_HEARTBEAT_TIMEOUT)
+
+
+_STOP_HEARTBEAT_TIMEOUT = 10.0  # [s]
 
 
 _SHARED: dict[str, Any] = {}
@@ -566,8 +595,9 @@ def _finished(d: _Dispatch, client: Any, no_worker_timeout: float) -> Iterator[A
     """The samples in flight of ``d`` as they finish (it may submit more meanwhile).
 
     Raises ``CampaignError`` once the cluster has had no worker for ``no_worker_timeout``
-    seconds while samples wait: a local nanny that failed to restart its worker, or a remote
-    cluster scaled to zero, would otherwise leave the campaign waiting for ever."""
+    seconds while samples wait: a remote cluster scaled to zero would otherwise leave the
+    campaign waiting for ever. On our local cluster a nanny that gave up (it failed to
+    restart its worker) is replaced first (:func:`_replace_dead_local_workers`)."""
     from distributed import wait
 
     alone_since: float | None = None
@@ -579,6 +609,7 @@ def _finished(d: _Dispatch, client: Any, no_worker_timeout: float) -> Iterator[A
             if client.scheduler_info(n_workers=-1)["workers"]:
                 alone_since = None
                 continue
+            _replace_dead_local_workers(client)
             now = time.monotonic()
             alone_since = now if alone_since is None else alone_since
             if now - alone_since >= no_worker_timeout:
@@ -591,6 +622,32 @@ def _finished(d: _Dispatch, client: Any, no_worker_timeout: float) -> Iterator[A
         for fut in done:
             if fut in d.meta:
                 yield fut
+
+
+def _replace_dead_local_workers(client: Any) -> int:
+    """On a local cluster of ours: replace each nanny that gave up with a new one.
+
+    A nanny restarts its worker after the worker's death, but if that new worker fails to
+    start (on a loaded machine, after a run that killed its worker three times) the nanny
+    stays closed, and the cluster has a worker less for good; with every nanny gone the
+    campaign would wait for ``no_worker_timeout`` and stop. Its spec is given a new name,
+    so that the cluster closes the dead nanny and starts a new one (``SpecCluster`` opens
+    and closes workers by the names of ``worker_spec``). Returns how many were replaced;
+    0 on a ``--scheduler`` cluster, which is not ours to mend."""
+    from distributed.core import Status
+
+    cluster = getattr(client, "cluster", None)
+    specs = getattr(cluster, "worker_spec", None)
+    if cluster is None or specs is None or cluster.status != Status.running:
+        return 0
+    dead = [name for name, w in list(cluster.workers.items())
+            if name in specs and getattr(w, "status", None) in (
+                Status.closing, Status.closed, Status.failed)]
+    for name in dead:
+        specs[f"{name}+"] = specs.pop(name)
+    if dead:
+        cluster.scale(len(specs))  # closes the dead, starts their replacements
+    return len(dead)
 
 
 class _Dispatch:
