@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import datetime
 import json
 import os
 import shutil
@@ -159,7 +160,8 @@ MUTATIONS: tuple[Mutation, ...] = (
         "the kernel's envelope test (Eq. 5) at 1.01 h_max (the FMUs' outputs, the truth model)",
         ("tests/test_cmg.py::test_envelope_passes_only_inward_part",
          "tests/fmus/test_fmu_cmg.py::test_outward_command_on_the_envelope_is_removed",
-         f"{_CLOSED}::test_case_reaches_both_limits_and_the_shadow_set")),
+         f"{_CLOSED}::test_case_reaches_both_limits_and_the_shadow_set",
+         f"{_C_LIMITS}::test_c_cmg_on_the_envelope_removes_outward_and_passes_inward")),
     Mutation(
         "c-cmg-rate-1.05", "cosim/cgen/models.py",
         "return list(limit_h_dot(sub(uc, cross(wc, xt)), xt, hmax, hdmax, sat)[0])",
@@ -173,6 +175,26 @@ MUTATIONS: tuple[Mutation, ...] = (
         "sub_x = [*y[0:3], *y[3:6], s.x[6], *Ji_upper]",
         "the C ZpmPlant never switches its MRP to the shadow set",
         (f"{_C_LIMITS}::test_c_plant_keeps_the_short_set_through_a_half_turn",)),
+    Mutation(
+        "kernel-rate-0.99", "src/zpm_models/cmg.py",
+        "rate_active = gt(rate, hdot_max)\n",
+        "rate_active = gt(rate, 0.99 * hdot_max)\n",
+        "Eq. 6 acting from 0.99 hdot_max: a command just below the limit is raised to it",
+        ("tests/test_cmg_limits.py::test_at_or_below_the_limit_passes_through",
+         "tests/fmus/test_fmu_cmg_rate_limit.py::test_command_below_the_limit_passes_through",
+         f"{_C_LIMITS}::test_c_cmg_passes_a_command_below_the_limit")),
+    Mutation(
+        "fmu-envelope-1.01", "fmus/zpm_cmg/zpm_cmg.py",
+        "P = [*self._input_data(q), hmax, self._hdmax, (hmax * (1.0 - _ENVELOPE_TOL)) ** 2,",
+        "P = [*self._input_data(q), hmax, self._hdmax, (1.01 * hmax) ** 2,",
+        "the ZpmCmg FMU's sub-steps see the envelope only at 1.01 h_max (then h is projected)",
+        ("tests/fmus/test_fmu_cmg.py::test_sliding_on_the_envelope_follows_the_closed_form",)),
+    Mutation(
+        "c-cmg-envelope-1.01", "cosim/cgen/models.py",
+        "hx[2] * hx[2], (hmax * (1.0 - ENVELOPE_TOL)) ** 2)",
+        "hx[2] * hx[2], (1.01 * hmax) ** 2)",
+        "the C ZpmCmg's sub-steps see the envelope only at 1.01 h_max (then h is projected)",
+        (f"{_C_LIMITS}::test_c_cmg_slides_on_the_envelope_as_the_closed_form",)),
 )
 
 
@@ -299,6 +321,7 @@ class Outcome:
 
     passed: list[str]
     failed: list[str]  # failures and errors
+    errored: list[str]  # those of ``failed`` that raised outside the test (a fixture)
     seconds: float
     returncode: int
     output: str
@@ -307,13 +330,13 @@ class Outcome:
 def run_tests(copy: Path, tests: Sequence[str]) -> Outcome:
     """Run ``tests`` (node ids) with pytest in ``copy``; failures read from its JUnit XML."""
     junit = copy / "_junit.xml"
-    cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+    cmd = [sys.executable, "-m", "pytest", "-q", "-rfE", "-p", "no:cacheprovider",
            f"--junitxml={junit}", "-o", "junit_family=xunit1", *tests]
     t0 = time.monotonic()
     proc = subprocess.run(cmd, cwd=copy, env=_env(copy), capture_output=True, text=True,
                           check=False)
     seconds = time.monotonic() - t0
-    passed, failed = [], []
+    passed, failed, errored = [], [], []
     if junit.is_file():
         for case in ET.parse(junit).getroot().iter("testcase"):
             file = case.get("file") or ""
@@ -322,10 +345,13 @@ def run_tests(copy: Path, tests: Sequence[str]) -> Outcome:
             skipped = any(c.tag == "skipped" for c in case)
             if bad:
                 failed.append(name)
+            if any(c.tag == "error" for c in case):
+                errored.append(name)
             elif not skipped:
                 passed.append(name)
         junit.unlink()
-    return Outcome(passed, failed, seconds, proc.returncode, proc.stdout + proc.stderr)
+    return Outcome(passed, failed, errored, seconds, proc.returncode,
+                   proc.stdout + proc.stderr)
 
 
 @dataclass
@@ -336,10 +362,13 @@ class Result:
     caught: bool
     caught_by: list[str]
     seconds: float
+    summary: list[str]  # pytest's FAILED / ERROR lines
+    errored: list[str]  # of caught_by, those that failed in a fixture
 
     def as_dict(self) -> dict[str, Any]:
         return {"id": self.mutation.id, "file": self.mutation.file, "caught": self.caught,
                 "caught_by": functions(self.caught_by), "failed": len(self.caught_by),
+                "in_fixture": len(self.errored),
                 "expected": list(self.mutation.tests), "seconds": round(self.seconds, 1)}
 
 
@@ -352,7 +381,9 @@ def check(m: Mutation, root: Path = ROOT) -> Result:
     if out.returncode not in (0, 1) or not (out.passed or out.failed):
         raise MutationError(f"mutation {m.id}: pytest exited {out.returncode} without "
                             f"running its tests:\n{out.output[-3000:]}")
-    return Result(m, bool(out.failed), sorted(out.failed), out.seconds)
+    summary = [ln for ln in out.output.splitlines() if ln.startswith(("FAILED", "ERROR"))]
+    return Result(m, bool(out.failed), sorted(out.failed), out.seconds, summary,
+                  sorted(out.errored))
 
 
 def functions(nodes: Sequence[str]) -> list[str]:
@@ -376,6 +407,20 @@ def _short(node: str) -> str:
     return node.rpartition("::")[2]
 
 
+MARKDOWN_HEADER = "| mutation | file | caught by (failing test functions) | s |"
+
+
+def markdown(data: dict[str, Any]) -> str:
+    """The table of docs/testing.md from a results file (:data:`COMMAND` writes it)."""
+    lines = [MARKDOWN_HEADER, "|---|---|---|---:|"]
+    for r in data["mutations"]:
+        by = ", ".join(f"`{_short(t)}`" for t in r["caught_by"]) or "**NOT CAUGHT**"
+        if r["in_fixture"]:
+            by += f" ({r['in_fixture']} of {r['failed']} in a fixture)"
+        lines.append(f"| `{r['id']}` | `{r['file']}` | {by} | {r['seconds']:.0f} |")
+    return "\n".join(lines) + "\n"
+
+
 def _terminate(signum: int, frame: Any) -> None:  # SIGTERM: unwind so the copies are removed
     raise KeyboardInterrupt
 
@@ -387,6 +432,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", type=Path, help="write the results to this JSON file")
     p.add_argument("--no-baseline", action="store_true",
                    help="skip the unmutated run of the expected tests")
+    p.add_argument("-v", "--verbose", action="store_true",
+                   help="print pytest's line for each failing test")
     a = p.parse_args(argv)
     problems = table_problems()
     if problems:
@@ -417,6 +464,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{m.id:28s} {verdict:10s} {r.seconds:6.1f} s  "
                   f"{', '.join(_short(t) for t in functions(r.caught_by)) or '-'}",
                   flush=True)
+            for line in r.summary if a.verbose else ():
+                print(f"    {line[:200]}")
     except MutationError as exc:
         print(f"error: {exc}")
         return 2
@@ -425,9 +474,11 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     if a.json:
         data = {"command": COMMAND, "baseline": not a.no_baseline,
+                "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d"),
                 "mutations": [r.as_dict() for r in results]}
         a.json.parent.mkdir(parents=True, exist_ok=True)
         a.json.write_text(json.dumps(data, indent=1) + "\n")
+        print("\n" + markdown(data), end="")
     missed = [r.mutation.id for r in results if not r.caught]
     print(f"{len(results) - len(missed)} of {len(results)} caught"
           + (f"; NOT CAUGHT: {', '.join(missed)}" if missed else ""))

@@ -3,7 +3,8 @@ FMUs, which share their kernels: a change of ``zpm_models.cmg`` or ``zpm_models.
 their use in ``cosim.cgen.models``, moves both alike and a comparison misses it).
 
 ZpmCmgC: a command asking 0.01 % to 200 % more than hdot_max moves h at exactly hdot_max
-(Eq. 6); on the envelope an outward command is removed and an inward one passes (Eq. 5).
+(Eq. 6); on the envelope an outward command is removed, an inward one passes, and a
+slanted one slides h along the sphere as the closed form does (Eq. 5).
 ZpmPlantC: a spin that turns the body through 180 deg keeps ``|sigma_BO| <= 1`` (the shadow
 set) with the attitude continuous. The mutation check (tests/mutation_check.py) runs them on
 the C FMUs built from a mutated copy.
@@ -57,6 +58,26 @@ def test_c_cmg_on_the_envelope_removes_outward_and_passes_inward(c_fmus, make_in
     c.step(2.0)
     np.testing.assert_allclose(c.get("h_cmg_B"), (HMAX - 200.0) * e1, rtol=1e-12)
     assert not c.get("envelope_active")
+
+
+def test_c_cmg_slides_on_the_envelope_as_the_closed_form(c_fmus, make_instance):
+    """h on the sphere |h| = R, constant u at angle alpha from h, omega = 0: only the
+    tangential part moves h, R theta_dot = |u| sin(alpha - theta), so
+    tan((alpha - theta)/2) = tan(alpha/2) exp(-|u| t / R)."""
+    a, un = 1.2, 150.0
+    e1, e2 = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+    c = make_instance(c_fmus["zpm_cmg"]).init(h0_cmg_B=HMAX * e1, omega_BI_B=np.zeros(3),
+                                              max_internal_step=0.5)
+    c.set("u_cmd_B", un * (np.cos(a) * e1 + np.sin(a) * e2))
+    for k in range(1, 401):
+        c.step(1.0)
+        h = c.get("h_cmg_B")
+        assert np.linalg.norm(h) <= HMAX * (1 + 1e-15)
+        if k % 100 == 0:
+            th = a - 2.0 * np.arctan(np.tan(a / 2) * np.exp(-un * k / HMAX))
+            np.testing.assert_allclose(h, HMAX * (np.cos(th) * e1 + np.sin(th) * e2),
+                                       rtol=1e-9, atol=1e-9 * HMAX)
+    assert c.get("envelope_active")
 
 
 def test_c_plant_keeps_the_short_set_through_a_half_turn(c_fmus, make_instance):
