@@ -3,7 +3,8 @@
 Each :class:`Mutation` names a file, an exact piece of today's text, what replaces it, why the
 change matters and the default-suite tests expected to fail on it. The command
 
-    .venv/bin/python tests/mutation_check.py [--list] [--json PATH] [--no-baseline] [ID ...]
+    .venv/bin/python tests/mutation_check.py [--list] [--json PATH] [--no-baseline]
+                                             [--instead 'PYTEST ARGS'] [-v] [ID ...]
 
 copies the tree (the files git knows of, as they are on disk, without .venv or build/) into a
 temporary folder, runs the expected tests there once unmutated (the baseline: they must
@@ -14,7 +15,8 @@ any test runs). The FMUs the tests use are built by the session fixtures
 (tests/conftest.py: ``build_all`` / ``build_c`` into pytest's temporary folder) from the
 copy's ``fmus/`` and ``src/zpm_models`` (``cosim.layout.ROOT`` is the copy), so a mutation in
 an FMU script or in a kernel an FMU bundles or a C FMU is generated from is what runs. The
-real tree is never written; each copy is removed at the end, also on Ctrl-C.
+real tree is never written; each copy is removed at the end, also on Ctrl-C or SIGTERM.
+``--instead`` runs other tests on each mutated copy (which tests catch a mutation).
 
 A mutation is *caught* when at least one of its expected tests fails. Exit status: 0 if every
 mutation was caught, 1 if one was not, 2 on a table or harness error.
@@ -27,6 +29,7 @@ import ast
 import datetime
 import json
 import os
+import shlex
 import shutil
 import signal
 import subprocess
@@ -372,12 +375,13 @@ class Result:
                 "expected": list(self.mutation.tests), "seconds": round(self.seconds, 1)}
 
 
-def check(m: Mutation, root: Path = ROOT) -> Result:
-    """Apply ``m`` to a fresh copy of ``root`` and run its expected tests there."""
+def check(m: Mutation, root: Path = ROOT, instead: Sequence[str] = ()) -> Result:
+    """Apply ``m`` to a fresh copy of ``root`` and run its expected tests there (or the
+    pytest arguments ``instead``, to find which tests catch it)."""
     with scratch_copy(root) as copy:
         apply(m, copy)
         _check_imports_from(copy)
-        out = run_tests(copy, m.tests)
+        out = run_tests(copy, list(instead) or m.tests)
     if out.returncode not in (0, 1) or not (out.passed or out.failed):
         raise MutationError(f"mutation {m.id}: pytest exited {out.returncode} without "
                             f"running its tests:\n{out.output[-3000:]}")
@@ -432,6 +436,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", type=Path, help="write the results to this JSON file")
     p.add_argument("--no-baseline", action="store_true",
                    help="skip the unmutated run of the expected tests")
+    p.add_argument("--instead", metavar="ARGS", default="",
+                   help="run these pytest arguments (one string, e.g. 'tests/cgen') instead "
+                   "of each mutation's expected tests; no baseline, no --json")
     p.add_argument("-v", "--verbose", action="store_true",
                    help="print pytest's line for each failing test")
     a = p.parse_args(argv)
@@ -451,14 +458,15 @@ def main(argv: list[str] | None = None) -> int:
                   f"{m.new.strip()}\n    tests: {', '.join(m.tests)}")
         return 0
     signal.signal(signal.SIGTERM, _terminate)
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # also when started in background
     results: list[Result] = []
     try:
-        if not a.no_baseline:
+        if not (a.no_baseline or a.instead):
             b = baseline(chosen)
             print(f"baseline: {len(b.passed)} tests pass unmutated ({b.seconds:.0f} s)",
                   flush=True)
         for m in chosen:
-            r = check(m)
+            r = check(m, instead=shlex.split(a.instead))
             results.append(r)
             verdict = "caught" if r.caught else "NOT CAUGHT"
             print(f"{m.id:28s} {verdict:10s} {r.seconds:6.1f} s  "
@@ -472,7 +480,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted: scratch copies removed")
         return 130
-    if a.json:
+    if a.json and not a.instead:
         data = {"command": COMMAND, "baseline": not a.no_baseline,
                 "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d"),
                 "mutations": [r.as_dict() for r in results]}

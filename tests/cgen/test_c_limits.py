@@ -69,15 +69,16 @@ def test_c_cmg_slides_on_the_envelope_as_the_closed_form(c_fmus, make_instance):
     c = make_instance(c_fmus["zpm_cmg"]).init(h0_cmg_B=HMAX * e1, omega_BI_B=np.zeros(3),
                                               max_internal_step=0.5)
     c.set("u_cmd_B", un * (np.cos(a) * e1 + np.sin(a) * e2))
-    for k in range(1, 401):
+    t = np.arange(1.0, 401.0)
+    h = []
+    for _ in t:
         c.step(1.0)
-        h = c.get("h_cmg_B")
-        assert np.linalg.norm(h) <= HMAX * (1 + 1e-15)
-        if k % 100 == 0:
-            th = a - 2.0 * np.arctan(np.tan(a / 2) * np.exp(-un * k / HMAX))
-            np.testing.assert_allclose(h, HMAX * (np.cos(th) * e1 + np.sin(th) * e2),
-                                       rtol=1e-9, atol=1e-9 * HMAX)
+        h.append(c.get("h_cmg_B"))
     assert c.get("envelope_active")
+    assert np.max(np.linalg.norm(h, axis=1)) <= HMAX * (1 + 1e-15)
+    th = a - 2.0 * np.arctan(np.tan(a / 2) * np.exp(-un * t / HMAX))
+    np.testing.assert_allclose(h, HMAX * np.column_stack((np.cos(th), np.sin(th), 0 * t)),
+                               rtol=1e-9, atol=1e-9 * HMAX)
 
 
 def test_c_plant_keeps_the_short_set_through_a_half_turn(c_fmus, make_instance):
