@@ -79,7 +79,8 @@ def test_doc_table_prints_the_measured_file(name):
 
 
 def test_every_measured_file_is_a_table_of_the_command():
-    files = {p.stem for p in MEASURED.glob("*.json")} - {"bench_calls"}
+    # mutations.json: the run of tests/mutation_check.py, checked by test_mutation_table.py
+    files = {p.stem for p in MEASURED.glob("*.json")} - {"bench_calls", "mutations"}
     assert files == set(TABLES), files ^ set(TABLES)
     for name in files:
         json.loads((MEASURED / f"{name}.json").read_text())
