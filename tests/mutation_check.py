@@ -187,17 +187,13 @@ MUTATIONS: tuple[Mutation, ...] = (
          "tests/fmus/test_fmu_cmg_rate_limit.py::test_command_below_the_limit_passes_through",
          f"{_C_LIMITS}::test_c_cmg_passes_a_command_below_the_limit")),
     Mutation(
-        "fmu-envelope-1.01", "fmus/zpm_cmg/zpm_cmg.py",
-        "P = [*self._input_data(q), hmax, self._hdmax, (hmax * (1.0 - _ENVELOPE_TOL)) ** 2,",
-        "P = [*self._input_data(q), hmax, self._hdmax, (1.01 * hmax) ** 2,",
-        "the ZpmCmg FMU's sub-steps see the envelope only at 1.01 h_max (then h is projected)",
-        ("tests/fmus/test_fmu_cmg.py::test_sliding_on_the_envelope_follows_the_closed_form",)),
-    Mutation(
-        "c-cmg-envelope-1.01", "cosim/cgen/models.py",
-        "hx[2] * hx[2], (hmax * (1.0 - ENVELOPE_TOL)) ** 2)",
-        "hx[2] * hx[2], (1.01 * hmax) ** 2)",
-        "the C ZpmCmg's sub-steps see the envelope only at 1.01 h_max (then h is projected)",
-        (f"{_C_LIMITS}::test_c_cmg_slides_on_the_envelope_as_the_closed_form",)),
+        "envelope-radius-1.01", "src/zpm_models/cmg.py",
+        "    return h_max * (1.0 - ENVELOPE_TOL)\n",
+        "    return 1.01 * h_max\n",
+        "the CMG FMUs' sub-steps (ZpmCmg, ZpmDgcmg and the generated C ZpmCmg, all through "
+        "envelope_radius) see the envelope only at 1.01 h_max (then h is projected)",
+        ("tests/fmus/test_fmu_cmg.py::test_sliding_on_the_envelope_follows_the_closed_form",
+         f"{_C_LIMITS}::test_c_cmg_slides_on_the_envelope_as_the_closed_form")),
 )
 
 

@@ -34,7 +34,7 @@ from typing import Any
 
 import casadi as ca
 
-from zpm_models.cmg import limit_cmg_kernel, limit_h_dot
+from zpm_models.cmg import envelope_radius, limit_cmg_kernel, limit_h_dot
 from zpm_models.dynamics import plant_rhs_kernel
 from zpm_models.elementary import ge, gt, if_else, is_symbolic, logic_and, norm3
 from zpm_models.environment import (
@@ -54,8 +54,6 @@ __all__ = ["ARGS", "CModel", "Symbols", "rk4_substep"]
 
 ARGS = ("x", "v", "t", "h", "c", "dt", "seg")
 PHASES = ("init", "pre", "sub", "post", "out")
-# |h| >= h_max (1 - tol) counts as on the envelope: ZpmCmg's _ENVELOPE_TOL
-ENVELOPE_TOL = 1e-12
 
 
 class Symbols:
@@ -210,7 +208,7 @@ def _cmg(s: Symbols) -> dict[str, Any]:
         xt = tuple(x)
         return list(limit_h_dot(sub(uc, cross(wc, xt)), xt, hmax, hdmax, sat)[0])
 
-    sat = ge(hx[0] * hx[0] + hx[1] * hx[1] + hx[2] * hx[2], (hmax * (1.0 - ENVELOPE_TOL)) ** 2)
+    sat = ge(hx[0] * hx[0] + hx[1] * hx[1] + hx[2] * hx[2], envelope_radius(hmax) ** 2)
     y = rk4_substep(f, list(hx), s.c, s.dt, sat)
     hn = norm3(*y)
     outside = gt(hn, hmax)
@@ -220,7 +218,7 @@ def _cmg(s: Symbols) -> dict[str, Any]:
     post = [*hx, *h_old, 1.0, s.h, *rates, *curv]
 
     uc, wc = at(s.h)
-    u_B, h_dot, env, rate = limit_cmg_kernel(uc, hx, wc, hmax * (1.0 - ENVELOPE_TOL), hdmax)
+    u_B, h_dot, env, rate = limit_cmg_kernel(uc, hx, wc, envelope_radius(hmax), hdmax)
     stepped = gt(s.h, 0.0)
     out = {"h_cmg_B": hx, "h_cmg_dot_B": h_dot,
            "h_cmg_dot_mean_B": if_else(stepped, tuple((hx[k] - h_old[k]) / _positive(s.h)
@@ -269,7 +267,7 @@ def _dgcmg(s: Symbols) -> dict[str, Any]:
 
     def on_envelope(dd: Any) -> Any:
         h1, h2, h3 = momentum_kernel(p, list(dd))
-        return ge(h1 * h1 + h2 * h2 + h3 * h3, (hmax * (1.0 - ENVELOPE_TOL)) ** 2)
+        return ge(h1 * h1 + h2 * h2 + h3 * h3, envelope_radius(hmax) ** 2)
 
     def f(y: list[Any], c: Any, sat: Any) -> list[Any]:
         uc, wc = at(c, curv)

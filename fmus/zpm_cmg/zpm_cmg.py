@@ -23,7 +23,7 @@ from typing import Any, ClassVar
 from cmg_interface import input_curvature
 from fmu_common import ZpmSlave, rk4_program
 
-from zpm_models.cmg import limit_cmg_kernel, limit_h_dot
+from zpm_models.cmg import envelope_radius, limit_cmg_kernel, limit_h_dot
 from zpm_models.elementary import gt, if_else, norm3
 from zpm_models.interfaces import CMG
 from zpm_models.mission import paper_mission
@@ -31,7 +31,6 @@ from zpm_models.pytrace import compile_kernel
 from zpm_models.vec3 import Vec, cross, sub
 
 _M = paper_mission()
-_ENVELOPE_TOL = 1e-12  # relative: |h| >= h_max (1 - tol) counts as on the envelope
 
 
 def _inputs_at(c: Any, P: Any) -> tuple[Vec, Vec]:
@@ -136,8 +135,8 @@ class ZpmCmg(ZpmSlave):
         q = self._curv = input_curvature(rates, self._prev, self._order)
         hmax = self._hmax
         h_old = self._h
-        P = [*self._input_data(q), hmax, self._hdmax, (hmax * (1.0 - _ENVELOPE_TOL)) ** 2,
-             hmax * (1.0 - _ENVELOPE_TOL), h, *h_old]
+        r = envelope_radius(hmax)
+        P = [*self._input_data(q), hmax, self._hdmax, r ** 2, r, h, *h_old]
         x, _, o = self.rk4_traced(_LOOP, h_old, P, h, self._dt_max)  # o: _step_outputs
         chk = x[0] + x[1] + x[2]
         if chk - chk != 0.0:  # NaN or overflow: refuse the step, keep state and outputs
@@ -151,7 +150,7 @@ class ZpmCmg(ZpmSlave):
         """h, limited h_dot, delivered u and flags at the start (offset c = 0)."""
         v = self._v
         o = _OUTPUTS(c, *hv, *self._input_data(self._curv if c > 0.0 else [0.0] * 6),
-                     self._hmax * (1.0 - _ENVELOPE_TOL), self._hdmax)
+                     envelope_radius(self._hmax), self._hdmax)
         i = self.vr_h
         v[i:i + 3] = hv
         i = self.vr_hd

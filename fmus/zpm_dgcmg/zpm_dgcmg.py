@@ -27,13 +27,13 @@ import numpy as np
 from cmg_interface import input_curvature
 from fmu_common import ZpmSlave
 
+from zpm_models.cmg import envelope_radius
 from zpm_models.dgcmg import DGCMGArray, command_kernel, momentum_kernel
 from zpm_models.interfaces import DGCMG
 from zpm_models.mission import paper_mission
 
 _M = paper_mission()
 _D = DGCMGArray()
-_ENVELOPE_TOL = 1e-12  # relative, as ZpmCmg
 
 
 class ZpmDgcmg(ZpmSlave):
@@ -95,7 +95,7 @@ class ZpmDgcmg(ZpmSlave):
 
     def _on_envelope(self, d: list[float]) -> bool:
         h1, h2, h3 = momentum_kernel(self._p, d)
-        return h1 * h1 + h2 * h2 + h3 * h3 >= (self._hmax * (1.0 - _ENVELOPE_TOL)) ** 2
+        return h1 * h1 + h2 * h2 + h3 * h3 >= envelope_radius(self._hmax) ** 2
 
     def step(self, t: float, h: float) -> None:
         if not self._ok:

@@ -25,7 +25,18 @@ import numpy as np
 from .elementary import ge, gt, if_else, logic_and, logic_or, norm3
 from .vec3 import Vec, add, cross, dot, scale, sub, xyz
 
-__all__ = ["CMGOutput", "limit_cmg_kernel", "limit_cmg_torque", "limit_h_dot"]
+__all__ = ["ENVELOPE_TOL", "CMGOutput", "envelope_radius", "limit_cmg_kernel",
+           "limit_cmg_torque", "limit_h_dot"]
+
+#: Relative tolerance of the envelope test of the FMUs' sub-steps: a momentum projected onto
+#: the sphere ``|h| = h_max`` may land a few ulps inside it and must still count as on it.
+ENVELOPE_TOL = 1e-12
+
+
+def envelope_radius(h_max: Any) -> Any:
+    """``|h|`` from which the CMG momentum counts as on the envelope (Eq. 5) in the FMUs'
+    sub-steps (Python and generated C): ``h_max (1 - ENVELOPE_TOL)``."""
+    return h_max * (1.0 - ENVELOPE_TOL)
 
 
 class CMGOutput(NamedTuple):
