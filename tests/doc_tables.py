@@ -88,6 +88,19 @@ def _truth_final(case: Any, nominal: Any) -> tuple[Any, np.ndarray]:
     return r.metrics, r.series["x"][-1][6:9]
 
 
+def _pool_map(fn: Callable[[Any], Any], jobs: list[Any]) -> list[Any]:
+    """``[fn(j) for j in jobs]`` for the tables of many truth runs: on two processes when
+    the machine is idle enough (1-minute load at most 1), else in this one (``fn`` a
+    module-level function, as a process pool needs)."""
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    if os.getloadavg()[0] > 1.0:
+        return list(map(fn, jobs))
+    with ProcessPoolExecutor(2) as pool:
+        return list(pool.map(fn, jobs))
+
+
 def _with_gains(case: Any, **gains: float) -> Any:
     import dataclasses
 
@@ -790,14 +803,11 @@ def table5_envelope_rides(opts: dict[str, Any]) -> Rows:
     """Table 5's RTAC draws 0-29 and every first-100 draw whose first step delta_sigma(t0)
     is 12 deg or more, truth model: how many reach h_max, when (quartiles of the first
     touch), how long those that leave the envelope ride it, which never leave it (still on
-    it at t_f) and the worst terminal errors of the others. About 60 runs, two processes."""
-    from concurrent.futures import ProcessPoolExecutor
-
+    it at t_f) and the worst terminal errors of the others. About 60 runs (:func:`_pool_map`)."""
     steps = _first_steps()
     draws = sorted(set(range(_RIDE_FIRST)) | {i for i, d in enumerate(steps)
                                               if d >= _RIDE_STEP_DEG})
-    with ProcessPoolExecutor(2) as pool:
-        runs = dict(zip(draws, pool.map(_ride, draws), strict=True))
+    runs = dict(zip(draws, _pool_map(_ride, draws), strict=True))
     touch = [r[0] for r in runs.values() if r[0] is not None]
     lost = [float(i) for i, r in runs.items() if r[1]]
     kept = [r for r in runs.values() if not r[1]]
@@ -809,13 +819,9 @@ def table5_envelope_rides(opts: dict[str, Any]) -> Rows:
 
 def _table5_nominals() -> Any:
     """benchmarks/table5_nominals.py as a module (its first-step function)."""
-    import importlib.util
+    from test_envelope_recovery import table5_nominals
 
-    spec = importlib.util.spec_from_file_location(
-        "table5_nominals", ROOT / "benchmarks" / "table5_nominals.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return table5_nominals()
 
 
 @table("docs/conventions.md", "| seed 5 draw | first step LTAC / RTAC [deg] | LTAC on the "
@@ -919,10 +925,8 @@ def table5_dispersion_readings(opts: dict[str, Any]) -> Rows:
     the truth model over the draws ``_READING_DRAWS``, every strategy: the terminal |h_c
     error| and attitude error, and how many runs end more than ``_LOST_DEG`` off. The first
     rows are the paper's and the independent draw's 100 FMU samples of the example report
-    (docs/example-report/samples.csv, `zpm mc table5`). 240 runs, two processes; the
+    (docs/example-report/samples.csv, `zpm mc table5`). 240 runs (:func:`_pool_map`); the
     runs that ride the envelope move with round-off: their rows within 50 %."""
-    from concurrent.futures import ProcessPoolExecutor
-
     from test_doc_report_figures import samples
 
     from cosim.scenario import load_scenario
@@ -939,9 +943,8 @@ def table5_dispersion_readings(opts: dict[str, Any]) -> Rows:
                                  np.array([f["attitude_error_deg"] for f in fmu]),
                                  fmu[1]["h_cmg_error"])])
     jobs = [(r, s, i) for r in _READINGS for s in STRATEGIES for i in _READING_DRAWS]
-    with ProcessPoolExecutor(2) as pool:
-        ends = np.array(list(pool.map(_reading_end, jobs))).reshape(
-            len(_READINGS), len(STRATEGIES), len(_READING_DRAWS), 2)
+    ends = np.array(_pool_map(_reading_end, jobs)).reshape(
+        len(_READINGS), len(STRATEGIES), len(_READING_DRAWS), 2)
     for e in ends:
         rows.append([[], [float(len(_READING_DRAWS))],
                      *_reading_cells(e[..., 0], e[..., 1], e[1, :, 0])])
@@ -990,15 +993,9 @@ def _rarity_end(job: tuple[str, int]) -> tuple[float, float, float | None, float
 @functools.cache
 def _rarity_ends(strategy: str, draws: tuple[int, ...]
                  ) -> dict[int, tuple[float, float, float | None, float]]:
-    """:func:`_rarity_end` of each draw; two processes when the machine is idle enough."""
-    import os
-    from concurrent.futures import ProcessPoolExecutor
-
-    jobs = [(strategy, i) for i in draws]
-    if os.getloadavg()[0] > 1.0:
-        return dict(zip(draws, map(_rarity_end, jobs), strict=True))
-    with ProcessPoolExecutor(2) as pool:
-        return dict(zip(draws, pool.map(_rarity_end, jobs), strict=True))
+    """:func:`_rarity_end` of each draw (:func:`_pool_map`)."""
+    return dict(zip(draws, _pool_map(_rarity_end, [(strategy, i) for i in draws]),
+                    strict=True))
 
 
 def _rarity_simulated() -> tuple[int, ...]:

@@ -11,12 +11,15 @@ envelope alone, not to the target or the adjusting law. Slow: each run integrate
 from __future__ import annotations
 
 import dataclasses
+import functools
+import importlib.util
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 
 from cosim.scenario import load_scenario
-from zpm_models.guidance import GuidanceController
 from zpm_models.truth import simulate_truth
 
 
@@ -71,19 +74,25 @@ def test_a_lost_sample_is_lost_to_the_envelope_alone():
     assert free.metrics.attitude_error_deg < 0.1
 
 
+@functools.cache
+def table5_nominals() -> Any:
+    """benchmarks/table5_nominals.py as a module: its ``first_step_deg`` is the one
+    computation of the first adjustment step that the tests and the doc tables use."""
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "table5_nominals.py"
+    spec = importlib.util.spec_from_file_location("table5_nominals", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def _initial_step_deg(table: str, nominal=None, indices=None) -> np.ndarray:
     """Principal angle of the first adjustment delta_sigma(t0) = -k_a C^T R delta_H^o(t0)
     (Eq. 18) of every draw of a campaign (or of ``indices``), under RTAC."""
     sc = load_scenario(table)
-    nom, m = sc.nominal() if nominal is None else nominal, sc.mission
-    out = []
-    for i in range(sc.dispersion.samples) if indices is None else indices:
-        case, _ = sc.sample_case("rtac", i)
-        x = case.initial_state(nom)
-        g = GuidanceController.from_mission(m, nom, "rtac", J_ctrl=case.J_ctrl)
-        ds = g.command(m.t0, x[0:3], x[3:6], x[6:9]).adjusted.delta_sigma
-        out.append(np.degrees(4.0 * np.arctan(np.linalg.norm(ds))))
-    return np.array(out)
+    nom = sc.nominal() if nominal is None else nominal
+    step = table5_nominals().first_step_deg
+    idx = range(sc.dispersion.samples) if indices is None else indices
+    return np.array([step(sc, nom, "rtac", i)[0] for i in idx])
 
 
 def test_the_inertia_draw_puts_table5_initial_steps_where_losses_start():
